@@ -1,0 +1,1 @@
+"""Shared contract and message I/O of the snake robot stack."""

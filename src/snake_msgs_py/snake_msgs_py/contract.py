@@ -1,0 +1,167 @@
+"""The ROS 2 contract of the snake stack: names, joints, frames, QoS and units (no rclpy).
+
+Every node takes its topic, service and joint names from here, so the graph can be
+renamed or pushed into a namespace in one place. Names are relative (SPEC §4) except
+``/diagnostics``, which ROS tools expect at the root.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+from snake_msgs_py.errors import ContractError
+
+# Topics (relative, so `--ros-args -r __ns:=/snake1` moves the whole graph).
+JOINT_TARGETS = 'joint_targets'
+JOINT_STATES = 'joint_states'
+SERVO_COMMANDS = 'servo_commands'
+BODY_POSES = 'body_poses'
+ODOM = 'odom'
+MARKERS = 'markers'
+DIAGNOSTICS = '/diagnostics'
+
+# Services.
+GAIT_START = 'gait/start'
+GAIT_STOP = 'gait/stop'
+GAIT_STEP = 'gait/step'
+SERVO_ENABLE = 'servo/enable'
+
+# Frames (REP 103/105).
+ODOM_FRAME = 'odom'
+
+NUM_JOINTS = 4
+JOINT_PREFIX = 'joint_'
+LINK_PREFIX = 'link_'
+
+
+def joint_names(count: int = NUM_JOINTS) -> tuple[str, ...]:
+    """Joint names joint_1..joint_<count> (joint i sits between link i and link i+1)."""
+    if count < 1:
+        raise ContractError(f'joint count must be at least 1, got {count}')
+    return tuple(f'{JOINT_PREFIX}{i}' for i in range(1, count + 1))
+
+
+def link_frames(joint_count: int = NUM_JOINTS) -> tuple[str, ...]:
+    """Frame ids link_1..link_<joint_count + 1> of the chain."""
+    return tuple(f'{LINK_PREFIX}{i}' for i in range(1, joint_count + 2))
+
+
+JOINT_NAMES = joint_names()
+LINK_FRAMES = link_frames()
+
+# Joint limit of the paper's linkage, eq. 12: |θ| ≤ π/4 (toggle position beyond).
+JOINT_LIMIT_RAD = math.pi / 4
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile described without rclpy (turned into a QoSProfile by snake_msgs_py.qos)."""
+
+    depth: int
+    reliable: bool = True
+    transient_local: bool = False
+
+
+# Commands: reliable, so no gait row or byte audit is dropped silently.
+QOS_COMMANDS = QosSpec(depth=10)
+# Measured states: reliable keep-last; the newest sample is what matters.
+QOS_STATES = QosSpec(depth=10)
+# Visualisation and pose outputs: a subscriber that falls behind skips frames.
+QOS_OUTPUTS = QosSpec(depth=10)
+# /diagnostics as the diagnostic_updater publishes it.
+QOS_DIAGNOSTICS = QosSpec(depth=10)
+
+# QoS per topic of the contract, the recorder's default topic list.
+TOPIC_QOS: dict[str, QosSpec] = {
+    JOINT_TARGETS: QOS_COMMANDS,
+    JOINT_STATES: QOS_STATES,
+    SERVO_COMMANDS: QOS_COMMANDS,
+    BODY_POSES: QOS_OUTPUTS,
+    ODOM: QOS_OUTPUTS,
+    MARKERS: QOS_OUTPUTS,
+    DIAGNOSTICS: QOS_DIAGNOSTICS,
+}
+
+# ROS type of each topic of the contract.
+TOPIC_TYPES: dict[str, str] = {
+    JOINT_TARGETS: 'sensor_msgs/msg/JointState',
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    SERVO_COMMANDS: 'std_msgs/msg/UInt8MultiArray',
+    BODY_POSES: 'geometry_msgs/msg/PoseArray',
+    ODOM: 'nav_msgs/msg/Odometry',
+    MARKERS: 'visualization_msgs/msg/MarkerArray',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+def deg_to_rad(values_deg: Iterable[float]) -> list[float]:
+    """Degrees to radians, element-wise."""
+    return [math.radians(v) for v in values_deg]
+
+
+def rad_to_deg(values_rad: Iterable[float]) -> list[float]:
+    """Radians to degrees, element-wise."""
+    return [math.degrees(v) for v in values_rad]
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """A validated joint vector in contract order: positions (rad), velocities (rad/s, may be empty)."""
+
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+    velocities: tuple[float, ...]
+
+
+def validate_joint_vector(
+    names: Sequence[str],
+    positions: Sequence[float],
+    velocities: Sequence[float] = (),
+    expected_names: Sequence[str] = JOINT_NAMES,
+    *,
+    require_velocities: bool = False,
+    limit_rad: float | None = None,
+) -> JointCommand:
+    """Check a JointState-like vector against the contract and return it in contract order.
+
+    Names must be exactly ``expected_names`` (any order, no duplicates); positions and, if
+    given, velocities must match in length and be finite; velocities must be ≥ 0 (they are
+    speeds of a synchronised move); with ``limit_rad`` every |position| must be within it.
+    Raises ContractError naming the first problem.
+    """
+    names = list(names)
+    expected = list(expected_names)
+    if len(set(names)) != len(names):
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        raise ContractError(f'duplicate joint names {dupes}')
+    unknown = [n for n in names if n not in expected]
+    missing = [n for n in expected if n not in names]
+    if unknown or missing:
+        raise ContractError(
+            f'joint names {names} do not match the expected {expected}'
+            f' (unknown: {unknown}, missing: {missing})')
+    if len(positions) != len(names):
+        raise ContractError(
+            f'{len(positions)} positions for {len(names)} joint names; expected one per joint')
+    if velocities or require_velocities:
+        if len(velocities) != len(names):
+            raise ContractError(
+                f'{len(velocities)} velocities for {len(names)} joint names;'
+                ' expected one per joint')
+    order = [names.index(n) for n in expected]
+    pos = tuple(float(positions[i]) for i in order)
+    vel = tuple(float(velocities[i]) for i in order) if velocities else ()
+    for name, value in zip(expected, pos):
+        if not math.isfinite(value):
+            raise ContractError(f'{name} position is {value}; expected a finite angle in rad')
+        if limit_rad is not None and abs(value) > limit_rad + 1e-9:
+            raise ContractError(
+                f'{name} position {value:.4f} rad ({math.degrees(value):.2f}°) is outside'
+                f' the joint limit ±{limit_rad:.4f} rad ({math.degrees(limit_rad):.2f}°)')
+    for name, value in zip(expected, vel):
+        if not math.isfinite(value) or value < 0.0:
+            raise ContractError(
+                f'{name} velocity is {value}; expected a finite speed ≥ 0 in rad/s')
+    return JointCommand(tuple(expected), pos, vel)

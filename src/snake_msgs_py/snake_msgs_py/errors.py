@@ -1,0 +1,13 @@
+"""Exceptions of snake_msgs_py: one root, so callers can catch the package's failures."""
+
+
+class SnakeMsgsError(Exception):
+    """Root of every error raised by snake_msgs_py."""
+
+
+class ContractError(SnakeMsgsError, ValueError):
+    """A message or value breaks the ROS contract (names, lengths, units, finiteness)."""
+
+
+class BagError(SnakeMsgsError):
+    """A bag cannot be written or read."""

@@ -1,0 +1,40 @@
+"""JointState builders and readers that apply the contract's validation."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract
+
+
+def joint_state(
+    stamp: Time,
+    names: Sequence[str],
+    positions_rad: Sequence[float],
+    velocities_rad_s: Sequence[float] = (),
+    frame_id: str = '',
+) -> JointState:
+    """Build a JointState (positions in rad, velocities in rad/s, effort left empty)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(p) for p in positions_rad]
+    msg.velocity = [float(v) for v in velocities_rad_s]
+    return msg
+
+
+def read_joint_state(
+    msg: JointState,
+    expected_names: Sequence[str] = contract.JOINT_NAMES,
+    *,
+    require_velocities: bool = False,
+    limit_rad: float | None = None,
+) -> contract.JointCommand:
+    """Validate a JointState against the contract; raises ContractError naming the problem."""
+    return contract.validate_joint_vector(
+        msg.name, msg.position, msg.velocity, expected_names,
+        require_velocities=require_velocities, limit_rad=limit_rad)

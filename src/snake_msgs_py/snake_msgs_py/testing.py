@@ -1,0 +1,86 @@
+"""Test support shared by every package: isolated ROS graphs, deadlines, node processes.
+
+Tests wait on conditions with a deadline (never a bare sleep) and run each graph in its own
+ROS_DOMAIN_ID with localhost-only discovery, so suites side by side never see each other.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+
+def isolated_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """A copy of the environment with its own ROS domain and localhost-only discovery."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(random.randint(1, 200) if domain_id is None else domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+def wait_until(predicate: Callable[[], object], timeout_s: float, what: str,
+               interval_s: float = 0.01) -> object:
+    """Poll ``predicate`` until it returns a truthy value; TimeoutError naming ``what`` after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'timed out after {timeout_s:.1f} s waiting for {what}')
+        time.sleep(interval_s)
+
+
+class NodeProcess:
+    """One executable of the stack run as its own process, output captured to files."""
+
+    def __init__(self, argv: Sequence[str], env: Mapping[str, str], name: str | None = None,
+                 workdir: str | os.PathLike | None = None) -> None:
+        self.name = name or Path(argv[0]).name
+        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f'{self.name}-'))
+        self.stdout_path = self._dir / f'{self.name}.out'
+        self.stderr_path = self._dir / f'{self.name}.err'
+        self._out = open(self.stdout_path, 'wb')
+        self._err = open(self.stderr_path, 'wb')
+        self.proc = subprocess.Popen(list(argv), env=dict(env), stdout=self._out,
+                                     stderr=self._err, stdin=subprocess.DEVNULL,
+                                     start_new_session=True)
+
+    def stdout(self) -> str:
+        """Everything the process printed on stdout so far."""
+        return self.stdout_path.read_text(errors='replace')
+
+    def stderr(self) -> str:
+        """Everything the process printed on stderr so far."""
+        return self.stderr_path.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        """True while the process runs."""
+        return self.proc.poll() is None
+
+    def stop(self, sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int:
+        """Send ``sig``, wait up to timeout_s (then SIGKILL the group); the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self._out.close()
+        self._err.close()
+        return self.proc.returncode
+
+    def __enter__(self) -> 'NodeProcess':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'snake_servo_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Snake robot developers',
+    maintainer_email='dev@snake-robotics.example',
+    description='Servo driver of the snake robot: JointState targets to Cytron SC16A board commands over a serial port, and a board simulator on a pseudo-terminal.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'servo_driver = snake_servo_driver.node:main',
+            'board_sim = snake_servo_driver.board_sim:main',
+        ],
+    },
+)

@@ -84,3 +84,64 @@ class NodeProcess:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+class GraphProbe:
+    """An rclpy node in the test process, on the isolated domain of ``env``, spun in a thread.
+
+    Use as a context manager; it sets ROS_DOMAIN_ID and the discovery range in os.environ
+    for its lifetime, because rclpy reads them when its context is initialised.
+    """
+
+    def __init__(self, env: Mapping[str, str], name: str = 'graph_probe') -> None:
+        self._env = env
+        self._name = name
+        self._saved: dict[str, str | None] = {}
+
+    def __enter__(self) -> 'GraphProbe':
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
+            self._saved[key] = os.environ.get(key)
+            os.environ[key] = self._env[key]
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(self._name, context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+        try:
+            self._executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def node_names(self) -> set[str]:
+        """Fully qualified names of the nodes this probe currently sees."""
+        return {(ns.rstrip('/') + '/' + name) for name, ns in
+                self.node.get_node_names_and_namespaces()}
+
+    def collect(self, msg_type: type, topic: str, qos_profile) -> list:
+        """Subscribe to ``topic``; the returned list fills with received messages."""
+        received: list = []
+        self.node.create_subscription(msg_type, topic, received.append, qos_profile)
+        return received
+
+    def __exit__(self, *exc: object) -> None:
+        import rclpy
+        self._executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5)
+        for key, value in self._saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value

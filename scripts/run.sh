@@ -1,0 +1,151 @@
+#!/usr/bin/env bash
+# Bring up the whole snake graph under one namespace, run the gait, record a bag.
+#
+#   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS]
+#
+# Without --port the board simulator is started on a pseudo-terminal; with --port the
+# servo driver opens that serial device (a real SC16A board). Every node runs as its own
+# process; Ctrl-C stops them all and still finalises the bag.
+set -euo pipefail
+
+usage() {
+  sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'
+  cat <<'TXT'
+Options:
+  --cycles N      gait cycles to run (default 3; 0 = until Ctrl-C)
+  --bag DIR       bag directory to write (default bags/snake_<date>_<time>; must not exist)
+  --port DEVICE   serial device of a real SC16A board (default: start board_sim)
+  --baud BAUD     serial baud rate (default 9600)
+  --ns NS         ROS namespace of the graph (default /snake)
+  --no-report     do not write the bag report at the end
+TXT
+}
+
+cycles=3 bag= port= baud=9600 ns=/snake report=1
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --cycles) cycles=${2:?--cycles needs a number}; shift 2 ;;
+    --bag) bag=${2:?--bag needs a directory}; shift 2 ;;
+    --port) port=${2:?--port needs a device path}; shift 2 ;;
+    --baud) baud=${2:?--baud needs a number}; shift 2 ;;
+    --ns) ns=${2:?--ns needs a namespace}; shift 2 ;;
+    --no-report) report=0; shift ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+case "$cycles" in ''|*[!0-9]*) echo "run.sh: --cycles wants a whole number >= 0, got '$cycles'" >&2; exit 2 ;; esac
+case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
+if [ -n "$port" ] && [ ! -e "$port" ]; then
+  echo "run.sh: serial device '$port' does not exist (check the cable, or omit --port to simulate)" >&2
+  exit 2
+fi
+
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+stamp=$(date +%Y%m%d_%H%M%S)
+bag=${bag:-$SNAKE_ROOT/bags/snake_$stamp}
+if [ -e "$bag" ]; then
+  echo "run.sh: bag '$bag' already exists; choose another --bag (bags are never overwritten)" >&2
+  exit 2
+fi
+mkdir -p "$(dirname "$bag")"
+bag=$(cd "$(dirname "$bag")" && pwd)/$(basename "$bag")
+logdir="$SNAKE_ROOT/log/run_$stamp"
+mkdir -p "$logdir"
+
+names=() pids=()
+start() {  # start NAME CMD...: one node process, its output in the log folder
+  local name=$1; shift
+  "$@" >"$logdir/$name.log" 2>&1 &
+  names+=("$name"); pids+=($!)
+}
+alive() { kill -0 "$1" 2>/dev/null; }
+stop_all() {
+  local i deadline
+  for ((i=${#pids[@]}-1; i>=0; i--)); do
+    alive "${pids[$i]}" && kill -INT "${pids[$i]}" 2>/dev/null || true
+  done
+  deadline=$((SECONDS + 10))
+  for pid in "${pids[@]}"; do
+    while alive "$pid" && [ $SECONDS -lt $deadline ]; do sleep 0.1; done
+    if alive "$pid"; then kill -KILL "$pid" 2>/dev/null || true; fi
+    wait "$pid" 2>/dev/null || true
+  done
+  pids=()
+}
+trap stop_all EXIT
+trap 'echo; echo "run.sh: interrupted, stopping the graph ..." >&2; exit 130' INT TERM
+
+ros=(--ros-args -r "__ns:=$ns")
+
+echo "Starting the snake graph under $ns (logs in ${logdir#$SNAKE_ROOT/})"
+start recorder recorder "${ros[@]}" -p "output:=$bag"
+
+if [ -z "$port" ]; then
+  simout="$logdir/board_sim.out"
+  board_sim --baud "$baud" >"$simout" 2>"$logdir/board_sim.log" &
+  names+=(board_sim); pids+=($!)
+  deadline=$((SECONDS + 15))
+  until [ -s "$simout" ] && head -n 1 "$simout" | grep -q '^/'; do
+    if ! alive "${pids[-1]}" || [ $SECONDS -ge $deadline ]; then
+      echo "run.sh: board_sim did not report its device; see $logdir/board_sim.log" >&2
+      exit 1
+    fi
+    sleep 0.1
+  done
+  port=$(head -n 1 "$simout")
+  echo "  board_sim      simulated SC16A board on $port at $baud baud"
+else
+  echo "  hardware       SC16A board on $port at $baud baud"
+fi
+
+start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud"
+start kinematics kinematics "${ros[@]}"
+start gait_planner gait_planner "${ros[@]}" -p "cycles:=$cycles" -p exit_when_done:=true
+planner_pid=${pids[-1]}
+echo "  servo_driver, kinematics, gait_planner, recorder started"
+if [ "$cycles" = 0 ]; then
+  echo "Running the gait until Ctrl-C ..."
+else
+  echo "Running $cycles gait cycle(s) ..."
+fi
+
+# A cycle takes about 3 s at full speed; allow generous start-up on a loaded machine.
+limit=$(( cycles == 0 ? 0 : 60 + 15 * cycles ))
+failed=
+while alive "$planner_pid"; do
+  for i in "${!pids[@]}"; do
+    if ! alive "${pids[$i]}"; then failed=${names[$i]}; break 2; fi
+  done
+  if [ "$limit" -gt 0 ] && [ $SECONDS -ge "$limit" ]; then failed="gait_planner (no finish within ${limit} s)"; break; fi
+  sleep 0.2
+done
+planner_rc=0
+if [ -z "$failed" ]; then wait "$planner_pid" || planner_rc=$?; fi
+stop_all
+
+done_line=$(grep -ho 'gait done: .*' "$logdir/gait_planner.log" | tail -n 1 || true)
+echo
+if [ -n "$failed" ] || [ "$planner_rc" != 0 ] || [ -z "$done_line" ]; then
+  echo "run.sh: the run did not complete: ${failed:-gait_planner exited with $planner_rc}" >&2
+  for f in "$logdir"/*.log; do
+    echo "--- last lines of ${f#$SNAKE_ROOT/}" >&2; tail -n 8 "$f" >&2
+  done
+  exit 1
+fi
+
+echo "Run complete: ${done_line#gait done: }"
+echo
+snake_bag info "$bag"
+if [ "$report" = 1 ]; then
+  echo
+  snake_bag report "$bag"
+fi
+cat <<TXT
+
+Bag:  $bag
+Logs: $logdir
+Next: snake_bag info|export|plot|report $bag   (in .venv/bin; source scripts/env.sh first)
+      ros2 bag info $bag                    (from a ROS 2 Jazzy install)
+      or open ${bag##*/}_0.mcap in Foxglove.
+TXT

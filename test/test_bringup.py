@@ -1,0 +1,90 @@
+"""End to end: scripts/run.sh runs the real node processes and leaves a readable bag."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from bag_contents import decoded, topic_counts_rosbags
+
+# The paper's Table 1 (degrees), typed in here independently of snake_gait's copy.
+TABLE_1_DEG = [
+    (-45, 45, -45, 45),
+    (-3, 19, -30, 38),
+    (35, -25, 13, 3),
+    (45, -45, 45, -45),
+    (1, -17, 28, -37),
+    (-36, 27, -16, 0),
+    (-45, 45, -45, 45),
+]
+
+NS = '/snake'
+EXPECTED_TOPICS = {
+    f'{NS}/joint_targets': 'sensor_msgs/msg/JointState',
+    f'{NS}/joint_states': 'sensor_msgs/msg/JointState',
+    f'{NS}/servo_commands': 'std_msgs/msg/UInt8MultiArray',
+    f'{NS}/body_poses': 'geometry_msgs/msg/PoseArray',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+@pytest.fixture(scope='module')
+def one_cycle_run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
+    """scripts/run.sh --cycles 1 into a fresh bag, in an isolated ROS graph."""
+    from snake_msgs_py.testing import isolated_env
+    repo = Path(__file__).resolve().parents[1]
+    bag = tmp_path_factory.mktemp('run') / 'one_cycle'
+    proc = subprocess.run(
+        ['bash', str(repo / 'scripts' / 'run.sh'), '--cycles', '1', '--bag', str(bag),
+         '--no-report'],
+        env=isolated_env(), capture_output=True, text=True, timeout=240)
+    return proc, bag
+
+
+def test_run_completes_and_summarises(one_cycle_run):
+    proc, bag = one_cycle_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'Run complete: 1 cycles' in proc.stdout
+    assert str(bag) in proc.stdout
+    assert (bag / 'metadata.yaml').is_file()
+    assert (bag / f'{bag.name}_0.mcap').is_file()
+
+
+def test_bag_holds_every_topic_of_the_graph(one_cycle_run):
+    _proc, bag = one_cycle_run
+    counts = topic_counts_rosbags(bag)
+    for topic, msgtype in EXPECTED_TOPICS.items():
+        assert topic in counts, f'{topic} missing from the bag: {sorted(counts)}'
+        assert counts[topic][0] == msgtype
+        assert counts[topic][1] > 0, f'{topic} has no messages'
+
+
+def test_joint_targets_walk_through_table_1_in_order(one_cycle_run):
+    _proc, bag = one_cycle_run
+    targets = decoded(bag, f'{NS}/joint_targets')
+    rows = [tuple(round(math.degrees(p), 6) for p in msg.position) for msg in targets]
+    assert [list(m.name) for m in targets] == [['joint_1', 'joint_2', 'joint_3', 'joint_4']] * len(targets)
+    assert rows == [tuple(float(v) for v in row) for row in TABLE_1_DEG]
+    for msg in targets:
+        assert len(msg.velocity) == 4 and all(v >= 0 for v in msg.velocity)
+
+
+def test_servo_commands_are_sc16a_frames(one_cycle_run):
+    _proc, bag = one_cycle_run
+    commands = decoded(bag, f'{NS}/servo_commands')
+    assert commands
+    for msg in commands:
+        data = bytes(msg.data)
+        assert data, 'empty servo command'
+        # Only a frame's first byte has bit 6 set (SPEC §3).
+        assert data[0] & 0x40
+
+
+def test_measured_states_reach_the_last_row(one_cycle_run):
+    _proc, bag = one_cycle_run
+    states = decoded(bag, f'{NS}/joint_states')
+    last = [math.degrees(p) for p in states[-1].position]
+    assert last == pytest.approx(TABLE_1_DEG[-1], abs=2.0)

@@ -1,0 +1,180 @@
+"""The SC16A board and its servos as a model in explicit time (no I/O): the board simulator's core.
+
+Bytes fed in take their wire time (10 bits each at the baud rate, back to back while the
+line is busy); a frame acts when its last byte has arrived. Each servo moves at the speed
+its frame commands (Table 3 read backwards) towards its target, within the servo's range
+0–1463; arrival times are computed exactly, not sampled. Replies go out on the return wire
+with the same byte timing. Faults (no reply, garbage, truncated replies) are switches.
+"""
+
+from __future__ import annotations
+
+import random
+from collections import deque
+from dataclasses import dataclass, field
+
+from snake_servo_driver import protocol
+from snake_servo_driver.calibration import JointCalibration, joint_calibration
+
+POSITION_INITIAL = 811  # 0° by Table 2
+
+
+@dataclass
+class Move:
+    """One commanded move of a servo (times in the model's clock, seconds)."""
+
+    channel: int
+    t_command: float       # last byte of the frame arrived
+    start_deg: float
+    target_deg: float
+    position: int          # commanded position value
+    speed: int             # commanded speed value (0 is recorded but treated as fastest)
+    speed_deg_s: float
+    t_arrival: float       # when the servo reaches target_deg at that speed
+    superseded: bool = False
+
+
+@dataclass
+class SimServo:
+    """One servo: angle as a function of time from its latest move."""
+
+    channel: int
+    calibration: JointCalibration
+    angle0_deg: float
+    move: Move | None = None
+
+    def angle_at(self, t: float) -> float:
+        """Angle in degrees at time ``t`` (t not before the latest move's command)."""
+        m = self.move
+        if m is None:
+            return self.angle0_deg
+        if t >= m.t_arrival:
+            return m.target_deg
+        if t <= m.t_command:
+            return m.start_deg
+        step = m.speed_deg_s * (t - m.t_command)
+        return m.start_deg + step if m.target_deg >= m.start_deg else m.start_deg - step
+
+    def value_at(self, t: float) -> int:
+        """Position value the board reports at ``t``."""
+        value = round(self.calibration.position.to_value(self.angle_at(t)))
+        return min(max(value, protocol.POSITION_MIN), protocol.POSITION_MAX)
+
+
+@dataclass
+class Faults:
+    """Fault switches of the simulated board."""
+
+    mute: bool = False            # requests get no reply
+    garbage_rate: float = 0.0     # probability a reply is preceded by 1-4 random bytes
+    truncate_rate: float = 0.0    # probability a reply loses its last 1-2 bytes
+
+
+@dataclass
+class BoardModel:
+    """The board: byte timing, decoder, servos, replies and a record of everything."""
+
+    baud: int = 9600
+    initial_deg: float = 0.0
+    calibration: JointCalibration = field(default_factory=lambda: joint_calibration('servo'))
+    faults: Faults = field(default_factory=Faults)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.byte_s = protocol.byte_time_s(self.baud)
+        self.decoder = protocol.CommandDecoder()
+        self.servos: dict[int, SimServo] = {}
+        self.rx = bytearray()          # every byte received, in order
+        self.rx_log: list[tuple[float, bytes]] = []   # (time the chunk was fed, bytes)
+        self.moves: list[Move] = []
+        self.frames: list[tuple[float, protocol.PositionFrame]] = []   # (t last byte, frame)
+        self.requests: list[tuple[float, int]] = []
+        self.replies_sent = 0
+        self._rx_pending: deque[tuple[float, int]] = deque()   # (t byte complete, byte)
+        self._rx_free = float('-inf')
+        self._tx_pending: deque[tuple[float, int]] = deque()   # (t byte complete, byte)
+        self._tx_free = float('-inf')
+        self._rng = random.Random(self.seed)
+
+    # ---- input ---------------------------------------------------------------------------
+    def feed(self, data: bytes, t: float) -> None:
+        """Bytes that reached the board's UART input at ``t`` (each then takes its wire time)."""
+        if not data:
+            return
+        self.rx.extend(data)
+        self.rx_log.append((t, bytes(data)))
+        start = max(t, self._rx_free)
+        for i, b in enumerate(data):
+            self._rx_pending.append((start + (i + 1) * self.byte_s, b))
+        self._rx_free = start + len(data) * self.byte_s
+
+    def advance(self, t: float) -> bytes:
+        """Act on every byte complete by ``t``; returns reply bytes whose wire time ended by ``t``."""
+        while self._rx_pending and self._rx_pending[0][0] <= t:
+            t_byte, b = self._rx_pending.popleft()
+            item = self.decoder.feed_byte(b)
+            if isinstance(item, protocol.PositionFrame):
+                self._command(item, t_byte)
+            elif isinstance(item, protocol.PositionRequest):
+                self._request(item.channel, t_byte)
+        out = bytearray()
+        while self._tx_pending and self._tx_pending[0][0] <= t:
+            out.append(self._tx_pending.popleft()[1])
+        return bytes(out)
+
+    def next_event_time(self) -> float | None:
+        """Time of the next byte completion in either direction (None if idle)."""
+        times = [q[0][0] for q in (self._rx_pending, self._tx_pending) if q]
+        return min(times) if times else None
+
+    # ---- behaviour -----------------------------------------------------------------------
+    def servo(self, channel: int) -> SimServo:
+        """The servo on ``channel`` (created at the initial angle on first use)."""
+        if channel not in self.servos:
+            self.servos[channel] = SimServo(channel, self.calibration, self.initial_deg)
+        return self.servos[channel]
+
+    def _command(self, frame: protocol.PositionFrame, t: float) -> None:
+        self.frames.append((t, frame))
+        servo = self.servo(frame.channel)
+        start = servo.angle_at(t)
+        if servo.move is not None and servo.move.t_arrival > t:
+            servo.move.superseded = True
+        target = self.calibration.angle_deg(frame.position)
+        # Speed 0 is "no speed control": the servo runs flat out (and would oscillate).
+        speed_deg_s = self.calibration.speed_deg_s(frame.speed if frame.speed else protocol.SPEED_MAX)
+        move = Move(frame.channel, t, start, target, frame.position, frame.speed, speed_deg_s,
+                    t + abs(target - start) / speed_deg_s)
+        servo.move = move
+        self.moves.append(move)
+
+    def _request(self, channel: int, t: float) -> None:
+        self.requests.append((t, channel))
+        if self.faults.mute:
+            return
+        reply = bytearray(protocol.encode_reply(channel, self.servo(channel).value_at(t)))
+        if self.faults.garbage_rate and self._rng.random() < self.faults.garbage_rate:
+            reply[:0] = bytes(self._rng.randrange(256) for _ in range(self._rng.randint(1, 4)))
+        if self.faults.truncate_rate and self._rng.random() < self.faults.truncate_rate:
+            del reply[-self._rng.randint(1, 2):]
+        self.replies_sent += 1
+        start = max(t, self._tx_free)
+        for i, b in enumerate(reply):
+            self._tx_pending.append((start + (i + 1) * self.byte_s, b))
+        self._tx_free = start + len(reply) * self.byte_s
+
+    def reset_line(self) -> None:
+        """Drop bytes in flight both ways (the port went away)."""
+        self._rx_pending.clear()
+        self._tx_pending.clear()
+        self.decoder.reset()
+
+    # ---- state for tests -----------------------------------------------------------------
+    def angles_deg(self, t: float) -> dict[int, float]:
+        """Angle of every servo that exists, at ``t``."""
+        return {ch: s.angle_at(t) for ch, s in sorted(self.servos.items())}
+
+    def errors(self) -> dict[str, int]:
+        """Decoder error counters of the board's input."""
+        d = self.decoder
+        return {'garbage_bytes': d.garbage_bytes, 'resyncs': d.resyncs, 'invalid': d.invalid}

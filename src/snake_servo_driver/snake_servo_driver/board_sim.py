@@ -1,0 +1,235 @@
+"""board_sim: the SC16A board and its servos on a pseudo-terminal (its own process).
+
+Prints the slave device path alone on stdout line 1, then serves until SIGINT/SIGTERM
+(exit 0). The behaviour is BoardModel's; this module only moves bytes between the
+pseudo-terminal and the model at the right moments, injects port faults, and writes an
+optional JSON-lines event log that tests read (every byte received, frames, moves, replies).
+
+Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
+seconds, then opens a new one; SIGUSR2 toggles --mute.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import signal
+import sys
+import threading
+import time
+import tty
+from pathlib import Path
+from typing import Callable, Sequence, TextIO
+
+from snake_servo_driver.board_model import BoardModel, Faults
+
+# Longest the loop sleeps without checking for a stop request or a scheduled fault (s).
+_MAX_WAIT_S = 0.05
+
+
+class PtyBoard:
+    """A BoardModel served on a pseudo-terminal; run() in a thread or as the process main loop."""
+
+    def __init__(self, model: BoardModel, link: str | None = None, events: TextIO | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.model = model
+        self.link = Path(link) if link else None
+        self.clock = clock
+        self.lock = threading.RLock()   # guards model and pty state for readers in other threads
+        self.path: str | None = None
+        self.drops = 0
+        self._master: int | None = None
+        self._slave: int | None = None
+        self._reopen_at: float | None = None
+        self._stop = threading.Event()
+        self._drop_down_s: float | None = None
+        self._events = events
+        self._logged = {'frames': 0, 'moves': 0, 'requests': 0}
+        self.open_port()
+
+    # ---- port ----------------------------------------------------------------------------
+    def open_port(self) -> str:
+        """Open a new pseudo-terminal in raw mode (and point --link at it); returns the slave path."""
+        with self.lock:
+            master, slave = os.openpty()
+            tty.setraw(slave)   # no echo, no line discipline: bytes pass untouched
+            self._master, self._slave = master, slave
+            self.path = os.ttyname(slave)
+            self._reopen_at = None
+            if self.link is not None:
+                tmp = self.link.with_name(self.link.name + '.tmp')
+                tmp.unlink(missing_ok=True)
+                tmp.symlink_to(self.path)
+                os.replace(tmp, self.link)
+            self._log({'kind': 'open', 'path': self.path})
+            return self.path
+
+    def close_port(self, down_s: float | None = None) -> None:
+        """Close the pseudo-terminal (the host sees the port vanish); reopen after down_s if given."""
+        with self.lock:
+            if self.link is not None:
+                self.link.unlink(missing_ok=True)
+            for fd in (self._master, self._slave):
+                if fd is not None:
+                    os.close(fd)
+            self._master = self._slave = None
+            self.model.reset_line()
+            self.drops += 1
+            self._reopen_at = None if down_s is None else self.clock() + down_s
+            self._log({'kind': 'close'})
+
+    @property
+    def is_open(self) -> bool:
+        """True while the pseudo-terminal exists."""
+        return self._master is not None
+
+    # ---- loop ----------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Ask run() to return (safe from a signal handler or another thread)."""
+        self._stop.set()
+
+    def request_drop(self, down_s: float) -> None:
+        """Ask run() to drop the port for down_s seconds (safe from a signal handler)."""
+        self._drop_down_s = down_s
+
+    def run(self) -> None:
+        """Serve until stop(): read bytes, let the model act on time, write replies on time."""
+        while not self._stop.is_set():
+            if self._drop_down_s is not None:
+                down_s, self._drop_down_s = self._drop_down_s, None
+                if self.is_open:
+                    self.close_port(down_s)
+            master = self._master
+            if master is None:
+                if self._reopen_at is not None and self.clock() >= self._reopen_at:
+                    self.open_port()
+                else:
+                    self._stop.wait(0.01)
+                continue
+            with self.lock:
+                nxt = self.model.next_event_time()
+            wait = _MAX_WAIT_S if nxt is None else min(_MAX_WAIT_S, max(0.0, nxt - self.clock()))
+            try:
+                ready, _, _ = select.select([master], [], [], wait)
+            except (OSError, ValueError):
+                continue   # the port was closed by another thread
+            with self.lock:
+                if master != self._master:
+                    continue
+                if ready:
+                    try:
+                        data = os.read(master, 4096)
+                    except OSError:
+                        data = b''
+                    if data:
+                        now = self.clock()
+                        self.model.feed(data, now)
+                        self._log({'kind': 'rx', 't': now, 'hex': data.hex()})
+                out = self.model.advance(self.clock())
+                if out:
+                    try:
+                        os.write(master, out)
+                    except OSError:
+                        pass
+                    self._log({'kind': 'tx', 't': self.clock(), 'hex': out.hex()})
+                self._log_model()
+
+    # ---- event log -----------------------------------------------------------------------
+    def _log(self, event: dict) -> None:
+        if self._events is not None:
+            self._events.write(json.dumps(event) + '\n')
+            self._events.flush()
+
+    def _log_model(self) -> None:
+        if self._events is None:
+            return
+        m = self.model
+        for t, f in m.frames[self._logged['frames']:]:
+            self._log({'kind': 'frame', 't': t, 'channel': f.channel, 'position': f.position, 'speed': f.speed})
+        self._logged['frames'] = len(m.frames)
+        for mv in m.moves[self._logged['moves']:]:
+            self._log({'kind': 'move', 'channel': mv.channel, 't_command': mv.t_command,
+                       't_arrival': mv.t_arrival, 'start_deg': mv.start_deg,
+                       'target_deg': mv.target_deg, 'speed': mv.speed})
+        self._logged['moves'] = len(m.moves)
+        for t, ch in m.requests[self._logged['requests']:]:
+            self._log({'kind': 'request', 't': t, 'channel': ch})
+        self._logged['requests'] = len(m.requests)
+
+    def close(self) -> None:
+        """Release the pseudo-terminal and the link."""
+        if self.is_open:
+            self.close_port()
+
+
+def read_events(path: str | Path) -> list[dict]:
+    """The JSON-lines event log a board_sim process wrote (complete lines only)."""
+    events = []
+    for line in Path(path).read_text().splitlines():
+        try:
+            events.append(json.loads(line))
+        except json.JSONDecodeError:
+            break   # a line still being written
+    return events
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='board_sim', description=__doc__.split('\n')[0])
+    p.add_argument('--baud', type=int, default=9600, help='line rate in baud (bytes take 10 bits)')
+    p.add_argument('--initial-deg', type=float, default=0.0, help='initial servo angle (deg)')
+    p.add_argument('--link', help='keep a symlink at this path to the current pseudo-terminal')
+    p.add_argument('--events', help='write a JSON-lines event log here')
+    p.add_argument('--mute', action='store_true', help='fault: never reply to position requests')
+    p.add_argument('--garbage-rate', type=float, default=0.0, help='fault: P(random bytes before a reply)')
+    p.add_argument('--truncate-rate', type=float, default=0.0, help='fault: P(a reply loses its tail)')
+    p.add_argument('--drop-after', type=float, help='fault: close the port after this many seconds')
+    p.add_argument('--down-s', type=float, default=1.0, help='seconds a dropped port stays away')
+    p.add_argument('--exit-after', type=float, help='fault: exit (code 0) after this many seconds')
+    p.add_argument('--seed', type=int, default=0, help='random seed of the fault injection')
+    return p
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Console entry point: board_sim [--baud 9600] [options]."""
+    opts = _parser().parse_args(args)
+    for name in ('garbage_rate', 'truncate_rate'):
+        if not 0.0 <= getattr(opts, name) <= 1.0:
+            sys.exit(f'board_sim: --{name.replace("_", "-")} must be within 0–1')
+    if opts.baud <= 0:
+        sys.exit(f'board_sim: --baud must be positive, got {opts.baud}')
+    events = open(opts.events, 'w') if opts.events else None
+    model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
+                       faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))
+    board = PtyBoard(model, link=opts.link, events=events)
+    print(board.path, flush=True)
+
+    signal.signal(signal.SIGINT, lambda *_: board.stop())
+    signal.signal(signal.SIGTERM, lambda *_: board.stop())
+    signal.signal(signal.SIGUSR1, lambda *_: board.request_drop(opts.down_s))
+
+    def toggle_mute(*_: object) -> None:
+        model.faults.mute = not model.faults.mute
+    signal.signal(signal.SIGUSR2, toggle_mute)
+
+    timers = []
+    if opts.drop_after is not None:
+        timers.append(threading.Timer(opts.drop_after, board.request_drop, (opts.down_s,)))
+    if opts.exit_after is not None:
+        timers.append(threading.Timer(opts.exit_after, board.stop))
+    for t in timers:
+        t.daemon = True
+        t.start()
+    try:
+        board.run()
+    finally:
+        for t in timers:
+            t.cancel()
+        board.close()
+        if events is not None:
+            events.close()
+
+
+if __name__ == '__main__':
+    main()

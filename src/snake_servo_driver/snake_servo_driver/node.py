@@ -1,0 +1,205 @@
+"""servo_driver node: a thin ROS adapter around ServoDriverCore (parameters in, messages out)."""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8MultiArray
+from std_srvs.srv import SetBool
+from diagnostic_msgs.msg import DiagnosticArray
+
+from snake_msgs_py import contract, diagnostics, messages, qos, spin
+
+from snake_servo_driver.calibration import default_calibration, load_calibration
+from snake_servo_driver.driver import (MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore,
+                                       check_limit_deg)
+from snake_servo_driver.errors import ServoDriverError
+
+
+def _descriptor(description: str, type_: int, read_only: bool = False,
+                float_range: tuple[float, float] | None = None,
+                int_range: tuple[int, int] | None = None, constraints: str = '') -> ParameterDescriptor:
+    d = ParameterDescriptor(description=description, type=type_, read_only=read_only,
+                            additional_constraints=constraints)
+    if float_range is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                     to_value=float(float_range[1]), step=0.0)]
+    if int_range is not None:
+        d.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
+    return d
+
+
+class ServoDriverNode(Node):
+    """joint_targets -> SC16A frames on a serial port; position replies -> joint_states."""
+
+    def __init__(self) -> None:
+        super().__init__('servo_driver')
+        P = ParameterType
+        self.declare_parameter('port', '', _descriptor(
+            'Serial device of the SC16A board (or board_sim\'s pseudo-terminal)', P.PARAMETER_STRING, True))
+        self.declare_parameter('baudrate', 9600, _descriptor(
+            'Line rate in baud, 8N1', P.PARAMETER_INTEGER, True, int_range=(300, 1_000_000)))
+        self.declare_parameter('channels', [1, 2, 3, 4], _descriptor(
+            'SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count',
+            P.PARAMETER_INTEGER_ARRAY, True, constraints='each 1-32, no repeats'))
+        self.declare_parameter('calibration_file', '', _descriptor(
+            'YAML calibration (position and speed tables per joint); empty = paper Tables 2 and 3',
+            P.PARAMETER_STRING, True))
+        self.declare_parameter('joint_limit_deg', MAX_LIMIT_DEG, _descriptor(
+            'Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter',
+            P.PARAMETER_DOUBLE, float_range=(0.0, MAX_LIMIT_DEG)))
+        self.declare_parameter('poll_rate_hz', 30.0, _descriptor(
+            'Position poll rounds per second (every joint once per round); 0 = no polling',
+            P.PARAMETER_DOUBLE, float_range=(0.0, 100.0)))
+        self.declare_parameter('sync_mode', 'synchronised', _descriptor(
+            'synchronised: planned speeds and frame offsets so joints arrive together;'
+            ' paper: rounded speeds, frames back to back', P.PARAMETER_STRING,
+            constraints=' or '.join(SYNC_MODES)))
+        self.declare_parameter('max_move_stretch', 0.03, _descriptor(
+            'Largest fraction the synchronised plan may lengthen a move over its ideal time',
+            P.PARAMETER_DOUBLE, float_range=(0.0, 0.2)))
+        self.declare_parameter('reply_timeout_s', 0.05, _descriptor(
+            'Seconds a position reply may be late beyond its own wire time', P.PARAMETER_DOUBLE,
+            True, float_range=(0.001, 5.0)))
+        self.declare_parameter('io_period_s', 0.004, _descriptor(
+            'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
+        self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
+            'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))
+
+        g = self.get_parameter
+        self._port = g('port').value
+        self._names = contract.joint_names(max(1, len(g('channels').value)))
+        self.core: ServoDriverCore | None = None
+        self._config_error = ''
+        try:
+            path = g('calibration_file').value
+            calibration = (load_calibration(path, self._names) if path else default_calibration(self._names))
+            config = DriverConfig(
+                port=self._port, joint_names=self._names, channels=tuple(g('channels').value),
+                calibration=calibration, baudrate=g('baudrate').value,
+                limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
+                sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
+                reply_timeout_s=g('reply_timeout_s').value)
+            self.core = ServoDriverCore(config, time.monotonic)
+        except ServoDriverError as err:
+            # Keep running (and saying why on /diagnostics) instead of dying: nothing is written.
+            self._config_error = f'configuration rejected, no output: {err}'
+            self.get_logger().error(self._config_error)
+
+        group = MutuallyExclusiveCallbackGroup()
+        self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
+        self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS, qos.COMMANDS)
+        self._diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS,
+                                 callback_group=group)
+        self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable, callback_group=group)
+        self.create_timer(g('io_period_s').value, self._on_io, callback_group=group)
+        self.create_timer(g('diagnostics_period_s').value, self._on_diagnostics, callback_group=group)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._last_state_reply = -1
+        self._was_open = False
+        self.get_logger().info(f'servo_driver on {self._port!r} at {g("baudrate").value} baud,'
+                               f' channels {list(g("channels").value)}')
+
+    # ---- callbacks -----------------------------------------------------------------------
+    def _on_target(self, msg: JointState) -> None:
+        if self.core is None:
+            self.get_logger().error(self._config_error, throttle_duration_sec=2.0)
+            return
+        reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
+        if reason:
+            self.get_logger().error(reason, throttle_duration_sec=1.0)
+            return
+        self._service()   # a free line takes the target now, not at the next tick
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        if self.core is None:
+            response.success, response.message = False, self._config_error
+            return response
+        self.core.set_enabled(request.data)
+        response.success = True
+        response.message = ('enabled: the next joint_targets message is sent' if request.data else
+                            'disabled (emergency stop): no position frame is written until enabled')
+        self.get_logger().warning(response.message)
+        return response
+
+    def _on_io(self) -> None:
+        if self.core is not None:
+            self._service()
+
+    def _service(self) -> None:
+        core = self.core
+        core.service()
+        for chunk in core.take_written():
+            self._commands.publish(UInt8MultiArray(data=list(chunk)))
+        if core.link.is_open != self._was_open:
+            self._was_open = core.link.is_open
+            if self._was_open:
+                self.get_logger().info(f'port {self._port} open')
+            else:
+                self.get_logger().error(f'port {self._port}: {core.link_state}')
+        elif not core.link.is_open:
+            self.get_logger().error(f'port {self._port}: {core.link_state}', throttle_duration_sec=5.0)
+        if core.counters.replies != self._last_state_reply:
+            positions = core.positions_rad(time.monotonic())
+            if positions is not None:
+                self._last_state_reply = core.counters.replies
+                self._states.publish(messages.joint_state(
+                    self.get_clock().now().to_msg(), self._names, positions))
+
+    def _on_diagnostics(self) -> None:
+        name = f'{self.get_name()}: SC16A servo board'
+        if self.core is None:
+            st = diagnostics.status(name, diagnostics.ERROR, self._config_error, self._port)
+        else:
+            now = time.monotonic()
+            level, message = self.core.status(now)
+            st = diagnostics.status(name, bytes([level]), message, self._port, self.core.values(now))
+        self._diag.publish(diagnostics.array(self.get_clock().now().to_msg(), [st]))
+
+    def _on_set_parameters(self, params: Sequence) -> SetParametersResult:
+        core = self.core
+        for p in params:   # check every change first, so a refused batch changes nothing
+            try:
+                if p.name == 'joint_limit_deg':
+                    check_limit_deg(p.value)
+                    if core is not None:
+                        core.check_limit_change(p.value)
+                elif p.name == 'sync_mode' and p.value not in SYNC_MODES:
+                    return SetParametersResult(
+                        successful=False, reason=f'sync_mode {p.value!r}; expected one of {list(SYNC_MODES)}')
+            except ServoDriverError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+        if core is not None:
+            for p in params:
+                if p.name == 'joint_limit_deg':
+                    core.set_limit_deg(p.value)
+                    self.get_logger().warning(f'joint limit tightened to ±{p.value}°')
+                elif p.name == 'sync_mode':
+                    core.config.sync_mode = p.value
+                elif p.name == 'poll_rate_hz':
+                    core.config.poll_rate_hz = p.value
+                elif p.name == 'max_move_stretch':
+                    core.config.max_stretch = p.value
+        return SetParametersResult(successful=True)
+
+    def destroy_node(self) -> None:
+        """Close the port, then the node."""
+        if self.core is not None:
+            self.core.close()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Console entry point: servo_driver --ros-args -p port:=/dev/pts/N."""
+    spin.run(ServoDriverNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,216 @@
+"""Arrival synchronisation: turn one ideal move into SC16A frames that arrive together (no rclpy).
+
+A target's velocities define one move time for all joints, but speed values are integers
+(Table 3) and frames leave one after another (4 bytes each). The paper's way (round each
+speed, send frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
+chooses, per joint, a speed value and the byte at which its frame starts, filling gaps on
+the wire with position requests (2 bytes, harmless and useful), and may stretch the move
+time by at most ``max_stretch`` over the ideal. Times are seconds from the moment the
+burst's first byte starts on the wire; arrival = frame's last byte + |Δθ| / speed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+from snake_servo_driver import protocol
+from snake_servo_driver.calibration import JointCalibration
+
+# Below this |Δθ| a joint is already there: its frame goes last and is left out of the spread.
+MIN_MOVE_DEG = 0.1
+# Latest a frame may start after the burst's first byte (s).
+MAX_OFFSET_S = 0.06
+# Weight of move time against spread in the plan's cost (spread matters more).
+STRETCH_WEIGHT = 0.05
+
+
+@dataclass(frozen=True)
+class JointGoal:
+    """One joint's part of a move: where it is, where it goes, the ideal speed (deg, deg/s)."""
+
+    name: str
+    channel: int
+    calibration: JointCalibration
+    target_deg: float
+    start_deg: float | None = None
+    speed_deg_s: float | None = None
+
+
+@dataclass(frozen=True)
+class PlannedFrame:
+    """A joint's frame in the burst and its predicted timing (s from burst start)."""
+
+    name: str
+    channel: int
+    position: int
+    speed: int
+    start_s: float
+    done_s: float
+    travel_s: float | None
+    moving: bool
+
+    @property
+    def arrival_s(self) -> float | None:
+        """Predicted arrival time (None if the start angle was unknown)."""
+        return None if self.travel_s is None else self.done_s + self.travel_s
+
+
+@dataclass(frozen=True)
+class MovePlan:
+    """Frames (wire order), the burst bytes and the predicted timing of one move."""
+
+    mode: str
+    frames: tuple[PlannedFrame, ...]
+    burst: bytes
+    request_channels: tuple[int, ...]
+    ideal_s: float
+    move_s: float | None
+    spread_s: float | None
+
+    def offsets_ms(self) -> dict[str, float]:
+        """Each joint's frame start offset in ms (for /diagnostics)."""
+        return {f.name: f.start_s * 1e3 for f in self.frames}
+
+
+def _delta(goal: JointGoal) -> float | None:
+    return None if goal.start_deg is None else abs(goal.target_deg - goal.start_deg)
+
+
+def ideal_move_time_s(goals: Sequence[JointGoal]) -> float:
+    """Move time the target's velocities define: the slowest joint's |Δθ|/speed, each speed
+    clamped to its calibrated range (a missing or zero speed means the fastest)."""
+    worst = 0.0
+    for g in goals:
+        d = _delta(g)
+        if d is None or d < MIN_MOVE_DEG:
+            continue
+        cal = g.calibration
+        v = g.speed_deg_s if g.speed_deg_s and g.speed_deg_s > 0 else cal.max_speed_deg_s
+        v = min(max(v, cal.min_speed_deg_s), cal.max_speed_deg_s)
+        worst = max(worst, d / v)
+    return worst
+
+
+def _paper_speed(goal: JointGoal, ideal_s: float) -> int:
+    cal = goal.calibration
+    if goal.speed_deg_s is not None and goal.speed_deg_s > 0:
+        return cal.speed_value(goal.speed_deg_s)
+    d = _delta(goal)
+    if d is None or ideal_s <= 0:
+        return protocol.SPEED_MAX
+    return cal.speed_value(d / ideal_s)
+
+
+def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speeds: Sequence[int],
+              starts_bytes: Sequence[int], byte_s: float, ideal_s: float,
+              channels: Iterator[int]) -> MovePlan:
+    """Lay the frames out at their start bytes, fill gaps with requests, predict arrivals."""
+    burst = bytearray()
+    frames = []
+    requests = []
+    for i, start_b in zip(order, starts_bytes):
+        g = goals[i]
+        while len(burst) + protocol.REQUEST_BYTES <= start_b:
+            ch = next(channels)
+            requests.append(ch)
+            burst += protocol.encode_request(ch)
+        start_b = len(burst)
+        position = g.calibration.position_value(g.target_deg)
+        burst += protocol.encode_position(g.channel, position, speeds[i])
+        d = _delta(g)
+        travel = None if d is None else d / g.calibration.speed_deg_s(speeds[i])
+        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_b * byte_s,
+                                   len(burst) * byte_s, travel, d is not None and d >= MIN_MOVE_DEG))
+    arrivals = [f.arrival_s for f in frames if f.moving]
+    known = all(f.travel_s is not None for f in frames)
+    move_s = max((f.arrival_s for f in frames), default=0.0) if known else None
+    spread = (max(arrivals) - min(arrivals)) if known and arrivals else (0.0 if known else None)
+    return MovePlan(mode, tuple(frames), bytes(burst), tuple(requests), ideal_s, move_s, spread)
+
+
+def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
+    """The paper's way: each speed rounded to the nearest value, frames back to back in joint order."""
+    ideal = ideal_move_time_s(goals)
+    order = list(range(len(goals)))
+    speeds = [_paper_speed(g, ideal) for g in goals]
+    starts = [protocol.FRAME_BYTES * k for k in order]
+    return _assemble('paper', goals, order, speeds, starts, protocol.byte_time_s(baud), ideal, iter(()))
+
+
+def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
+                      max_stretch: float = 0.03) -> MovePlan:
+    """Speed values and frame start bytes so the moving joints arrive together, with the move
+    time at most ``max_stretch`` over the ideal; falls back to the paper's way when a start
+    angle is unknown. Gaps are filled with position requests drawn from ``request_channels``."""
+    if any(g.start_deg is None for g in goals):
+        return plan_paper(goals, baud)
+    tau = protocol.byte_time_s(baud)
+    frame_s = protocol.FRAME_BYTES * tau
+    ideal = ideal_move_time_s(goals)
+    moving = [i for i, g in enumerate(goals) if _delta(g) >= MIN_MOVE_DEG]
+    still = [i for i in range(len(goals)) if i not in moving]
+    if not moving:
+        return _assemble('synchronised', goals, list(range(len(goals))),
+                         [_paper_speed(g, ideal) for g in goals],
+                         [protocol.FRAME_BYTES * k for k in range(len(goals))], tau, ideal, request_channels)
+    # travel[i][s]: time joint i needs at speed value s (index 0 unused: 0 is never sent).
+    travel = {i: [math.inf] + [_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
+                               for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
+    t_lo = ideal + frame_s
+    t_hi = max(t_lo, ideal * (1.0 + max_stretch))
+    steps = max(1, min(64, math.ceil((t_hi - t_lo) / (tau / 4))))
+    max_b = max(8, int(MAX_OFFSET_S / tau))
+    best = None
+    for k in range(steps + 1):
+        target = t_lo + (t_hi - t_lo) * k / steps
+        options = {}
+        for i in moving:
+            tr = travel[i]
+            opts = []
+            for s in range(1, protocol.SPEED_MAX + 1):
+                ideal_b = (target - tr[s]) / tau - protocol.FRAME_BYTES
+                if ideal_b < -2 or ideal_b > max_b + 2:
+                    continue
+                for b in (2 * math.floor(ideal_b / 2), 2 * math.ceil(ideal_b / 2)):
+                    if 0 <= b <= max_b:
+                        opts.append((abs((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
+            if not opts:
+                # Too far even at full speed from the first slot: run flat out.
+                opts.append((0.0, protocol.SPEED_MAX, 0))
+            opts.sort()
+            options[i] = opts
+        # Greedy in order of each joint's preferred start byte: a frame takes its best
+        # option at or after the end of the previous frame (pushed later if none is free).
+        order = sorted(moving, key=lambda i: options[i][0][2])
+        free_b = 0
+        chosen = []
+        for i in order:
+            tr = travel[i]
+            pick = None
+            for _, s, b in options[i]:
+                b2 = max(b, free_b)
+                e = abs((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
+                if pick is None or e < pick[0]:
+                    pick = (e, s, b2)
+                if b >= free_b:
+                    break   # options are sorted by error: the first free one is the best free one
+            chosen.append((i, pick[1], pick[2]))
+            free_b = pick[2] + protocol.FRAME_BYTES
+        shift = chosen[0][2]
+        arrivals = [(b - shift + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen]
+        spread = max(arrivals) - min(arrivals)
+        cost = spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
+        if best is None or cost < best[0]:
+            best = (cost, [(i, s, b - shift) for i, s, b in chosen])
+    chosen = best[1]
+    end_b = chosen[-1][2] + protocol.FRAME_BYTES
+    order = [i for i, _, _ in chosen] + still
+    speeds = [0] * len(goals)
+    for i, s, _ in chosen:
+        speeds[i] = s
+    for i in still:
+        speeds[i] = _paper_speed(goals[i], ideal)
+    starts = [b for _, _, b in chosen] + [end_b + protocol.FRAME_BYTES * k for k in range(len(still))]
+    return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels)

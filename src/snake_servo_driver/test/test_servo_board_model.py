@@ -1,0 +1,75 @@
+"""The board simulator's model: wire timing, servo speed from Table 3 read backwards, replies."""
+
+import pytest
+
+from snake_servo_driver import protocol
+from snake_servo_driver.board_model import BoardModel, Faults
+from snake_servo_driver.protocol import ReplyDecoder
+
+TAU = 10 / 9600
+
+
+def test_frame_acts_after_its_wire_time_and_moves_at_table3_speed():
+    m = BoardModel(baud=9600)
+    m.feed(protocol.encode_position(1, 1202, 63), t=0.0)   # to +45° at 95 °/s
+    m.advance(3.9 * TAU)
+    assert m.frames == []                                   # 4th byte not complete yet
+    m.advance(1.0)
+    (t_cmd, frame), = m.frames
+    assert t_cmd == pytest.approx(4 * TAU)
+    move = m.moves[0]
+    assert move.speed_deg_s == 95.0
+    assert move.t_arrival == pytest.approx(4 * TAU + 45 / 95)
+    assert m.servos[1].angle_at(4 * TAU + 0.1) == pytest.approx(9.5)
+    assert m.servos[1].angle_at(10.0) == 45.0
+
+
+def test_slow_speed_value_and_back_to_back_bytes():
+    m = BoardModel(baud=9600)
+    m.feed(protocol.encode_position(1, 420, 10) + protocol.encode_position(2, 420, 30), t=0.0)
+    m.advance(1.0)
+    (t1, _), (t2, _) = m.frames
+    assert t2 - t1 == pytest.approx(4 * TAU)   # the second frame waits for the first
+    assert m.moves[0].speed_deg_s == 13.0      # value 10 -> 13 °/s
+    assert m.moves[1].speed_deg_s == 43.0      # value 30 -> 43 °/s
+    assert m.moves[0].t_arrival == pytest.approx(t1 + 45 / 13)
+
+
+def test_new_frame_supersedes_a_move_from_where_the_servo_is():
+    m = BoardModel(baud=9600)
+    m.feed(protocol.encode_position(3, 1202, 63), t=0.0)
+    m.advance(0.1)
+    m.feed(protocol.encode_position(3, 811, 63), t=0.2)
+    m.advance(0.3)
+    first, second = m.moves
+    assert first.superseded
+    assert second.start_deg == pytest.approx(95 * (0.2 + 4 * TAU - 4 * TAU))
+
+
+def test_reply_reports_position_with_wire_timing():
+    m = BoardModel(baud=9600, initial_deg=-45.0)
+    m.feed(protocol.encode_request(2), t=0.0)
+    assert m.advance(1.9 * TAU) == b''          # the request is not complete yet
+    head = m.advance(2 * TAU + 2.9 * TAU)       # reply bytes leave one by one
+    assert len(head) == 2
+    out = head + m.advance(2 * TAU + 3 * TAU)
+    assert ReplyDecoder().feed(out) == [protocol.PositionReply(2, 420)]
+
+
+def test_faults_mute_garbage_truncate():
+    m = BoardModel(faults=Faults(mute=True))
+    m.feed(protocol.encode_request(1) * 3, 0.0)
+    assert m.advance(1.0) == b'' and len(m.requests) == 3
+    m = BoardModel(faults=Faults(garbage_rate=1.0, truncate_rate=1.0), seed=3)
+    m.feed(protocol.encode_request(1) * 20, 0.0)
+    dec = ReplyDecoder()
+    dec.feed(m.advance(1.0))
+    assert dec.replies < 20 and dec.resyncs + dec.garbage_bytes > 0
+
+
+def test_board_counts_its_input_errors():
+    m = BoardModel()
+    m.feed(b'\x01\x02' + protocol.encode_position(1, 811, 5)[:2] + protocol.encode_position(1, 811, 5), 0.0)
+    m.advance(1.0)
+    assert len(m.frames) == 1
+    assert m.errors() == {'garbage_bytes': 2, 'resyncs': 1, 'invalid': 0}

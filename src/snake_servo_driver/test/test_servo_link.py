@@ -1,0 +1,210 @@
+"""The serial link and the driver core against board_sim's model on a real pseudo-terminal."""
+
+import math
+import os
+import time
+
+import pytest
+
+from snake_msgs_py.testing import wait_until
+
+from snake_servo_driver import protocol
+from snake_servo_driver.calibration import default_calibration
+from snake_servo_driver.driver import ERROR, OK, STALE, WARN, DriverConfig, ServoDriverCore
+from snake_servo_driver.errors import LinkError
+from snake_servo_driver.link import Backoff, SerialLink
+
+NAMES = ('joint_1', 'joint_2', 'joint_3', 'joint_4')
+
+
+def make_core(port: str, **kw) -> ServoDriverCore:
+    cfg = DriverConfig(port=port, joint_names=NAMES, channels=(1, 2, 3, 4),
+                       calibration=default_calibration(NAMES), **kw)
+    return ServoDriverCore(cfg, time.monotonic)
+
+
+def pump_until(core, predicate, timeout_s=20.0, what='condition'):
+    def step():
+        core.service()
+        return predicate()
+    return wait_until(step, timeout_s, what, interval_s=0.002)
+
+
+def test_link_writes_frames_and_reads_replies(make_board):
+    board = make_board()
+    link = SerialLink(board.path, 9600)
+    link.open()
+    link.write(protocol.encode_position(1, 1202, 63) + protocol.encode_request(2))
+    dec = protocol.ReplyDecoder()
+    replies = []
+    wait_until(lambda: replies.extend(dec.feed(link.read())) or replies, 10, 'a reply')
+    assert replies == [protocol.PositionReply(2, 811)]
+    with board.lock:
+        assert bytes(board.model.rx) == protocol.encode_position(1, 1202, 63) + protocol.encode_request(2)
+        assert [f for _, f in board.model.frames] == [protocol.PositionFrame(1, 1202, 63)]
+    link.close()
+
+
+def test_link_line_model_and_missing_port(tmp_path):
+    link = SerialLink(str(tmp_path / 'nope'), 9600)
+    with pytest.raises(LinkError, match='cannot open .*nope'):
+        link.open()
+    with pytest.raises(LinkError, match='not open'):
+        link.write(b'\x40\x41')
+    b = Backoff(0.2, 1.0)
+    assert b.failed(0.0) == 0.2 and b.failed(0.2) == 0.4 and b.failed(0.6) == 0.8 and b.failed(1.4) == 1.0
+    assert not b.due(2.0) and b.due(2.4)
+    b.succeeded()
+    assert b.due(0.0) and b.failed(5.0) == 0.2
+
+
+def test_link_sees_the_port_vanish(make_board):
+    board = make_board()
+    link = SerialLink(board.path, 9600)
+    link.open()
+    board.board.request_drop(60.0)
+    wait_until(lambda: not board.board.is_open, 10, 'the board to drop its port')
+    with pytest.raises(LinkError):
+        for _ in range(100):
+            link.write(protocol.encode_request(1))
+            link.read()
+    assert not link.is_open
+
+
+def test_core_moves_servos_and_reports_positions(make_board):
+    board = make_board()
+    core = make_core(board.path)
+    target = [math.radians(a) for a in (-45, 45, -45, 45)]
+    speeds = [math.radians(95)] * 4
+    pump_until(core, lambda: core.positions_rad(time.monotonic()) is not None, what='first positions')
+    assert core.submit_target(['joint_4', 'joint_3', 'joint_2', 'joint_1'], target[::-1], speeds, time.monotonic()) == ''
+    pump_until(core, lambda: all(abs(a - b) < math.radians(0.2) for a, b in
+                                 zip(core.positions_rad(time.monotonic()) or [9] * 4, target)),
+               what='positions to reach the target')
+    with board.lock:
+        frames = [f for _, f in board.model.frames]
+        angles = board.model.angles_deg(time.monotonic())
+    assert sorted((f.channel, f.position) for f in frames) == [(1, 420), (2, 1202), (3, 420), (4, 1202)]
+    assert all(f.speed == 63 for f in frames)
+    assert angles == pytest.approx({1: -45, 2: 45, 3: -45, 4: 45})
+    assert core.counters.frames_sent == 4 and core.counters.replies > 4
+    assert core.status(time.monotonic())[0] == OK
+    written = b''.join(core.take_written())
+    with board.lock:
+        assert bytes(board.model.rx) == written
+
+
+@pytest.mark.parametrize('names, positions, velocities, match', [
+    (['joint_1', 'joint_2', 'joint_3'], [0, 0, 0], [], 'missing'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_9'], [0, 0, 0, 0], [], 'unknown'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, math.nan, 0, 0], [], 'finite'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, 0, math.inf, 0], [], 'finite'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, 0, 0], [], 'positions for 4'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, 0, 0, 0.8], [], 'outside the joint limit'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, 0, 0, 0], [1, 1, -1, 1], 'velocity'),
+    (['joint_1', 'joint_2', 'joint_3', 'joint_4'], [0, 0, 0, 0], [1, 1], 'velocities for 4'),
+])
+def test_bad_targets_rejected_whole_nothing_written(make_board, names, positions, velocities, match):
+    board = make_board()
+    core = make_core(board.path, poll_rate_hz=0.0)
+    core.service()
+    reason = core.submit_target(names, positions, velocities, time.monotonic())
+    assert match in reason
+    for _ in range(20):
+        core.service()
+    assert core.take_written() == [] and core.counters.targets_rejected == 1
+    assert core.status(time.monotonic())[0] == WARN
+    with board.lock:
+        assert board.model.rx == bytearray()
+
+
+def test_port_missing_at_start_then_appears_and_drops(make_board, tmp_path):
+    link = str(tmp_path / 'board')
+    core = make_core(link, reconnect_min_s=0.05, reconnect_max_s=0.2)
+    core.service()
+    assert core.status(time.monotonic())[0] == ERROR
+    assert 'cannot open' in core.status(time.monotonic())[1]
+    board = make_board(link=link)
+    pump_until(core, lambda: core.positions_rad(time.monotonic()) is not None, what='connection')
+    assert core.counters.reconnects == 0
+    board.board.request_drop(0.5)
+    pump_until(core, lambda: not core.link.is_open, what='the driver to see the port gone')
+    assert core.status(time.monotonic())[0] == ERROR
+    pump_until(core, lambda: core.counters.reconnects == 1 and core.counters.replies > 0
+               and core.positions_rad(time.monotonic()) is not None, what='reconnection')
+    assert core.status(time.monotonic())[0] == OK
+
+
+def test_no_reply_is_stale_with_timeouts(make_board):
+    board = make_board()
+    board.model.faults.mute = True
+    core = make_core(board.path, stale_after_s=0.2)
+    pump_until(core, lambda: core.counters.timeouts >= 8, what='timeouts')
+    level, message = core.status(time.monotonic())
+    assert level == STALE and 'no fresh position reply' in message
+    assert core.positions_rad(time.monotonic()) is None
+    board.model.faults.mute = False
+    pump_until(core, lambda: core.status(time.monotonic())[0] == OK, what='recovery')
+
+
+def test_garbage_and_truncated_replies_are_survived(make_board):
+    board = make_board(seed=5, initial_deg=10.0)
+    board.model.faults.garbage_rate = 0.3
+    board.model.faults.truncate_rate = 0.2
+    core = make_core(board.path)
+    seen = []
+
+    def check():
+        p = core.positions_rad(time.monotonic())
+        if p is not None:
+            seen.append(p)
+        return core.counters.resyncs + core.counters.garbage_bytes > 20 and core.counters.replies > 40
+    pump_until(core, check, what='replies through noise')
+    # Line noise never shows as a position: every published angle is the servos' 10°.
+    assert all(abs(math.degrees(a) - 10.0) < 0.2 for p in seen for a in p)
+
+
+def test_emergency_stop_writes_no_frame_and_does_not_replay(make_board):
+    board = make_board()
+    core = make_core(board.path)
+    pump_until(core, lambda: core.positions_rad(time.monotonic()) is not None, what='positions')
+    core.set_enabled(False)
+    assert core.submit_target(NAMES, [0.3] * 4, [], time.monotonic()).startswith('servo output disabled')
+    deadline = time.monotonic() + 0.3
+    pump_until(core, lambda: time.monotonic() > deadline, what='a while disabled')
+    assert core.status(time.monotonic())[0] == WARN
+    core.set_enabled(True)
+    deadline = time.monotonic() + 0.3
+    pump_until(core, lambda: time.monotonic() > deadline, what='a while enabled')
+    with board.lock:
+        assert board.model.frames == []          # the target sent while disabled never went out
+        assert len(board.model.requests) > 0     # polling went on
+    assert core.submit_target(NAMES, [0.1] * 4, [], time.monotonic()) == ''
+    pump_until(core, lambda: len(board.model.frames) == 4, what='frames after enabling')
+    assert {f.position for _, f in board.model.frames} == {round(811 + 391 / 45 * math.degrees(0.1))}
+
+
+def test_limits_only_tighten():
+    core = make_core('/dev/null-not-a-port', limit_deg=30.0)
+    with pytest.raises(Exception, match='loosen'):
+        core.set_limit_deg(40.0)
+    core.set_limit_deg(20.0)
+    assert 'outside the joint limit' in core.submit_target(NAMES, [math.radians(25)] + [0] * 3, [], 0.0)
+    with pytest.raises(Exception, match=r'\(0, 45\]'):
+        make_core('/x', limit_deg=50.0)
+
+
+def test_target_waits_for_the_line_newest_wins(make_board):
+    board = make_board()
+    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper')
+    core.service()
+    now = time.monotonic()
+    for k in range(50):
+        core.submit_target(NAMES, [math.radians(k * 0.5)] * 4, [], now)
+        core.service(now)   # same instant: the line is busy after the first burst
+    assert core.counters.moves_sent == 1 and core.counters.targets_coalesced == 48
+    pump_until(core, lambda: core.counters.moves_sent == 2, what='the newest target')
+    pump_until(core, lambda: len(board.model.frames) == 8, what='its frames at the board')
+    with board.lock:
+        positions = [f.position for _, f in board.model.frames]
+    assert positions[4:] == [round(811 + 391 / 45 * 24.5)] * 4

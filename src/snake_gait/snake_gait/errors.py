@@ -1,0 +1,13 @@
+"""Exceptions of snake_gait: one root, so callers can catch the package's failures."""
+
+
+class SnakeGaitError(Exception):
+    """Root of every error raised by snake_gait."""
+
+
+class GaitTableError(SnakeGaitError, ValueError):
+    """A gait table is malformed or breaks the joint limits (names the source, row and column)."""
+
+
+class PlannerError(SnakeGaitError, ValueError):
+    """A planner setting or request is invalid (names the bad value and what was expected)."""

@@ -1,0 +1,302 @@
+"""gait_planner node: parameters in, one JointState target per gait row out (thin rclpy adapter).
+
+All stepping logic lives in snake_gait.planner; this node feeds it time and joint_states,
+publishes what it returns on joint_targets (positions rad, velocities rad/s) and reports its
+state on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py.errors import ContractError
+
+from snake_gait.errors import SnakeGaitError
+from snake_gait.gaits import DEFAULT_GAIT, builtin_names, load_gait
+from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, Target
+from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S
+
+_LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: diagnostics.ERROR}
+
+# Parameters that map one-to-one onto PlannerConfig fields.
+_CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
+                  'min_timeout_s', 'feedback_max_age_s')
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+class GaitPlannerNode(Node):
+    """Steps a gait table and publishes synchronised joint targets."""
+
+    def __init__(self) -> None:
+        super().__init__('gait_planner')
+        d = ParameterDescriptor
+        self.declare_parameter('gait', DEFAULT_GAIT, d(
+            description='gait to run: a built-in name (' + ', '.join(builtin_names())
+                        + ') or a YAML/CSV gait file (degrees); a change applies at the next'
+                          ' cycle boundary'))
+        self.declare_parameter('max_speed_deg_s', MAX_SPEED_DEG_S, d(
+            description='speed (°/s) of the joint with the largest move of each row',
+            floating_point_range=_float_range(1.0, MAX_SPEED_DEG_S)))
+        self.declare_parameter('cycles', 0, d(
+            description='gait cycles to run (0 = forever)',
+            integer_range=[IntegerRange(from_value=0, to_value=1_000_000, step=1)]))
+        self.declare_parameter('exit_when_done', False, d(
+            description='after the last cycle log "gait done: <C> cycles, <R> rows" and exit 0'))
+        self.declare_parameter('stepping', Stepping.TIMED.value, d(
+            description='closed_loop: next row when every joint_states joint is within'
+                        ' tolerance_deg of its target; timed: next row when the move time'
+                        ' (max|Δθ| / max speed) has passed'))
+        self.declare_parameter('tolerance_deg', 2.0, d(
+            description='closed loop: a joint has arrived within this many degrees',
+            floating_point_range=_float_range(0.1, 10.0)))
+        self.declare_parameter('timeout_factor', 3.0, d(
+            description='closed loop: fault when a move takes longer than move time × factor',
+            floating_point_range=_float_range(1.0, 100.0)))
+        self.declare_parameter('min_timeout_s', 1.0, d(
+            description='closed loop: shortest move timeout (s), covers feedback latency',
+            floating_point_range=_float_range(0.1, 60.0)))
+        self.declare_parameter('feedback_max_age_s', 1.0, d(
+            description='joint_states older than this (s) do not count as the current pose',
+            floating_point_range=_float_range(0.01, 60.0)))
+        self.declare_parameter('autostart', True, d(
+            description='start the gait at once (false: wait for gait/start or gait/step)',
+            read_only=True))
+        self.declare_parameter('wait_for_subscriber', True, d(
+            description='do not publish the first row until joint_targets has a subscriber',
+            read_only=True))
+        self.declare_parameter('rate_hz', 100.0, d(
+            description='stepping timer rate (Hz)', read_only=True,
+            floating_point_range=_float_range(1.0, 1000.0)))
+        self.declare_parameter('diagnostics_period_s', 1.0, d(
+            description='period (s) of /diagnostics reports', read_only=True,
+            floating_point_range=_float_range(0.05, 60.0)))
+        self.declare_parameter('joint_limit_deg', JOINT_LIMIT_DEG, d(
+            description='no target beyond ±this angle (deg); eq. 12 gives 45',
+            read_only=True, floating_point_range=_float_range(1.0, JOINT_LIMIT_DEG)))
+
+        p = self.get_parameter
+        self._limit_deg = float(p('joint_limit_deg').value)
+        gait = load_gait(str(p('gait').value), self._limit_deg)
+        config = PlannerConfig(
+            max_speed_deg_s=float(p('max_speed_deg_s').value), cycles=int(p('cycles').value),
+            stepping=Stepping(str(p('stepping').value)),
+            tolerance_deg=float(p('tolerance_deg').value),
+            timeout_factor=float(p('timeout_factor').value),
+            min_timeout_s=float(p('min_timeout_s').value),
+            feedback_max_age_s=float(p('feedback_max_age_s').value),
+            limit_deg=self._limit_deg)
+        self._planner = GaitPlanner(gait, config, autostart=bool(p('autostart').value))
+        self._names = contract.joint_names(gait.joint_count)
+        self._exit_when_done = bool(p('exit_when_done').value)
+        self._wait_for_subscriber = bool(p('wait_for_subscriber').value)
+        self._started = False
+        self._finished = False
+        self._bad_states = 0
+        self._last_error = ''
+        self._last_phase: Phase | None = None
+
+        self._pub = self.create_publisher(JointState, contract.JOINT_TARGETS,
+                                          qos.for_topic(contract.JOINT_TARGETS))
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
+                                 qos.for_topic(contract.JOINT_STATES))
+        self.create_service(Trigger, contract.GAIT_START, self._on_start)
+        self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
+        self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(1.0 / float(p('rate_hz').value), self._on_tick)
+        self.create_timer(float(p('diagnostics_period_s').value), self._publish_diagnostics)
+        self.get_logger().info(
+            f'gait {gait.name!r}: {gait.rows_per_cycle} rows per cycle, {gait.joint_count}'
+            f' joints, {config.stepping.value} stepping at {config.max_speed_deg_s:g} °/s'
+            f' (ideal cycle {gait.cycle_time_s(config.max_speed_deg_s):.3f} s), cycles'
+            f' {config.cycles or "forever"}')
+
+    # -- time and publishing ------------------------------------------------------------
+
+    @staticmethod
+    def _now_s() -> float:
+        return time.monotonic()
+
+    def _publish_targets(self, targets: Sequence[Target]) -> None:
+        for target in targets:
+            command = contract.validate_joint_vector(
+                self._names, contract.deg_to_rad(target.positions_deg),
+                contract.deg_to_rad(target.speeds_deg_s), self._names,
+                require_velocities=True, limit_rad=contract.deg_to_rad([self._limit_deg])[0])
+            msg = messages.joint_state(self.get_clock().now().to_msg(), command.names,
+                                       command.positions, command.velocities)
+            self._pub.publish(msg)
+            kind = 'hold' if target.hold else f'cycle {target.cycle} row {target.row}'
+            self.get_logger().debug(
+                f'{kind}: {target.positions_deg} deg at {tuple(round(v, 2) for v in target.speeds_deg_s)} °/s')
+
+    def _on_tick(self) -> None:
+        if self._finished:
+            return
+        now = self._now_s()
+        if not self._started:
+            if self._wait_for_subscriber and self._pub.get_subscription_count() == 0:
+                return
+            self._started = True
+        try:
+            self._publish_targets(self._planner.tick(now))
+        except (SnakeGaitError, ContractError) as err:
+            self._report_error(f'cannot step: {err}')
+            return
+        phase = self._planner.phase
+        if phase is not self._last_phase:
+            self._last_phase = phase
+            self._publish_diagnostics()
+        if phase is Phase.DONE and self._exit_when_done:
+            self._finish()
+
+    def _finish(self) -> None:
+        """Log the summary and end the process cleanly (spin returns once the context is down)."""
+        self._finished = True
+        self.get_logger().info(
+            f'gait done: {self._planner.cycles_done} cycles, {self._planner.rows_published} rows')
+        self._publish_diagnostics()
+        self.context.try_shutdown()
+
+    def _report_error(self, text: str) -> None:
+        self._last_error = text
+        self.get_logger().error(text, throttle_duration_sec=1.0)
+        self._publish_diagnostics()
+
+    # -- feedback -----------------------------------------------------------------------
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        now = self._now_s()
+        try:
+            state = messages.read_joint_state(msg, self._names)
+            self._planner.measure(now, contract.rad_to_deg(state.positions))
+        except (ContractError, SnakeGaitError) as err:
+            self._bad_states += 1
+            self._last_error = f'joint_states rejected: {err}'
+            self.get_logger().warning(self._last_error, throttle_duration_sec=1.0)
+            return
+        if self._started and not self._finished:
+            self._on_tick()
+
+    # -- services -----------------------------------------------------------------------
+
+    def _reply(self, response: Trigger.Response, ok: bool, message: str) -> Trigger.Response:
+        response.success = ok
+        response.message = message
+        self.get_logger().info(message)
+        self._publish_diagnostics()
+        return response
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        ok, message = self._planner.start(self._now_s())
+        self._started = True
+        self._finished = False
+        return self._reply(response, ok, f'gait/start: {message}')
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        ok, message, hold = self._planner.stop(self._now_s())
+        if hold is not None:
+            self._publish_targets([hold])
+        return self._reply(response, ok, f'gait/stop: {message}')
+
+    def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        ok, message = self._planner.step(self._now_s())
+        self._started = True
+        self._finished = False
+        return self._reply(response, ok, f'gait/step: {message}')
+
+    # -- parameters ---------------------------------------------------------------------
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes: dict[str, object] = {}
+        gait = None
+        for param in params:
+            name = param.name
+            if name in _CONFIG_PARAMS:
+                want = (ParameterType.PARAMETER_INTEGER if name == 'cycles'
+                        else ParameterType.PARAMETER_DOUBLE)
+                if param.type_ != want:
+                    return SetParametersResult(
+                        successful=False, reason=f'{name} must be a {"integer" if name == "cycles" else "double"}')
+                changes[name] = param.value
+            elif name == 'stepping':
+                try:
+                    changes['stepping'] = Stepping(str(param.value))
+                except ValueError:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f'stepping {param.value!r}; expected one of'
+                               f' {[s.value for s in Stepping]}')
+            elif name == 'gait':
+                try:
+                    gait = load_gait(str(param.value), self._limit_deg)
+                except SnakeGaitError as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+            elif name == 'exit_when_done':
+                self._exit_when_done = bool(param.value)
+        now = self._now_s()
+        try:
+            if gait is not None and gait.joint_count != self._planner.gait.joint_count:
+                raise SnakeGaitError(
+                    f'gait {gait.name!r} has {gait.joint_count} joints; the running gait has'
+                    f' {self._planner.gait.joint_count}')
+            if changes:
+                self._planner.configure(now, **changes)
+            if gait is not None:
+                applied = self._planner.request_gait(gait)
+                self.get_logger().info(
+                    f'gait {gait.name!r} ' + ('selected' if applied else
+                                              'will start at the next cycle boundary'))
+        except SnakeGaitError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    # -- diagnostics --------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now = self._now_s()
+        s = self._planner.status(now)
+        level, message = _LEVELS[s.level], s.message
+        if not self._started and s.phase is Phase.RUNNING:
+            level, message = diagnostics.WARN, 'waiting for a joint_targets subscriber'
+        values = {
+            'state': s.phase.value, 'gait': s.gait, 'cycle': s.cycle, 'row': s.row,
+            'cycles_done': s.cycles_done, 'cycles': self._planner.config.cycles,
+            'rows_published': s.rows_published, 'stepping': s.stepping.value,
+            'max_speed_deg_s': s.max_speed_deg_s,
+            'last_move_time_s': '' if s.last_move_time_s is None else s.last_move_time_s,
+            'last_spread_ms': '' if s.last_spread_ms is None else s.last_spread_ms,
+            'pending_gait': s.pending_gait or '', 'fault': s.fault or '',
+            'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
+        }
+        status = diagnostics.status(f'{self.get_name()}: gait planner', level, message,
+                                    hardware_id='snake_gait', values=values)
+        self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of the gait_planner executable (exit 2 on a bad start-up parameter)."""
+    try:
+        spin.run(GaitPlannerNode, args)
+    except SnakeGaitError as err:
+        print(f'gait_planner: {err}', file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == '__main__':
+    main()

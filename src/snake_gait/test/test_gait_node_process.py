@@ -1,0 +1,57 @@
+"""gait_planner as a real process in an isolated graph: rows in Table 1 order, clean exit 0."""
+
+import math
+from pathlib import Path
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract, qos
+from snake_msgs_py.testing import NodeProcess, wait_until
+
+from snake_gait.tables import KHAN_TABLE_1_DEG, speed_table_deg_s
+
+from importlib import util as _util
+
+_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
+gait_graph = _util.module_from_spec(_spec)
+_spec.loader.exec_module(gait_graph)
+
+
+@pytest.fixture
+def graph():
+    g = gait_graph.Graph()
+    yield g
+    g.close()
+
+
+def test_one_timed_cycle_arrives_in_table_1_order_and_exits_0(graph):
+    got = []
+
+    def on_target(msg):
+        with graph.lock:
+            got.append(msg)
+
+    graph.node.create_subscription(JointState, contract.JOINT_TARGETS, on_target,
+                                   qos.for_topic(contract.JOINT_TARGETS))
+    argv = [gait_graph.executable('gait_planner'), '--ros-args',
+            '-p', 'cycles:=1', '-p', 'exit_when_done:=true', '-p', 'stepping:=timed']
+    proc = NodeProcess(argv, graph.env)
+    try:
+        wait_until(lambda: not proc.alive(), 60.0, 'gait_planner to finish one cycle and exit')
+    finally:
+        code = proc.stop()
+    err = proc.stderr() + proc.stdout()
+    assert code == 0, err
+    assert 'Traceback' not in err
+    assert 'gait done: 1 cycles, 7 rows' in err
+    with graph.lock:
+        msgs = list(got)
+    assert len(msgs) == 7, [list(m.position) for m in msgs]
+    for msg, row in zip(msgs, KHAN_TABLE_1_DEG):
+        assert list(msg.name) == list(contract.joint_names(4))
+        assert [math.degrees(p) for p in msg.position] == pytest.approx(row)
+        assert all(v >= 0.0 for v in msg.velocity)
+    # Rows 2..7 carry the Table 5 speeds (rad/s).
+    for msg, speeds in zip(msgs[1:], speed_table_deg_s(KHAN_TABLE_1_DEG)):
+        assert [math.degrees(v) for v in msg.velocity] == pytest.approx(speeds)

@@ -1,0 +1,273 @@
+"""The planner state machine without ROS: row order, timing, closed loop, control, switching."""
+
+import pytest
+
+from snake_gait.errors import PlannerError
+from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping
+from snake_gait.tables import KHAN_TABLE_1_DEG, khan_gait, make_gait, move_time_s
+
+
+def timed(**kw):
+    return PlannerConfig(stepping=Stepping.TIMED, **kw)
+
+
+def run_timed(planner, until_s=60.0, dt=0.01):
+    """Tick a timed planner until it stops running; [(time, target)]."""
+    out, t = [], 0.0
+    while planner.phase is Phase.RUNNING and t < until_s:
+        out += [(t, x) for x in planner.tick(t)]
+        t += dt
+    return out
+
+
+def test_timed_one_cycle_publishes_table_1_in_order_then_done():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    out = run_timed(planner)
+    assert [x.positions_deg for _, x in out] == [tuple(r) for r in KHAN_TABLE_1_DEG]
+    assert [(x.cycle, x.row) for _, x in out] == [(1, r) for r in range(1, 8)]
+    assert planner.phase is Phase.DONE
+    assert planner.cycles_done == 1 and planner.rows_published == 7
+
+
+def test_timed_rows_are_spaced_by_their_move_time():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    out = run_timed(planner, dt=0.001)
+    for (t0, a), (t1, b) in zip(out[1:], out[2:]):
+        assert t1 - t0 == pytest.approx(a.move_time_s, abs=0.0015)
+        assert b.move_time_s == pytest.approx(
+            move_time_s([q - p for p, q in zip(a.positions_deg, b.positions_deg)], 95.0))
+
+
+def test_first_row_without_pose_goes_at_max_speed_and_waits_the_worst_case():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    (first,) = planner.tick(0.0)
+    assert first.speeds_deg_s == (95.0,) * 4 and first.move_time_s is None
+    assert planner.tick(90.0 / 95.0 - 0.01) == []
+    (second,) = planner.tick(90.0 / 95.0 + 0.001)
+    assert second.row == 2
+
+
+def test_first_row_from_measured_pose_is_synchronised():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    planner.measure(0.0, (0.0, 0.0, 0.0, 0.0))
+    (first,) = planner.tick(0.0)
+    assert first.from_measured and first.move_time_s == pytest.approx(45.0 / 95.0)
+    assert first.speeds_deg_s == pytest.approx((95.0,) * 4)
+
+
+def test_two_cycles_count_rows_and_cycles():
+    planner = GaitPlanner(khan_gait(), timed(cycles=2))
+    out = run_timed(planner)
+    assert len(out) == 13 and planner.cycles_done == 2
+    assert [x.row for _, x in out[7:]] == [2, 3, 4, 5, 6, 7]
+
+
+def test_forever_keeps_going():
+    planner = GaitPlanner(khan_gait(), timed(cycles=0))
+    out = run_timed(planner, until_s=20.0)
+    assert planner.phase is Phase.RUNNING and len(out) > 13
+
+
+def follow(planner, t, pose=None):
+    """Feed the last target back as measured (a perfect servo), then tick."""
+    planner.measure(t, pose)
+    return planner.tick(t)
+
+
+def test_closed_loop_steps_on_feedback_not_on_time():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    (first,) = planner.tick(0.0)
+    assert planner.status(0.0).level is Level.WARN
+    assert planner.status(0.0).message == 'no joint_states yet'
+    assert planner.tick(100.0) == []            # no feedback: wait, never fault
+    assert planner.phase is Phase.RUNNING
+    rows = [first]
+    t = 100.0
+    pose = first.positions_deg
+    while planner.phase is Phase.RUNNING:
+        t += 0.05
+        got = follow(planner, t, pose)
+        for x in got:
+            rows.append(x)
+            pose = x.positions_deg
+        assert len(rows) < 50
+    assert [x.row for x in rows if not x.from_measured or x.row != 1][-6:] == [2, 3, 4, 5, 6, 7]
+    assert planner.phase is Phase.DONE
+
+
+def test_closed_loop_first_feedback_resends_row_1_synchronised():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    (first,) = planner.tick(0.0)
+    planner.measure(0.5, (0.0, 0.0, 0.0, 0.0))
+    (again,) = planner.tick(0.5)
+    assert again.row == 1 and again.from_measured
+    assert again.move_time_s == pytest.approx(45.0 / 95.0)
+    assert planner.rows_published == 1
+
+
+def test_closed_loop_within_tolerance_moves_on():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1, tolerance_deg=2.0))
+    planner.measure(0.0, (0.0, 0.0, 0.0, 0.0))
+    (first,) = planner.tick(0.0)
+    assert first.row == 1
+    planner.measure(0.1, tuple(v + 2.5 for v in KHAN_TABLE_1_DEG[0]))
+    assert planner.tick(0.1) == []
+    planner.measure(0.2, tuple(v + 1.9 for v in KHAN_TABLE_1_DEG[0]))
+    (row2,) = planner.tick(0.2)
+    assert row2.row == 2
+    planner.measure(0.3, tuple(v - 2.1 for v in KHAN_TABLE_1_DEG[1]))
+    assert planner.tick(0.3) == []
+    planner.measure(0.4, tuple(v - 1.9 for v in KHAN_TABLE_1_DEG[1]))
+    (row3,) = planner.tick(0.4)
+    assert row3.row == 3
+
+
+def test_closed_loop_speeds_come_from_measured_pose():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    measured = (-44.0, 44.0, -44.0, 44.0)
+    (row2,) = follow(planner, 0.1, measured)
+    delta = [g - m for g, m in zip(KHAN_TABLE_1_DEG[1], measured)]
+    assert row2.move_time_s == pytest.approx(move_time_s(delta, 95.0))
+    assert row2.speeds_deg_s[0] == pytest.approx(95.0)
+    assert row2.speeds_deg_s[1] == pytest.approx(95.0 * 25.0 / 41.0)
+
+
+def test_closed_loop_timeout_faults_and_holds():
+    cfg = PlannerConfig(cycles=1, timeout_factor=2.0, min_timeout_s=0.1)
+    planner = GaitPlanner(khan_gait(), cfg)
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    follow(planner, 0.01, KHAN_TABLE_1_DEG[0])   # row 2 out at 0.01, 0.442 s move
+    assert planner.tick(0.01 + 2 * 0.4421 - 0.01) == []
+    assert planner.phase is Phase.RUNNING
+    planner.measure(0.9, KHAN_TABLE_1_DEG[0])
+    assert planner.tick(0.01 + 2 * 0.4422 + 0.01) == []
+    assert planner.phase is Phase.FAULTED
+    status = planner.status(1.0)
+    assert status.level is Level.ERROR and 'row 2' in status.message
+    assert planner.tick(5.0) == []   # held
+    ok, _ = planner.start(5.0)       # retry: the same row again
+    assert ok
+    (again,) = planner.tick(5.0)
+    assert again.row == 2
+
+
+def test_timed_mode_never_faults_without_feedback():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    run_timed(planner)
+    assert planner.phase is Phase.DONE
+
+
+def test_stop_holds_at_measured_pose_and_start_resumes_the_row():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    follow(planner, 0.1, KHAN_TABLE_1_DEG[0])           # row 2 under way
+    mid = (-20.0, 30.0, -37.0, 41.0)
+    planner.measure(0.2, mid)
+    ok, _, hold = planner.stop(0.2)
+    assert ok and hold is not None and hold.hold and hold.positions_deg == mid
+    assert planner.phase is Phase.HELD
+    assert planner.tick(10.0) == []
+    planner.measure(10.0, mid)
+    ok, _ = planner.start(10.0)
+    (resumed,) = planner.tick(10.0)
+    assert resumed.row == 2 and resumed.from_measured
+    assert resumed.move_time_s == pytest.approx(17.0 / 95.0)
+    assert planner.rows_published == 2
+
+
+def test_step_does_one_row_then_holds():
+    planner = GaitPlanner(khan_gait(), timed(cycles=0), autostart=False)
+    assert planner.phase is Phase.HELD and planner.tick(0.0) == []
+    ok, _ = planner.step(0.0)
+    assert ok
+    (row1,) = planner.tick(0.0)
+    assert row1.row == 1
+    assert planner.tick(5.0) == [] and planner.phase is Phase.HELD
+    planner.step(5.0)
+    (row2,) = planner.tick(5.0)
+    assert row2.row == 2
+    assert planner.tick(10.0) == [] and planner.phase is Phase.HELD
+    ok, message = planner.start(10.0)
+    assert ok
+    assert planner.tick(10.0)[0].row == 3
+    ok, message = planner.step(10.0)
+    assert not ok and 'running' in message
+
+
+def test_gait_switch_waits_for_the_cycle_boundary():
+    other = make_gait('square', [(10, 10, 10, 10), (-10, -10, -10, -10)])
+    planner = GaitPlanner(khan_gait(), timed(cycles=3))
+    out = []
+    t = 0.0
+    switched = False
+    while planner.phase is Phase.RUNNING and t < 60:
+        for x in planner.tick(t):
+            out.append(x)
+            if x.row == 3 and not switched:
+                assert planner.request_gait(other) is False
+                switched = True
+        t += 0.01
+    gaits = [(x.gait, x.cycle, x.row) for x in out]
+    assert gaits[:7] == [('khan', 1, r) for r in range(1, 8)]
+    assert gaits[7:] == [('square', 2, 1), ('square', 2, 2), ('square', 2, 3),
+                         ('square', 3, 2), ('square', 3, 3)]
+
+
+def test_gait_switch_needs_same_joint_count():
+    planner = GaitPlanner(khan_gait(), timed())
+    with pytest.raises(PlannerError, match='joints'):
+        planner.request_gait(make_gait('two', [(1, 1), (2, 2)]))
+
+
+def test_six_and_eight_joint_tables_run():
+    for n in (6, 8):
+        rows = [tuple((-1) ** (i + k) * 30.0 for i in range(n)) for k in range(3)]
+        rows[2] = tuple(0.0 for _ in range(n))
+        planner = GaitPlanner(make_gait(f'n{n}', rows), timed(cycles=1))
+        out = run_timed(planner)
+        assert [len(x.positions_deg) for _, x in out] == [n] * 4
+        assert planner.phase is Phase.DONE
+
+
+@pytest.mark.parametrize('change', [
+    {'max_speed_deg_s': 0.5}, {'max_speed_deg_s': 96.0}, {'cycles': -1},
+    {'tolerance_deg': 0.0}, {'timeout_factor': 0.5},
+])
+def test_bad_settings_are_rejected(change):
+    planner = GaitPlanner(khan_gait(), timed())
+    with pytest.raises(PlannerError):
+        planner.configure(0.0, **change)
+    assert planner.config == timed()
+
+
+def test_speed_change_applies_from_the_next_move():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    planner.tick(0.0)
+    planner.configure(0.1, max_speed_deg_s=47.5)
+    (row2,) = planner.tick(1.0)
+    assert row2.move_time_s == pytest.approx(42.0 / 47.5)
+    assert max(row2.speeds_deg_s) == pytest.approx(47.5)
+
+
+def test_arrival_spread_from_feedback():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    (row2,) = follow(planner, 0.0, KHAN_TABLE_1_DEG[0])
+    target, speeds = row2.positions_deg, row2.speeds_deg_s
+    start = KHAN_TABLE_1_DEG[0]
+    t_arrive = row2.move_time_s
+    tau = 0.010
+    # Joints 1-3 are tau before their target at their commanded speed; joint 4 lags.
+    pose = [g - (1 if g > s0 else -1) * v * tau for g, s0, v in zip(target, start, speeds)]
+    pose[3] = (start[3] + target[3]) / 2
+    planner.measure(t_arrive - tau, tuple(pose))
+    assert planner.status(1.0).last_spread_ms is None
+    pose[3] = target[3] + speeds[3] * tau
+    planner.measure(t_arrive + 0.020 - tau, tuple(pose))
+    spread = planner.status(1.0).last_spread_ms
+    assert spread == pytest.approx(20.0, abs=0.01)

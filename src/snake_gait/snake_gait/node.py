@@ -13,7 +13,7 @@ from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -55,7 +55,7 @@ class GaitPlannerNode(Node):
             integer_range=[IntegerRange(from_value=0, to_value=1_000_000, step=1)]))
         self.declare_parameter('exit_when_done', False, d(
             description='after the last cycle log "gait done: <C> cycles, <R> rows" and exit 0'))
-        self.declare_parameter('stepping', Stepping.TIMED.value, d(
+        self.declare_parameter('stepping', Stepping.CLOSED_LOOP.value, d(
             description='closed_loop: next row when every joint_states joint is within'
                         ' tolerance_deg of its target; timed: next row when the move time'
                         ' (max|Δθ| / max speed) has passed'))
@@ -228,11 +228,7 @@ class GaitPlannerNode(Node):
         for param in params:
             name = param.name
             if name in _CONFIG_PARAMS:
-                want = (ParameterType.PARAMETER_INTEGER if name == 'cycles'
-                        else ParameterType.PARAMETER_DOUBLE)
-                if param.type_ != want:
-                    return SetParametersResult(
-                        successful=False, reason=f'{name} must be a {"integer" if name == "cycles" else "double"}')
+                # Types and ranges are enforced by rclpy from the descriptors.
                 changes[name] = param.value
             elif name == 'stepping':
                 try:

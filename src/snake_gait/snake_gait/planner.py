@@ -299,6 +299,8 @@ class GaitPlanner:
     def step(self, now_s: float) -> tuple[bool, str]:
         """Do one row (finish the interrupted one, else the next), then hold."""
         if self._phase is Phase.RUNNING:
+            if self._hold_after_seq is not None:
+                return False, 'a step is still under way'
             return False, 'running; call gait/stop first'
         if self._phase is Phase.DONE:
             self._cycles_done = 0

@@ -1,0 +1,156 @@
+"""gait_planner in closed loop against a fake servo echo: steps on feedback, faults and holds, services."""
+
+import math
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+from snake_msgs_py import contract, qos
+from snake_msgs_py.testing import NodeProcess, wait_until
+
+from snake_gait.tables import KHAN_TABLE_1_DEG
+
+from importlib import util as _util
+
+_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
+gait_graph = _util.module_from_spec(_spec)
+_spec.loader.exec_module(gait_graph)
+
+ERROR = int.from_bytes(DiagnosticStatus.ERROR, 'little')
+WARN = int.from_bytes(DiagnosticStatus.WARN, 'little')
+
+
+@pytest.fixture
+def graph():
+    g = gait_graph.Graph()
+    yield g
+    g.close()
+
+
+def planner(graph, *params):
+    argv = [gait_graph.executable('gait_planner'), '--ros-args']
+    for p in params:
+        argv += ['-p', p]
+    return NodeProcess(argv, graph.env)
+
+
+def rows_deg(msgs):
+    return [tuple(round(math.degrees(p), 6) for p in m.position) for m in msgs]
+
+
+def test_closed_loop_cycle_follows_the_servo_and_exits_0(graph):
+    servo = gait_graph.FakeServo(graph, (0.0, 0.0, 0.0, 0.0))
+    proc = planner(graph, 'cycles:=1', 'exit_when_done:=true')   # closed_loop is the default
+    try:
+        wait_until(lambda: not proc.alive(), 90.0, 'gait_planner to finish in closed loop')
+    finally:
+        code = proc.stop()
+    log = proc.stderr() + proc.stdout()
+    assert code == 0, log
+    assert 'Traceback' not in log and 'closed_loop stepping' in log
+    assert 'gait done: 1 cycles, 7 rows' in log
+    got = rows_deg(servo.targets)
+    # Row 1 may be sent twice (again once feedback exists); the gait rows follow in order.
+    gait_rows = [r for i, r in enumerate(got) if i == 0 or r != got[i - 1]]
+    assert gait_rows == [tuple(float(v) for v in r) for r in KHAN_TABLE_1_DEG]
+    # The first move is synchronised from the measured pose (all zeros): 45° at 95 °/s each.
+    assert [math.degrees(v) for v in servo.targets[0].velocity] == pytest.approx([95.0] * 4)
+
+
+def test_without_joint_states_it_waits_with_a_warning_not_a_fault(graph):
+    targets = gait_graph.Collector(graph, *_targets())
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    proc = planner(graph, 'min_timeout_s:=0.2', 'timeout_factor:=1.0',
+                   'diagnostics_period_s:=0.2')
+    try:
+        def warned_many():
+            states = [gait_graph.gait_status(m) for m in diags.items()]
+            waits = [s for s in states if s and s['_message'] == 'no joint_states yet']
+            return len(waits) >= 10 and waits
+        waits = wait_until(warned_many, 60.0, 'ten "no joint_states yet" reports')
+        assert all(s['_level'] == WARN and s['state'] == 'running' for s in waits)
+        states = [gait_graph.gait_status(m) for m in diags.items()]
+        assert not any(s and s['state'] == 'faulted' for s in states)
+        assert rows_deg(targets.items()) == [tuple(float(v) for v in KHAN_TABLE_1_DEG[0])]
+    finally:
+        assert proc.stop() == 0, proc.stderr()
+
+
+def _targets():
+    from sensor_msgs.msg import JointState
+    return JointState, contract.JOINT_TARGETS, qos.for_topic(contract.JOINT_TARGETS)
+
+
+def test_stuck_servo_faults_on_diagnostics_holds_then_start_resumes(graph):
+    servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    proc = planner(graph, 'timeout_factor:=2.0', 'min_timeout_s:=0.5')
+    try:
+        def sent(n):
+            return lambda: len(rows_deg(servo.targets)) >= n
+        wait_until(sent(3), 60.0, 'rows 1-3 sent')
+        with graph.lock:
+            servo.frozen = True
+            frozen_at = len(servo.targets)
+
+        def faulted():
+            for m in reversed(diags.items()):
+                s = gait_graph.gait_status(m)
+                if s:
+                    return s if s['state'] == 'faulted' else None
+            return None
+        status = wait_until(faulted, 60.0, 'a fault on /diagnostics')
+        assert status['_level'] == ERROR and 'not reached' in status['fault']
+        assert proc.alive()
+        # Held: nothing more is sent while faulted.
+        assert len(servo.targets) == frozen_at
+        with graph.lock:
+            servo.frozen = False
+        reply = gait_graph.call_trigger(graph, contract.GAIT_START)
+        assert reply.success, reply.message
+        wait_until(sent(frozen_at + 2), 60.0, 'the gait to go on after gait/start')
+        reply = gait_graph.call_trigger(graph, contract.GAIT_STOP)
+        assert reply.success
+        reply = gait_graph.call_trigger(graph, contract.GAIT_START)
+        assert reply.success
+    finally:
+        assert proc.stop() == 0, proc.stderr()
+
+
+def test_step_service_and_parameter_validation(graph):
+    servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    proc = planner(graph, 'autostart:=false')
+    try:
+        reply = gait_graph.call_trigger(graph, contract.GAIT_STEP)
+        assert reply.success, reply.message
+        wait_until(lambda: len(servo.targets) >= 1, 30.0, 'row 1 after gait/step')
+
+        def held(row):
+            def check():
+                last = [gait_graph.gait_status(m) for m in diags.items()]
+                last = [s for s in last if s]
+                return last and last[-1]['state'] == 'held' and last[-1]['row'] == str(row)
+            return check
+        wait_until(held(1), 30.0, 'held at row 1 after one step')
+        reply = gait_graph.call_trigger(graph, contract.GAIT_STEP)
+        assert reply.success
+        wait_until(lambda: rows_deg(servo.targets)[-1] == tuple(map(float, KHAN_TABLE_1_DEG[1])),
+                   30.0, 'row 2 after the second gait/step')
+        wait_until(held(2), 30.0, 'held at row 2 after the second step')
+        results = gait_graph.set_parameters(graph, 'gait_planner', max_speed_deg_s=120.0)
+        assert not results[0].successful
+        results = gait_graph.set_parameters(graph, 'gait_planner', stepping='blind')
+        assert not results[0].successful and 'stepping' in results[0].reason
+        results = gait_graph.set_parameters(graph, 'gait_planner', gait='no_such_gait')
+        assert not results[0].successful and 'no_such_gait' in results[0].reason
+        results = gait_graph.set_parameters(graph, 'gait_planner', max_speed_deg_s=47.5)
+        assert results[0].successful
+        reply = gait_graph.call_trigger(graph, contract.GAIT_STEP)
+        assert reply.success
+        wait_until(lambda: len({r for r in rows_deg(servo.targets)}) >= 3, 30.0, 'row 3')
+        last = servo.targets[-1]
+        assert max(math.degrees(v) for v in last.velocity) == pytest.approx(47.5)
+    finally:
+        assert proc.stop() == 0, proc.stderr()

@@ -24,6 +24,7 @@ from snake_msgs_py.errors import ContractError
 from snake_gait.errors import SnakeGaitError
 from snake_gait.gaits import DEFAULT_GAIT, builtin_names, load_gait
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, Target
+from snake_gait.serpenoid import SerpenoidParams
 from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S
 
 _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: diagnostics.ERROR}
@@ -31,6 +32,12 @@ _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: 
 # Parameters that map one-to-one onto PlannerConfig fields.
 _CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
                   'min_timeout_s', 'feedback_max_age_s')
+# Parameters of the serpenoid gait: parameter name -> SerpenoidParams field.
+_SERPENOID_PARAMS = {
+    'serpenoid_amplitude_deg': 'amplitude_deg', 'serpenoid_phase_lag_deg': 'phase_lag_deg',
+    'serpenoid_frequency_hz': 'frequency_hz', 'serpenoid_offset_deg': 'offset_deg',
+    'serpenoid_rows': 'rows_per_cycle', 'serpenoid_joints': 'joints',
+}
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -87,9 +94,31 @@ class GaitPlannerNode(Node):
             description='no target beyond ±this angle (deg); eq. 12 gives 45',
             read_only=True, floating_point_range=_float_range(1.0, JOINT_LIMIT_DEG)))
 
+        sp = SerpenoidParams()
+        self.declare_parameter('serpenoid_amplitude_deg', sp.amplitude_deg, d(
+            description='serpenoid α (deg); α + |γ| must stay within the joint limit',
+            floating_point_range=_float_range(0.1, JOINT_LIMIT_DEG)))
+        self.declare_parameter('serpenoid_phase_lag_deg', sp.phase_lag_deg, d(
+            description='serpenoid β (deg), phase lag between neighbouring joints',
+            floating_point_range=_float_range(-360.0, 360.0)))
+        self.declare_parameter('serpenoid_frequency_hz', sp.frequency_hz, d(
+            description='serpenoid f = ω/2π (Hz); 0 = as fast as max_speed_deg_s allows',
+            floating_point_range=_float_range(0.0, 10.0)))
+        self.declare_parameter('serpenoid_offset_deg', sp.offset_deg, d(
+            description='serpenoid γ (deg), turning offset',
+            floating_point_range=_float_range(-JOINT_LIMIT_DEG, JOINT_LIMIT_DEG)))
+        self.declare_parameter('serpenoid_rows', sp.rows_per_cycle, d(
+            description='serpenoid rows (samples) per period',
+            integer_range=[IntegerRange(from_value=3, to_value=360, step=1)]))
+        self.declare_parameter('serpenoid_joints', sp.joints, d(
+            description='serpenoid joint count (must match the running gait to switch)',
+            integer_range=[IntegerRange(from_value=1, to_value=64, step=1)]))
+
         p = self.get_parameter
         self._limit_deg = float(p('joint_limit_deg').value)
-        gait = load_gait(str(p('gait').value), self._limit_deg)
+        self._gait_spec = str(p('gait').value)
+        self._serpenoid = self._serpenoid_params({})
+        gait = load_gait(self._gait_spec, self._limit_deg, self._serpenoid)
         config = PlannerConfig(
             max_speed_deg_s=float(p('max_speed_deg_s').value), cycles=int(p('cycles').value),
             stepping=Stepping(str(p('stepping').value)),
@@ -224,7 +253,8 @@ class GaitPlannerNode(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes: dict[str, object] = {}
-        gait = None
+        serpenoid_changes: dict[str, object] = {}
+        gait_spec: str | None = None
         for param in params:
             name = param.name
             if name in _CONFIG_PARAMS:
@@ -239,12 +269,21 @@ class GaitPlannerNode(Node):
                         reason=f'stepping {param.value!r}; expected one of'
                                f' {[s.value for s in Stepping]}')
             elif name == 'gait':
-                try:
-                    gait = load_gait(str(param.value), self._limit_deg)
-                except SnakeGaitError as err:
-                    return SetParametersResult(successful=False, reason=str(err))
+                gait_spec = str(param.value)
+            elif name in _SERPENOID_PARAMS:
+                serpenoid_changes[_SERPENOID_PARAMS[name]] = param.value
             elif name == 'exit_when_done':
                 self._exit_when_done = bool(param.value)
+        gait = None
+        serpenoid = self._serpenoid
+        if gait_spec is not None or serpenoid_changes:
+            spec = self._gait_spec if gait_spec is None else gait_spec
+            try:
+                serpenoid = self._serpenoid_params(serpenoid_changes)
+                if gait_spec is not None or spec.strip() == 'serpenoid':
+                    gait = load_gait(spec, self._limit_deg, serpenoid)
+            except SnakeGaitError as err:
+                return SetParametersResult(successful=False, reason=str(err))
         now = self._now_s()
         try:
             if gait is not None and gait.joint_count != self._planner.gait.joint_count:
@@ -260,7 +299,17 @@ class GaitPlannerNode(Node):
                                               'will start at the next cycle boundary'))
         except SnakeGaitError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        self._serpenoid = serpenoid
+        if gait_spec is not None:
+            self._gait_spec = gait_spec
         return SetParametersResult(successful=True)
+
+    def _serpenoid_params(self, changes: dict[str, object]) -> SerpenoidParams:
+        """Serpenoid settings from the parameters, with pending changes applied; validated."""
+        values = {field: self.get_parameter(name).value
+                  for name, field in _SERPENOID_PARAMS.items()}
+        values.update(changes)
+        return SerpenoidParams(**values).validated(self._limit_deg)
 
     # -- diagnostics --------------------------------------------------------------------
 

@@ -150,40 +150,50 @@ class GaitTable:
 
 
 def make_gait(name: str, rows_deg: Iterable[Sequence[float]], *, source: str = '',
-              limit_deg: float = JOINT_LIMIT_DEG, min_move_time_s: float = 0.0) -> GaitTable:
+              limit_deg: float = JOINT_LIMIT_DEG, min_move_time_s: float = 0.0,
+              row_labels: Sequence[str] | None = None) -> GaitTable:
     """Validate rows (deg) and build a GaitTable; GaitTableError names the source, row and column.
 
     Rules: at least two rows, one joint count, finite angles within ±limit_deg, no row that
-    repeats the row before it (a move of zero), at least two distinct poses.
+    repeats the row before it (a move of zero), at least two distinct poses. ``row_labels``
+    (e.g. 'row 3 (line 5)') replace 'row <n>' in error messages.
     """
     where = source or name
     rows: list[Row] = []
+
+    def label(r: int) -> str:
+        return row_labels[r - 1] if row_labels and r - 1 < len(row_labels) else f'row {r}'
+
     for r, row in enumerate(rows_deg, start=1):
+        if isinstance(row, (str, bytes)) or not isinstance(row, Iterable):
+            raise GaitTableError(
+                f'{where}: {label(r)} is {row!r}; expected a list of angles in degrees')
         values = []
         for c, value in enumerate(row, start=1):
             try:
                 angle = float(value)
             except (TypeError, ValueError) as err:
                 raise GaitTableError(
-                    f'{where}: row {r}, column {c}: {value!r} is not a number;'
+                    f'{where}: {label(r)}, column {c}: {value!r} is not a number;'
                     ' expected an angle in degrees') from err
-            if not math.isfinite(angle):
+            if isinstance(value, bool) or not math.isfinite(angle):
                 raise GaitTableError(
-                    f'{where}: row {r}, column {c}: {value!r}; expected a finite angle in degrees')
+                    f'{where}: {label(r)}, column {c}: {value!r}; expected a finite angle in'
+                    ' degrees')
             if abs(angle) > limit_deg + 1e-9:
                 raise GaitTableError(
-                    f'{where}: row {r}, column {c}: {angle:g}° is outside the joint limit'
+                    f'{where}: {label(r)}, column {c}: {angle:g}° is outside the joint limit'
                     f' ±{limit_deg:g}°')
             values.append(angle)
         if not values:
-            raise GaitTableError(f'{where}: row {r} is empty; expected one angle per joint')
+            raise GaitTableError(f'{where}: {label(r)} is empty; expected one angle per joint')
         if rows and len(values) != len(rows[0]):
             raise GaitTableError(
-                f'{where}: row {r} has {len(values)} joints, row 1 has {len(rows[0])};'
+                f'{where}: {label(r)} has {len(values)} joints, {label(1)} has {len(rows[0])};'
                 ' expected one joint count')
         if rows and _same_pose(values, rows[-1]):
             raise GaitTableError(
-                f'{where}: row {r} repeats row {r - 1} (a move of zero); expected a change')
+                f'{where}: {label(r)} repeats {label(r - 1)} (a move of zero); expected a change')
         rows.append(tuple(values))
     if len(rows) < 2:
         raise GaitTableError(f'{where}: {len(rows)} row(s); expected at least two rows')

@@ -154,3 +154,33 @@ def test_step_service_and_parameter_validation(graph):
         assert max(math.degrees(v) for v in last.velocity) == pytest.approx(47.5)
     finally:
         assert proc.stop() == 0, proc.stderr()
+
+
+def test_switch_to_serpenoid_at_the_cycle_boundary_without_restart(graph):
+    servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    proc = planner(graph, 'cycles:=3', 'exit_when_done:=true', 'serpenoid_frequency_hz:=0.0',
+                   'serpenoid_rows:=6')
+    try:
+        wait_until(lambda: len(servo.targets) >= 3, 60.0, 'the khan gait under way')
+        results = gait_graph.set_parameters(graph, 'gait_planner', gait='serpenoid')
+        assert results[0].successful, results[0].reason
+        bad = gait_graph.set_parameters(graph, 'gait_planner', serpenoid_offset_deg=20.0)
+        assert not bad[0].successful and 'joint limit' in bad[0].reason
+        wait_until(lambda: not proc.alive(), 90.0, 'three cycles then exit')
+    finally:
+        code = proc.stop()
+    log = proc.stderr()
+    assert code == 0, log
+    got = rows_deg(servo.targets)
+    khan = [tuple(map(float, r)) for r in KHAN_TABLE_1_DEG]
+    # The khan cycle runs to its end (row 7), then the serpenoid starts: no mid-cycle switch.
+    end = max(i for i, r in enumerate(got) if r == khan[-1] and i >= 6)
+    assert got[:end + 1][-6:] == khan[1:]
+    from snake_gait.serpenoid import SerpenoidParams, serpenoid_gait
+    serp = serpenoid_gait(SerpenoidParams(frequency_hz=0.0, rows_per_cycle=6))
+    tail = got[end + 1:]
+    expect = [tuple(round(v, 6) for v in serp.pose_of_row(r)) for r in range(1, 8)]
+    assert len(tail) == 13
+    assert [v for r in tail[:7] for v in r] == pytest.approx([v for r in expect for v in r],
+                                                            abs=1e-6)
+    assert 'gait done: 3 cycles' in log

@@ -55,3 +55,40 @@ def test_one_timed_cycle_arrives_in_table_1_order_and_exits_0(graph):
     # Rows 2..7 carry the Table 5 speeds (rad/s).
     for msg, speeds in zip(msgs[1:], speed_table_deg_s(KHAN_TABLE_1_DEG)):
         assert [math.degrees(v) for v in msg.velocity] == pytest.approx(speeds)
+
+
+def test_six_joint_gait_file_runs_with_six_joint_names(graph, tmp_path):
+    rows = [[(-1) ** (i + k) * 30 for i in range(6)] for k in range(2)] + [[0] * 6]
+    path = tmp_path / 'six.yaml'
+    path.write_text('name: six\nrows:\n' + ''.join(f'  - {r}\n' for r in rows))
+    got = []
+    graph.node.create_subscription(JointState, contract.JOINT_TARGETS,
+                                   lambda m: got.append(m), qos.for_topic(contract.JOINT_TARGETS))
+    argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', f'gait:={path}',
+            '-p', 'cycles:=1', '-p', 'exit_when_done:=true', '-p', 'stepping:=timed']
+    proc = NodeProcess(argv, graph.env)
+    try:
+        wait_until(lambda: not proc.alive(), 60.0, 'the six-joint gait to finish')
+    finally:
+        code = proc.stop()
+    log = proc.stderr()
+    assert code == 0, log
+    assert 'gait done: 1 cycles, 4 rows' in log
+    with graph.lock:
+        msgs = list(got)
+    assert [list(m.name) for m in msgs] == [list(contract.joint_names(6))] * 4
+    assert [[round(math.degrees(p)) for p in m.position] for m in msgs] == rows + [rows[0]]
+
+
+def test_bad_gait_at_start_exits_2_naming_file_row_and_column(graph, tmp_path):
+    path = tmp_path / 'bad.csv'
+    path.write_text('0,0,0,0\n10,20,30,60\n')
+    argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', f'gait:={path}']
+    proc = NodeProcess(argv, graph.env)
+    try:
+        wait_until(lambda: not proc.alive(), 60.0, 'gait_planner to refuse the gait')
+    finally:
+        code = proc.stop()
+    assert code == 2
+    assert f'{path}: row 2 (line 2), column 4: 60°' in proc.stderr()
+    assert 'Traceback' not in proc.stderr()

@@ -1,0 +1,126 @@
+"""The kinematics node as a real process in an isolated graph: joint_states in, body_poses out."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract, diagnostics, messages, qos, testing
+
+NS = '/kin_test'
+L = 0.1
+
+
+def kinematics_argv(*params: str) -> list[str]:
+    exe = shutil.which('kinematics')
+    head = [exe] if exe else [sys.executable, '-m', 'snake_kinematics.node']
+    argv = head + ['--ros-args', '-r', f'__ns:={NS}']
+    for p in params:
+        argv += ['-p', p]
+    return argv
+
+
+@pytest.fixture
+def graph(monkeypatch):
+    env = testing.isolated_env()
+    monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('kinematics_test_peer', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield env, node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def joint_msg(node, positions, names=contract.JOINT_NAMES) -> JointState:
+    return messages.joint_state(node.get_clock().now().to_msg(), names, positions)
+
+
+def test_body_poses_from_joint_states(graph):
+    env, node, executor = graph
+    received: list[PoseArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
+                             qos.for_topic(contract.BODY_POSES))
+    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                qos.for_topic(contract.JOINT_STATES))
+    theta = contract.deg_to_rad([-45, 45, -45, 45])
+    with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
+        def got_poses():
+            pub.publish(joint_msg(node, theta))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return received
+        testing.wait_until(got_poses, 60.0, 'body_poses from the kinematics process')
+    msg = received[-1]
+    assert msg.header.frame_id == contract.ODOM_FRAME
+    assert len(msg.poses) == 5
+    first = msg.poses[0]
+    assert (first.position.x, first.position.y, first.orientation.w) == (0.0, 0.0, 1.0)
+    s = math.sqrt(0.5)
+    p2 = msg.poses[1]
+    assert p2.position.x == pytest.approx(-L - s * L)
+    assert p2.position.y == pytest.approx(s * L)
+    # Link 2 heading −45°: quaternion z = sin(−22.5°).
+    assert p2.orientation.z == pytest.approx(math.sin(math.radians(-22.5)))
+    assert msg.poses[2].position.x == pytest.approx(-2 * L - 2 * s * L)
+
+
+def test_invalid_joint_states_are_reported_and_ignored(graph):
+    env, node, executor = graph
+    received: list[PoseArray] = []
+    reports: list[DiagnosticArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
+                             qos.for_topic(contract.BODY_POSES))
+    node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append,
+                             qos.DIAGNOSTICS)
+    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                qos.for_topic(contract.JOINT_STATES))
+    bad = [
+        joint_msg(node, [0.0, math.nan, 0.0, 0.0]),
+        joint_msg(node, [0.0, 0.0, 0.0], names=contract.JOINT_NAMES[:3]),
+        joint_msg(node, [0.0, 0.0, 0.0, 2.0]),
+    ]
+
+    def rejected_count() -> int:
+        best = 0
+        for arr in reports:
+            for st in arr.status:
+                if st.hardware_id == 'snake_kinematics':
+                    values = {kv.key: kv.value for kv in st.values}
+                    best = max(best, int(values.get('rejected', '0')))
+        return best
+
+    with testing.NodeProcess(kinematics_argv(), env) as proc:
+        def all_rejected():
+            for m in bad:
+                pub.publish(m)
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return rejected_count() >= 3
+        testing.wait_until(all_rejected, 60.0, 'diagnostics counting rejected joint_states')
+        assert not received, 'an invalid joint_states produced body_poses'
+
+        def good_after_bad():
+            pub.publish(joint_msg(node, [0.1, 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.05)
+            return received
+        testing.wait_until(good_after_bad, 30.0, 'body_poses after the rejected messages')
+        assert proc.alive()
+    assert 'ignoring joint_states' in proc.stderr() + proc.stdout()
+    levels = [st.level for arr in reports for st in arr.status if st.hardware_id == 'snake_kinematics']
+    assert diagnostics.WARN in levels

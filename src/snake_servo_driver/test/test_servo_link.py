@@ -90,6 +90,7 @@ def test_core_moves_servos_and_reports_positions(make_board):
     assert core.counters.frames_sent == 4 and core.counters.replies > 4
     assert core.status(time.monotonic())[0] == OK
     written = b''.join(core.take_written())
+    wait_until(lambda: len(board.model.rx) >= len(written), 10, 'the last bytes at the board')
     with board.lock:
         assert bytes(board.model.rx) == written
 

@@ -106,6 +106,7 @@ class Counters:
     targets_coalesced: int = 0
     targets_expired: int = 0
     targets_ignored_disabled: int = 0
+    followups_sent: int = 0
 
 
 class ServoDriverCore:
@@ -137,6 +138,7 @@ class ServoDriverCore:
         self._poll_cycle = itertools.cycle(config.channels)
         self._next_poll_at = float('-inf')
         self._written: list[bytes] = []
+        self._followups: deque[tuple[float, bytes]] = deque()   # (clock time to write, frame)
         self._by_channel = dict(zip(config.channels, config.joint_names))
 
     # ---- targets -------------------------------------------------------------------------
@@ -169,6 +171,7 @@ class ServoDriverCore:
         self.enabled = bool(enabled)
         if not self.enabled:
             self.pending = None
+            self._followups.clear()
 
     def check_limit_change(self, limit_deg: float) -> None:
         """SafetyError if ``limit_deg`` is out of range or would loosen the current limit."""
@@ -277,6 +280,14 @@ class ServoDriverCore:
             else:
                 self._send_move(cmd, now)
                 return
+        if self._followups and now >= self._followups[0][0] - self.byte_s:
+            _, frame = self._followups.popleft()
+            self._write(frame, now)
+            self.counters.frames_sent += 1
+            self.counters.followups_sent += 1
+            return
+        if self._followups and self._followups[0][0] - now < protocol.REQUEST_BYTES * self.byte_s:
+            return   # keep the line clear for a follow-up frame that is almost due
         if self.config.poll_rate_hz > 0 and now >= self._next_poll_at:
             if len(self._outstanding) < len(self.config.channels):
                 ch = next(self._poll_cycle)
@@ -319,6 +330,8 @@ class ServoDriverCore:
         self._register_requests_at(plan, start)
         self.counters.frames_sent += len(plan.frames)
         self.counters.moves_sent += 1
+        # A new move replaces the old one's follow-ups (its frames supersede them).
+        self._followups = deque((start + t, frame) for t, frame in plan.followups)
         self.last_plan = plan
         self.last_target_deg = {n: math.degrees(p) for n, p in zip(cmd.names, cmd.positions)}
         self.last_target_t = now
@@ -397,6 +410,9 @@ class ServoDriverCore:
             for f in p.frames:
                 values[f'plan.{f.name}.speed_value'] = f.speed
                 values[f'plan.{f.name}.offset_ms'] = f.start_s * 1e3
+                if f.final_speed is not None:
+                    values[f'plan.{f.name}.final_speed_value'] = f.final_speed
+                    values[f'plan.{f.name}.switch_ms'] = f.switch_s * 1e3
         return values
 
     def close(self) -> None:

@@ -5,8 +5,12 @@ A target's velocities define one move time for all joints, but speed values are 
 speed, send frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
 chooses, per joint, a speed value and the byte at which its frame starts, filling gaps on
 the wire with position requests (2 bytes, harmless and useful), and may stretch the move
-time by at most ``max_stretch`` over the ideal. Times are seconds from the moment the
-burst's first byte starts on the wire; arrival = frame's last byte + |Δθ| / speed.
+time by at most ``max_stretch`` over the ideal. Where two frames cannot end together
+(two joints both at full speed), the early joint starts one speed value slower and a
+follow-up frame at a planned moment restores its speed: the arrival then moves by only
+~5 % of any lateness of that frame, so timer jitter hardly matters. Times are seconds from
+the moment the burst's first byte starts on the wire; arrival = when the servo reaches its
+target at the commanded speed(s).
 """
 
 from __future__ import annotations
@@ -20,10 +24,14 @@ from snake_servo_driver.calibration import JointCalibration
 
 # Below this |Δθ| a joint is already there: its frame goes last and is left out of the spread.
 MIN_MOVE_DEG = 0.1
-# Latest a frame may start after the burst's first byte (s).
+# Latest a frame may start after the burst's first byte (s), and at most this many filler
+# bytes (each pair a position request the board answers: a fast line is not flooded).
 MAX_OFFSET_S = 0.06
+MAX_OFFSET_BYTES = 48
 # Weight of move time against spread in the plan's cost (spread matters more).
 STRETCH_WEIGHT = 0.05
+# A joint this much earlier than the last one gets a slow start and a follow-up frame.
+SWITCH_MIN_S = 0.5e-3
 
 
 @dataclass(frozen=True)
@@ -48,8 +56,10 @@ class PlannedFrame:
     speed: int
     start_s: float
     done_s: float
-    travel_s: float | None
+    travel_s: float | None          # from done_s to the target, including any slow start
     moving: bool
+    final_speed: int | None = None  # speed value of the follow-up frame, if any
+    switch_s: float | None = None   # when the follow-up frame's last byte arrives
 
     @property
     def arrival_s(self) -> float | None:
@@ -68,6 +78,7 @@ class MovePlan:
     ideal_s: float
     move_s: float | None
     spread_s: float | None
+    followups: tuple[tuple[float, bytes], ...] = ()   # (write start s, frame), time order
 
     def offsets_ms(self) -> dict[str, float]:
         """Each joint's frame start offset in ms (for /diagnostics)."""
@@ -75,7 +86,11 @@ class MovePlan:
 
 
 def _delta(goal: JointGoal) -> float | None:
-    return None if goal.start_deg is None else abs(goal.target_deg - goal.start_deg)
+    # The servo goes where the rounded position value points, not to the exact target angle.
+    if goal.start_deg is None:
+        return None
+    cal = goal.calibration
+    return abs(cal.angle_deg(cal.position_value(goal.target_deg)) - goal.start_deg)
 
 
 def ideal_move_time_s(goals: Sequence[JointGoal]) -> float:
@@ -105,11 +120,17 @@ def _paper_speed(goal: JointGoal, ideal_s: float) -> int:
 
 def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speeds: Sequence[int],
               starts_bytes: Sequence[int], byte_s: float, ideal_s: float,
-              channels: Iterator[int]) -> MovePlan:
-    """Lay the frames out at their start bytes, fill gaps with requests, predict arrivals."""
+              channels: Iterator[int], switches: dict[int, tuple[int, float]] | None = None) -> MovePlan:
+    """Lay the frames out at their start bytes, fill gaps with requests, predict arrivals.
+
+    ``switches[i] = (final_speed, x_s)``: joint i starts at speeds[i] and a follow-up frame
+    (same position, final_speed) lands x_s after its first frame's last byte.
+    """
+    switches = switches or {}
     burst = bytearray()
     frames = []
     requests = []
+    followups = []
     for i, start_b in zip(order, starts_bytes):
         g = goals[i]
         while len(burst) + protocol.REQUEST_BYTES <= start_b:
@@ -119,15 +140,41 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
         start_b = len(burst)
         position = g.calibration.position_value(g.target_deg)
         burst += protocol.encode_position(g.channel, position, speeds[i])
+        done = len(burst) * byte_s
         d = _delta(g)
         travel = None if d is None else d / g.calibration.speed_deg_s(speeds[i])
-        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_b * byte_s,
-                                   len(burst) * byte_s, travel, d is not None and d >= MIN_MOVE_DEG))
+        final = switch = None
+        if i in switches and d is not None:
+            final, x = switches[i]
+            w0, w1 = g.calibration.speed_deg_s(speeds[i]), g.calibration.speed_deg_s(final)
+            travel = x + (d - w0 * x) / w1
+            switch = done + x
+            followups.append((switch - protocol.FRAME_BYTES * byte_s,
+                              protocol.encode_position(g.channel, position, final)))
+        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_b * byte_s, done,
+                                   travel, d is not None and d >= MIN_MOVE_DEG, final, switch))
     arrivals = [f.arrival_s for f in frames if f.moving]
     known = all(f.travel_s is not None for f in frames)
     move_s = max((f.arrival_s for f in frames), default=0.0) if known else None
     spread = (max(arrivals) - min(arrivals)) if known and arrivals else (0.0 if known else None)
-    return MovePlan(mode, tuple(frames), bytes(burst), tuple(requests), ideal_s, move_s, spread)
+    return MovePlan(mode, tuple(frames), bytes(burst), tuple(requests), ideal_s, move_s, spread,
+                    tuple(sorted(followups)))
+
+
+def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float,
+                done_s: float) -> tuple[int, float] | None:
+    """(slow speed value, slow phase s) that delays ``goal``'s arrival by ``late_by_s``, with
+    the follow-up frame after the burst and before the servo arrives; None if impossible."""
+    cal = goal.calibration
+    d = _delta(goal)
+    w = cal.speed_deg_s(speed)
+    for slow in range(speed - 1, protocol.SPEED_MIN - 1, -1):
+        w0 = cal.speed_deg_s(slow)
+        x = late_by_s / (1.0 - w0 / w)
+        # The follow-up must leave after the burst and land well before the target is reached.
+        if done_s + x > burst_s + 0.01 and w0 * x < 0.8 * d:
+            return slow, x
+    return None
 
 
 def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
@@ -161,7 +208,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
     steps = max(1, min(64, math.ceil((t_hi - t_lo) / (tau / 4))))
-    max_b = max(8, int(MAX_OFFSET_S / tau))
+    max_b = max(8, min(MAX_OFFSET_BYTES, int(MAX_OFFSET_S / tau)))
     best = None
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
@@ -213,4 +260,14 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     for i in still:
         speeds[i] = _paper_speed(goals[i], ideal)
     starts = [b for _, _, b in chosen] + [end_b + protocol.FRAME_BYTES * k for k in range(len(still))]
-    return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels)
+    arrival = {i: (b + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen}
+    latest = max(arrival.values())
+    burst_s = (end_b + protocol.FRAME_BYTES * len(still)) * tau
+    switches = {}
+    for i, s, b in chosen:
+        if latest - arrival[i] > SWITCH_MIN_S:
+            slow = _slow_start(goals[i], s, latest - arrival[i], burst_s, (b + protocol.FRAME_BYTES) * tau)
+            if slow is not None:
+                speeds[i] = slow[0]
+                switches[i] = (s, slow[1])
+    return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels, switches)

@@ -84,10 +84,12 @@ def test_core_moves_servos_and_reports_positions(make_board):
     with board.lock:
         frames = [f for _, f in board.model.frames]
         angles = board.model.angles_deg(time.monotonic())
-    assert sorted((f.channel, f.position) for f in frames) == [(1, 420), (2, 1202), (3, 420), (4, 1202)]
-    assert all(f.speed == 63 for f in frames)
+    assert {(f.channel, f.position) for f in frames} == {(1, 420), (2, 1202), (3, 420), (4, 1202)}
+    # Equal moves at full speed: all but the last joint get a slow start and a follow-up at 63.
+    last = {f.channel: f.speed for f in frames}
+    assert last == {1: 63, 2: 63, 3: 63, 4: 63}
     assert angles == pytest.approx({1: -45, 2: 45, 3: -45, 4: 45})
-    assert core.counters.frames_sent == 4 and core.counters.replies > 4
+    assert core.counters.frames_sent == len(frames) and core.counters.replies > 4
     assert core.status(time.monotonic())[0] == OK
     written = b''.join(core.take_written())
     wait_until(lambda: len(board.model.rx) >= len(written), 10, 'the last bytes at the board')

@@ -227,18 +227,19 @@ class GaitPlanner:
         values = tuple(float(p) for p in positions_deg)
         if not all(math.isfinite(v) for v in values):
             raise PlannerError(f'measured pose {values} has a non-finite angle')
-        first = self._measured is None
+        resumed = (self._measured_s is None
+                   or now_s - self._measured_s > self._config.feedback_max_age_s)
         self._measured = values
         self._measured_s = now_s
         move = self._move
         if move is None:
             return
-        if move.timeout_from_s is None:
+        if move.timeout_from_s is None or resumed:
             move.timeout_from_s = now_s
-        if (first and self._config.stepping is Stepping.CLOSED_LOOP and not move.arrived
-                and not move.target.hold):
-            # The first target went out blind (driver maybe not yet listening, speeds
-            # unknown): send it again, synchronised from the pose now known.
+        if resumed and self._config.stepping is Stepping.CLOSED_LOOP and not move.arrived:
+            # Feedback is back (or here for the first time): the target may have gone out
+            # while nobody listened (a driver starting or restarting), so send it again,
+            # synchronised from the pose now measured, and time the move from here.
             self._republish = True
         self._track_arrival(move, now_s, values)
 
@@ -251,8 +252,10 @@ class GaitPlanner:
         return self._measured
 
     def _track_arrival(self, move: _Move, now_s: float, pose: Row) -> None:
-        """Predict each joint's arrival (t + |err|/speed at its first sample within tolerance)."""
-        if now_s < move.published_s or move.spread_ms is not None:
+        """Closed loop: predict each joint's arrival (t + |err|/speed at its first sample within tolerance)."""
+        if (now_s < move.published_s or move.spread_ms is not None
+                or self._config.stepping is not Stepping.CLOSED_LOOP):
+            # Timed stepping moves on whether or not the joints arrived: no arrival to time.
             return
         target = move.target
         for j in move.joints_tracked:
@@ -353,7 +356,12 @@ class GaitPlanner:
                 abs(p - t) <= cfg.tolerance_deg
                 for p, t in zip(pose, move.target.positions_deg))
             if not within:
-                if move.timeout_from_s is not None and now_s - move.timeout_from_s > self.timeout_s(move):
+                # Without fresh feedback the planner is blind: it waits (status says why)
+                # rather than faulting; the timeout restarts when feedback comes back.
+                fresh_now = (self._measured_s is not None
+                             and now_s - self._measured_s <= cfg.feedback_max_age_s)
+                if (fresh_now and move.timeout_from_s is not None
+                        and now_s - move.timeout_from_s > self.timeout_s(move)):
                     self._fault_move(move, now_s)
                 return False
         move.arrived = True
@@ -371,7 +379,6 @@ class GaitPlanner:
 
     def _fault_move(self, move: _Move, now_s: float) -> None:
         pose = self._measured
-        stale = self._measured_s is not None and now_s - self._measured_s > self._config.feedback_max_age_s
         worst = ''
         if pose is not None:
             errs = [abs(p - t) for p, t in zip(pose, move.target.positions_deg)]
@@ -379,8 +386,7 @@ class GaitPlanner:
             worst = f'; worst joint_{j + 1} is {errs[j]:.1f}° off'
         self._fault = (
             f'row {move.target.row} (cycle {move.target.cycle}) not reached within'
-            f' {self.timeout_s(move):.2f} s (tolerance {self._config.tolerance_deg:g}°){worst}'
-            + ('; joint_states stale' if stale else ''))
+            f' {self.timeout_s(move):.2f} s (tolerance {self._config.tolerance_deg:g}°){worst}')
         self._phase = Phase.FAULTED
         self._hold_after_seq = None
 
@@ -469,7 +475,7 @@ class GaitPlanner:
             level, message = Level.WARN, 'no joint_states yet'
         elif (closed and self._phase is Phase.RUNNING and self._measured_s is not None
               and now_s - self._measured_s > self._config.feedback_max_age_s):
-            level, message = Level.WARN, 'joint_states stale'
+            level, message = Level.WARN, 'joint_states stale: waiting for feedback'
         return PlannerStatus(
             phase=self._phase, level=level, message=message, gait=self._gait.name,
             cycle=move.target.cycle if move else 0, row=move.target.row if move else 0,

@@ -271,3 +271,29 @@ def test_arrival_spread_from_feedback():
     planner.measure(t_arrive + 0.020 - tau, tuple(pose))
     spread = planner.status(1.0).last_spread_ms
     assert spread == pytest.approx(20.0, abs=0.01)
+
+
+def test_feedback_gap_waits_then_resends_from_the_measured_pose():
+    cfg = PlannerConfig(cycles=1, timeout_factor=2.0, min_timeout_s=0.1,
+                        feedback_max_age_s=0.5)
+    planner = GaitPlanner(khan_gait(), cfg)
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    (row2,) = follow(planner, 0.01, KHAN_TABLE_1_DEG[0])
+    # The driver dies: no joint_states for 10 s. Blind, the planner waits; it does not fault.
+    for t in (0.5, 1.0, 5.0, 10.0):
+        assert planner.tick(t) == []
+    assert planner.phase is Phase.RUNNING
+    status = planner.status(10.0)
+    assert status.level is Level.WARN and 'stale' in status.message
+    # A restarted driver reports where the joints are; the row goes out again from there.
+    here = (-10.0, 25.0, -33.0, 40.0)
+    planner.measure(10.0, here)
+    (again,) = planner.tick(10.0)
+    assert again.row == 2 and again.from_measured
+    assert again.move_time_s == pytest.approx(7.0 / 95.0)
+    assert planner.rows_published == 2
+    # Feedback is back but the joints do not move: now the timeout runs and faults.
+    planner.measure(10.3, here)
+    planner.tick(10.3)
+    assert planner.phase is Phase.FAULTED

@@ -1,0 +1,146 @@
+"""World motion: the quasi-static directional-friction model."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from snake_kinematics import body, fourbar, friction
+from snake_kinematics.errors import GeometryError
+
+_spec = importlib.util.spec_from_file_location(
+    'kin_table1_fixture_friction', Path(__file__).with_name('table1_fixture.py'))
+_fixture = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_fixture)
+TABLE1 = np.radians(np.array(_fixture.TABLE1_DEG, dtype=float))
+
+L = 0.05
+GEOM = body.CrossGeometry(L)
+HIGH_GRIP = friction.Friction(forward=0.1, backward=10.0, lateral=10.0, connector=0.1)
+
+
+@pytest.mark.parametrize('start_row, side, end_deg', [(0, fourbar.RIGHT, 35.0), (3, fourbar.LEFT, -36.0)])
+def test_high_grip_moves_like_the_fixed_pivot_four_bar(start_row, side, end_deg):
+    chain = fourbar.ChainedFourBar(TABLE1[start_row], side, GEOM)
+    # Each update is one step on the closure, so a rigid motion that pins all three grips exists.
+    model = friction.WorldModel(4, GEOM, HIGH_GRIP, max_step_rad=math.radians(10))
+    model.reset(TABLE1[start_row])
+    start_deg = math.degrees(TABLE1[start_row, 0])
+    worst = 0.0
+    for t1 in np.radians(np.linspace(start_deg, end_deg, 41)[1:]):
+        expected = chain.solve(t1)
+        state = model.update(expected.theta)
+        worst = max(worst, float(np.abs(state.poses[:, :2] - expected.poses[:, :2]).max()),
+                    float(np.abs(state.poses[:, 2] - expected.poses[:, 2]).max()) * L)
+        gripping = state.gripping
+        np.testing.assert_array_equal(gripping[:, side], [True, False, True, False, True])
+        # Link 1 turns about its grip, so its other tip slides (forwards); links 3 and 5 turn
+        # slowly near the rocker's limit, where both of their tips may stand still.
+        assert not gripping[0, 1 - side]
+    assert worst < 1e-5 * L
+
+
+def test_the_paper_friction_also_gives_the_fixed_pivot_motion_on_the_closure():
+    chain = fourbar.ChainedFourBar(TABLE1[0], fourbar.RIGHT, GEOM)
+    model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(10))
+    model.reset(TABLE1[0])
+    for t1 in np.radians(np.linspace(-45, -3, 22)[1:]):
+        expected = chain.solve(t1)
+        state = model.update(expected.theta)
+    np.testing.assert_allclose(state.poses[:, :2], expected.poses[:, :2], atol=1e-5 * L)
+
+
+def test_no_shape_change_no_motion():
+    model = friction.WorldModel(4, GEOM)
+    model.reset(TABLE1[1], pose=(0.1, 0.2, 0.3))
+    before = model.state.poses.copy()
+    model.update(TABLE1[1])
+    np.testing.assert_array_equal(model.state.poses, before)
+
+
+def test_motion_does_not_depend_on_where_the_body_starts():
+    rows = TABLE1[[1, 2, 3]]
+    a = friction.WorldModel(4, GEOM)
+    b = friction.WorldModel(4, GEOM)
+    a.reset(TABLE1[0])
+    pose = (0.4, -0.3, 1.1)
+    b.reset(TABLE1[0], pose=pose)
+    for row in rows:
+        a.update(row)
+        b.update(row)
+    np.testing.assert_allclose(b.state.poses, body.compose(pose, a.state.poses), atol=1e-7 * L)
+
+
+def test_isotropic_friction_is_reversible():
+    iso = friction.Friction(forward=0.5, backward=0.5, lateral=0.5, connector=0.5)
+    model = friction.WorldModel(4, GEOM, iso)
+    model.reset(TABLE1[0])
+    start = model.state.poses.copy()
+    for row in (TABLE1[1], TABLE1[2], TABLE1[1], TABLE1[0]):
+        model.update(row)
+    moved = np.abs(model.state.poses[:, :2] - start[:, :2]).max()
+    # Out and back along the same straight joint-space path: back where it started.
+    assert moved < 1e-4 * L
+
+
+def test_the_table1_gait_moves_the_body_towards_the_head():
+    model = friction.WorldModel(4, GEOM)
+    model.reset(TABLE1[0])
+    start = model.state.poses.copy()
+    for row in TABLE1[1:]:
+        model.update(row)
+    shift = model.state.poses[:, :2].mean(axis=0) - start[:, :2].mean(axis=0)
+    heading = np.array([1.0, 0.0])      # link 1's axis at the start
+    assert shift @ heading > 1.0 * L
+    # And directional friction matters: isotropic friction moves it far less.
+    iso = friction.WorldModel(4, GEOM, friction.Friction(1.0, 1.0, 1.0, 1.0))
+    iso.reset(TABLE1[0])
+    for row in TABLE1[1:]:
+        iso.update(row)
+    iso_shift = iso.state.poses[:, :2].mean(axis=0) - start[:, :2].mean(axis=0)
+    assert abs(iso_shift @ heading) < 0.5 * abs(shift @ heading)
+
+
+def test_each_step_minimises_the_dissipation():
+    rng = np.random.default_rng(7)
+    contacts = friction._Contacts(5, friction.Friction())
+    for _ in range(20):
+        theta0 = rng.uniform(-0.7, 0.7, 4)
+        theta1 = theta0 + rng.uniform(-0.02, 0.02, 4)
+        old = body.scale_tips(body.link_poses(theta0, L), L).reshape(-1, 2)
+        poses1 = body.link_poses(theta1, L)
+        new = body.scale_tips(poses1, L).reshape(-1, 2)
+        axes = np.repeat(np.stack([np.cos(poses1[:, 2]), np.sin(poses1[:, 2])], -1), 2, axis=0)
+        centre = new.mean(axis=0)
+        scale = float(np.max(np.linalg.norm(new - old, axis=1)))
+        q = friction.solve_rigid_motion(new - centre, centre, old, axes, contacts, scale, L)
+        prob = friction._StepProblem(new - centre, centre, old, axes, contacts)
+        best = float(prob.cost(q))
+        trials = q + rng.normal(size=(400, 3)) * np.array([scale, scale, scale / L]) * 0.05
+        assert best <= float(prob.cost(trials).min()) * (1 + 1e-6)
+        # Also better than not moving at all and than the tiny neighbourhood.
+        assert best <= float(prob.cost(np.zeros(3)))
+        tiny = q + rng.normal(size=(200, 3)) * np.array([scale, scale, scale / L]) * 1e-4
+        assert best <= float(prob.cost(tiny).min()) * (1 + 1e-6)
+
+
+def test_big_jumps_are_split_into_small_steps():
+    model = friction.WorldModel(4, GEOM, max_step_rad=math.radians(1.0))
+    model.reset(TABLE1[0])
+    model.update(TABLE1[1])
+    assert model.state.steps == 42          # θ1 moves 42°
+    np.testing.assert_allclose(model.state.theta, TABLE1[1])
+
+
+def test_first_update_places_the_body_and_bad_vectors_are_rejected():
+    model = friction.WorldModel(4, GEOM)
+    state = model.update(TABLE1[0])
+    np.testing.assert_allclose(state.poses[0], [0.0, 0.0, 0.0])
+    with pytest.raises(GeometryError):
+        model.update([0.0, 0.0, 0.0])
+    with pytest.raises(GeometryError):
+        model.update([0.0, math.nan, 0.0, 0.0])
+    with pytest.raises(GeometryError):
+        friction.Friction(forward=-1.0)

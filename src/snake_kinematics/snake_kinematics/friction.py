@@ -279,6 +279,19 @@ class WorldModel:
         self._last_q = None
         return self.state
 
+    def preview(self, theta: Sequence[float]) -> np.ndarray:
+        """Link poses (n+1, 3) for shape θ (rad) with link 1 where the last solved step left it."""
+        theta = self._check(theta)
+        if self.state is None:
+            return body.link_poses(theta, self.geometry.l)
+        return body.link_poses(theta, self.geometry.l, self.state.poses[0])
+
+    def pending(self, theta: Sequence[float]) -> float:
+        """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""
+        if self.state is None:
+            return math.inf
+        return float(np.max(np.abs(self._check(theta) - self.state.theta)))
+
     def _check(self, theta: Sequence[float]) -> np.ndarray:
         arr = np.asarray(theta, dtype=float)
         if arr.shape != (self.joint_count,) or not np.all(np.isfinite(arr)):

@@ -1,137 +1,240 @@
-"""The kinematics node: joint_states in, body_poses (and /diagnostics) out. A thin adapter."""
+"""The kinematics node: joint_states in; body_poses, odom, markers and /diagnostics out.
+
+A thin adapter over body.py (shape) and friction.py (world motion). Every valid
+joint_states message produces one body_poses, odom and markers message. The world-motion
+solve runs whenever the joints have moved by ``world_step_rad`` since the last solve (a big
+jump is walked in steps of that size); in between, the current shape is drawn with link 1
+where the last solve left it, so the cost does not grow with the joint_states rate.
+"""
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Pose, PoseArray
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ContractError
-from snake_kinematics import body
+from snake_kinematics import body, friction, ros_output
+from snake_kinematics.errors import KinematicsError
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
 # accept them up to this margin, reject anything further as a bad message.
 DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
+# Re-exported for callers of the stage-1 API.
+yaw_to_quaternion = ros_output.yaw_to_quaternion
+fill_pose = ros_output.fill_pose
+
+_FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
+_POSITIVE_PARAMS = ('l', 'joint_limit_rad', 'world_step_rad') + _FRICTION_PARAMS
 
 
-def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of a rotation by ``yaw`` rad about z."""
-    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
-
-
-def fill_pose(pose: Pose, x: float, y: float, yaw: float) -> Pose:
-    """Write a planar pose (m, m, rad) into a geometry_msgs/Pose."""
-    pose.position.x = float(x)
-    pose.position.y = float(y)
-    pose.position.z = 0.0
-    qx, qy, qz, qw = yaw_to_quaternion(float(yaw))
-    pose.orientation.x, pose.orientation.y = qx, qy
-    pose.orientation.z, pose.orientation.w = qz, qw
-    return pose
+def _float_param(description: str, low: float, high: float, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=read_only,
+                               floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
 
 
 class KinematicsNode(Node):
-    """Computes the body shape from measured joint angles and publishes the link poses."""
+    """Body shape and world motion from measured joint angles."""
 
     def __init__(self) -> None:
         super().__init__('kinematics')
-        self.declare_parameter('l', body.DEFAULT_HALF_LENGTH_M, ParameterDescriptor(
-            description='Link half-length l in m: half the centre member and the transverse '
-                        'half-length of each cross (r = sqrt(2)*l)',
-            floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=10.0)]))
+        defaults = friction.Friction()
+        self.declare_parameter('l', body.DEFAULT_HALF_LENGTH_M, _float_param(
+            'Link half-length l in m: half the centre member and the transverse half-length '
+            'of each cross (r = sqrt(2)*l)', 1e-3, 10.0))
         self.declare_parameter('joint_count', contract.NUM_JOINTS, ParameterDescriptor(
             description='Number of joints (links = joints + 1); names joint_1..joint_N',
             read_only=True, integer_range=[IntegerRange(from_value=1, to_value=64, step=1)]))
         self.declare_parameter(
-            'joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD,
-            ParameterDescriptor(
-                description='Largest |joint angle| in rad accepted from joint_states '
-                            '(eq. 12 limit plus a margin for measurement); beyond it a message '
-                            'is rejected',
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=math.pi)]))
-        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
-            description='Period of the /diagnostics report in s', read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0)]))
+            'joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD, _float_param(
+                'Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a '
+                'margin for measurement); beyond it a message is rejected', 0.01, math.pi))
+        self.declare_parameter('friction_forward', defaults.forward, _float_param(
+            'Friction coefficient of a scale tip sliding forwards (towards the head)', 1e-4, 1e4))
+        self.declare_parameter('friction_backward', defaults.backward, _float_param(
+            'Friction coefficient of a scale tip sliding backwards', 1e-4, 1e4))
+        self.declare_parameter('friction_lateral', defaults.lateral, _float_param(
+            'Friction coefficient of a scale tip sliding sideways', 1e-4, 1e4))
+        self.declare_parameter('friction_connector', defaults.connector, _float_param(
+            'Isotropic friction coefficient of the tips of the plain links 2, 4, ...', 1e-4, 1e4))
+        self.declare_parameter('world_step_rad', math.radians(2.0), _float_param(
+            'Joint change in rad that triggers a world-motion step (and the step size a big '
+            'jump is walked in)', math.radians(0.05), math.radians(20.0)))
+        self.declare_parameter('max_steps_per_message', 100, ParameterDescriptor(
+            description='Most world-motion steps for one joint_states message (a larger jump '
+                        'is walked in fewer, larger steps)',
+            integer_range=[IntegerRange(from_value=1, to_value=10000, step=1)]))
+        self.declare_parameter('path_length', 2000, ParameterDescriptor(
+            description='Points kept of the body path drawn in markers', read_only=True,
+            integer_range=[IntegerRange(from_value=2, to_value=100000, step=1)]))
+        self.declare_parameter('diagnostics_period_s', 1.0, _float_param(
+            'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._joint_names = contract.joint_names(
-            self.get_parameter('joint_count').get_parameter_value().integer_value)
-        self._l = self.get_parameter('l').get_parameter_value().double_value
-        self._limit = self.get_parameter('joint_limit_rad').get_parameter_value().double_value
+        self._joint_names = contract.joint_names(self._int('joint_count'))
+        self._link_frames = contract.link_frames(len(self._joint_names))
+        self._limit = self._float('joint_limit_rad')
+        self._model = self._build_model(self._float('l'), self._friction_from_params({}))
 
         self._received = 0
         self._published = 0
         self._rejected = 0
         self._rejected_since_report = 0
+        self._resets = 0
+        self._solve_s = 0.0
+        self._solves = 0
         self._last_error = ''
+        self._last_pose: tuple[float, float, float] | None = None
+        self._last_time_s: float | None = None
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
                                                 qos.for_topic(contract.BODY_POSES))
-        self._diag_pub = self.create_publisher(
-            DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self._odom_pub = self.create_publisher(Odometry, contract.ODOM, qos.for_topic(contract.ODOM))
+        self._markers_pub = self.create_publisher(MarkerArray, contract.MARKERS,
+                                                  qos.for_topic(contract.MARKERS))
+        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_state,
                                  qos.for_topic(contract.JOINT_STATES))
-        period = self.get_parameter('diagnostics_period_s').get_parameter_value().double_value
-        self.create_timer(period, self._report)
+        self.create_timer(self._float('diagnostics_period_s'), self._report)
         self.get_logger().info(
-            f'kinematics: {len(self._joint_names)} joints, l = {self._l:.4f} m, '
-            f'joint limit ±{math.degrees(self._limit):.1f}°')
+            f'kinematics: {len(self._joint_names)} joints, l = {self._model.geometry.l:.4f} m, '
+            f'joint limit ±{math.degrees(self._limit):.1f}°, friction {self._model.friction}')
+
+    # -- parameters -------------------------------------------------------------------------
+    def _float(self, name: str) -> float:
+        return self.get_parameter(name).get_parameter_value().double_value
+
+    def _int(self, name: str) -> int:
+        return self.get_parameter(name).get_parameter_value().integer_value
+
+    def _friction_from_params(self, override: dict[str, float]) -> friction.Friction:
+        value = {n: override.get(n, self._float(n)) for n in _FRICTION_PARAMS}
+        return friction.Friction(forward=value['friction_forward'], backward=value['friction_backward'],
+                                 lateral=value['friction_lateral'], connector=value['friction_connector'])
+
+    def _build_model(self, l: float, fr: friction.Friction) -> friction.WorldModel:
+        return friction.WorldModel(len(self._joint_names), body.CrossGeometry(l), fr,
+                                   max_step_rad=self._float('world_step_rad'),
+                                   max_steps_per_update=self._int('max_steps_per_message'),
+                                   path_length=self._int('path_length'))
 
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        changes: dict[str, object] = {}
         for p in params:
-            if p.name in ('l', 'joint_limit_rad'):
-                value = p.value
-                if not isinstance(value, float) or not math.isfinite(value) or value <= 0.0:
+            if p.name in _POSITIVE_PARAMS:
+                if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value <= 0.0:
                     return SetParametersResult(
-                        successful=False,
-                        reason=f'{p.name} = {value!r}; expected a finite float > 0')
-        for p in params:
-            if p.name == 'l':
-                self._l = float(p.value)
-            elif p.name == 'joint_limit_rad':
-                self._limit = float(p.value)
+                        successful=False, reason=f'{p.name} = {p.value!r}; expected a finite float > 0')
+            changes[p.name] = p.value
+        try:
+            fr = self._friction_from_params({k: v for k, v in changes.items() if k in _FRICTION_PARAMS})
+        except KinematicsError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        if 'joint_limit_rad' in changes:
+            self._limit = float(changes['joint_limit_rad'])
+        if any(k in changes for k in _FRICTION_PARAMS):
+            self._model.set_friction(fr)
+        if 'world_step_rad' in changes:
+            self._model.max_step_rad = float(changes['world_step_rad'])
+        if 'max_steps_per_message' in changes:
+            self._model.max_steps_per_update = int(changes['max_steps_per_message'])
+        if 'l' in changes:
+            # New geometry: keep link 1 where it is and restart the world motion from there.
+            old = self._model.state
+            self._model = friction.WorldModel(
+                len(self._joint_names), body.CrossGeometry(float(changes['l'])), fr,
+                max_step_rad=self._model.max_step_rad,
+                max_steps_per_update=self._model.max_steps_per_update,
+                path_length=self._model.path_length)
+            if old is not None:
+                self._model.reset(old.theta, old.poses[0])
         return SetParametersResult(successful=True)
 
+    # -- data -------------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
         self._received += 1
         try:
             joints = messages.read_joint_state(msg, self._joint_names, limit_rad=self._limit)
         except ContractError as err:
-            self._rejected += 1
-            self._rejected_since_report += 1
-            self._last_error = str(err)
-            self.get_logger().warn(f'ignoring joint_states: {err}', throttle_duration_sec=1.0)
+            self._reject(str(err))
             return
-        poses = body.link_poses(joints.positions, self._l)
-        out = PoseArray()
         stamp = msg.header.stamp
-        out.header.stamp = (stamp if (stamp.sec or stamp.nanosec)
-                            else self.get_clock().now().to_msg())
-        out.header.frame_id = contract.ODOM_FRAME
-        out.poses = [fill_pose(Pose(), x, y, yaw) for x, y, yaw in poses]
-        self._poses_pub.publish(out)
+        if not (stamp.sec or stamp.nanosec):
+            stamp = self.get_clock().now().to_msg()
+        model = self._model
+        try:
+            if model.state is None:
+                model.reset(joints.positions)
+                self._resets += 1
+            if model.pending(joints.positions) >= model.max_step_rad:
+                started = time.perf_counter()
+                model.update(joints.positions)
+                self._solve_s += time.perf_counter() - started
+                self._solves += 1
+            poses = model.preview(joints.positions)
+        except KinematicsError as err:
+            self._reject(f'kinematics failed: {err}')
+            return
+        self._publish(stamp, poses)
+
+    def _reject(self, reason: str) -> None:
+        self._rejected += 1
+        self._rejected_since_report += 1
+        self._last_error = reason
+        self.get_logger().warn(f'ignoring joint_states: {reason}', throttle_duration_sec=1.0)
+
+    def _publish(self, stamp, poses) -> None:
+        frame = contract.ODOM_FRAME
+        self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
+        now_s = stamp.sec + 1e-9 * stamp.nanosec
+        pose = (float(poses[0, 0]), float(poses[0, 1]), float(poses[0, 2]))
+        velocity = (0.0, 0.0, 0.0)
+        if self._last_pose is not None and self._last_time_s is not None and now_s > self._last_time_s:
+            dt = now_s - self._last_time_s
+            dx, dy = pose[0] - self._last_pose[0], pose[1] - self._last_pose[1]
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            dyaw = float(body.wrap_angle(pose[2] - self._last_pose[2]))
+            velocity = ((c * dx + s * dy) / dt, (-s * dx + c * dy) / dt, dyaw / dt)
+        self._last_pose, self._last_time_s = pose, now_s
+        self._odom_pub.publish(ros_output.odometry(stamp, frame, self._link_frames[0], pose, velocity))
+        state = self._model.state
+        self._markers_pub.publish(ros_output.markers(
+            stamp, frame, poses, self._model.geometry, state.gripping, state.path))
         self._published += 1
 
     def _report(self) -> None:
         if self._rejected_since_report:
-            level, text = diagnostics.WARN, f'rejected {self._rejected_since_report} joint_states: {self._last_error}'
+            level = diagnostics.WARN
+            text = f'rejected {self._rejected_since_report} joint_states: {self._last_error}'
         elif self._received == 0:
             level, text = diagnostics.WARN, 'no joint_states received yet'
         else:
-            level, text = diagnostics.OK, 'computing body poses'
+            level, text = diagnostics.OK, 'tracking the body'
         self._rejected_since_report = 0
+        state = self._model.state
+        grips = ''
+        if state is not None:
+            grips = ' '.join(f'link_{i + 1}:{body.SIDE_NAMES[s]}'
+                             for i, s in zip(*state.gripping.nonzero()))
         status = diagnostics.status(
             f'{self.get_name()}: kinematics', level, text, hardware_id='snake_kinematics',
             values={'received': self._received, 'published': self._published,
                     'rejected': self._rejected, 'last_error': self._last_error,
-                    'l_m': self._l, 'joint_count': len(self._joint_names)})
+                    'world_steps': 0 if state is None else state.steps,
+                    'solves': self._solves,
+                    'mean_solve_ms': 1e3 * self._solve_s / self._solves if self._solves else 0.0,
+                    'gripping': grips, 'resets': self._resets,
+                    'l_m': self._model.geometry.l, 'joint_count': len(self._joint_names)})
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 
 

@@ -10,8 +10,10 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, testing
 
@@ -124,3 +126,62 @@ def test_invalid_joint_states_are_reported_and_ignored(graph):
     assert 'ignoring joint_states' in proc.stderr() + proc.stdout()
     levels = [st.level for arr in reports for st in arr.status if st.hardware_id == 'snake_kinematics']
     assert diagnostics.WARN in levels
+
+
+def test_world_motion_odom_and_markers(graph):
+    env, node, executor = graph
+    poses: list[PoseArray] = []
+    odoms: list[Odometry] = []
+    marker_arrays: list[MarkerArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', poses.append,
+                             qos.for_topic(contract.BODY_POSES))
+    node.create_subscription(Odometry, f'{NS}/{contract.ODOM}', odoms.append,
+                             qos.for_topic(contract.ODOM))
+    node.create_subscription(MarkerArray, f'{NS}/{contract.MARKERS}', marker_arrays.append,
+                             qos.for_topic(contract.MARKERS))
+    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                qos.for_topic(contract.JOINT_STATES))
+    row1 = contract.deg_to_rad([-45, 45, -45, 45])
+    row2 = contract.deg_to_rad([-3, 19, -30, 38])
+    with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
+        def started():
+            pub.publish(joint_msg(node, row1))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return poses
+        testing.wait_until(started, 60.0, 'body_poses for the start row')
+        for k in range(1, 22):
+            f = k / 21
+            pub.publish(joint_msg(node, [a + f * (b - a) for a, b in zip(row1, row2)]))
+            executor.spin_once(timeout_sec=0.02)
+
+        def at_row2():
+            executor.spin_once(timeout_sec=0.05)
+            if not poses:
+                return False
+            last = poses[-1]
+            yaw = [2 * math.atan2(p.orientation.z, p.orientation.w) for p in last.poses]
+            return all(abs((yaw[i + 1] - yaw[i]) - row2[i]) < 1e-6 for i in range(4)) and odoms and marker_arrays
+        testing.wait_until(at_row2, 60.0, 'body_poses at row 2')
+        assert proc.alive()
+    last = poses[-1]
+    # The body moved in odom: link 1 turned about its gripping tip (≈ 24°, clockwise).
+    x1, y1 = last.poses[0].position.x, last.poses[0].position.y
+    assert math.hypot(x1, y1) > 0.1 * L
+    yaw1 = 2 * math.atan2(last.poses[0].orientation.z, last.poses[0].orientation.w)
+    assert math.degrees(yaw1) == pytest.approx(-24.5, abs=3.0)
+    odom = odoms[-1]
+    assert odom.header.frame_id == contract.ODOM_FRAME
+    assert odom.child_frame_id == contract.LINK_FRAMES[0]
+    same = [p for p in poses if p.header.stamp == odom.header.stamp]
+    assert same, 'odom carries the stamp of a body_poses message'
+    assert odom.pose.pose.position.x == pytest.approx(same[-1].poses[0].position.x)
+    assert odom.pose.pose.orientation.z == pytest.approx(same[-1].poses[0].orientation.z)
+    ma = marker_arrays[-1]
+    by_ns = {m.ns: m for m in ma.markers}
+    assert set(by_ns) == {'crosses', 'scale_tips', 'gripping_tips', 'path'}
+    assert len(by_ns['crosses'].points) == 5 * 4
+    grips = by_ns['gripping_tips'].points
+    assert len(grips) + len(by_ns['scale_tips'].points) == 6
+    assert len(grips) >= 1
+    assert len(by_ns['path'].points) >= 2

@@ -1,0 +1,313 @@
+"""Read rosbag2 MCAP bags (ours and rosbag2's, metadata versions 4-9) without rclpy.
+
+A bag is a directory with metadata.yaml and one .mcap file, or a bare .mcap file. A file
+without its summary (the writer was killed) is refused unless ``allow_truncated``; then its
+records are scanned in file order up to the last complete chunk.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema as McapSchema
+from mcap.records import Chunk
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+
+from snake_msgs_py.bag import metadata as meta
+from snake_msgs_py.bag import schema as schema_mod
+from snake_msgs_py.errors import BagError
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One stored message: topic, type (pkg/msg/Type), times in ns since the epoch, raw CDR bytes."""
+
+    topic: str
+    type: str
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: bytes
+
+
+@dataclass
+class TopicSummary:
+    """A topic of a bag with its schema, QoS offered, type hash and message count."""
+
+    name: str
+    type: str
+    message_count: int = 0
+    offered_qos_profiles: list[meta.QosProfile] = field(default_factory=list)
+    type_hash: str = ''
+    schema: schema_mod.Schema | None = None
+    channel_id: int = 0
+
+
+def _check_magic(path: Path) -> bool:
+    """True when the file ends with the MCAP magic (it was finished); BagError if not MCAP at all."""
+    try:
+        size = path.stat().st_size
+        with open(path, 'rb') as stream:
+            head = stream.read(len(MCAP_MAGIC))
+            if head != MCAP_MAGIC:
+                raise BagError(f'{path}: not an MCAP file (no MCAP magic at the start)')
+            if size < 2 * len(MCAP_MAGIC):
+                return False
+            stream.seek(size - len(MCAP_MAGIC))
+            return stream.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except FileNotFoundError as err:
+        raise BagError(f'{path}: no such file') from err
+    except IsADirectoryError as err:
+        raise BagError(f'{path}: is a directory, expected an MCAP file') from err
+    except OSError as err:
+        raise BagError(f'{path}: cannot read ({err.strerror})') from err
+
+
+def resolve_bag(path: str | os.PathLike) -> tuple[Path, Path, meta.BagInfo | None]:
+    """(bag directory, .mcap file, parsed metadata.yaml or None) for a bag directory or .mcap file."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag (the path does not exist)')
+    if path.is_file():
+        bag_dir, file_path = path.parent, path
+    else:
+        bag_dir, file_path = path, None
+    info = None
+    yaml_path = bag_dir / 'metadata.yaml'
+    if yaml_path.is_file():
+        try:
+            info = meta.parse_metadata(yaml_path.read_text(encoding='utf-8'), str(yaml_path))
+        except OSError as err:
+            raise BagError(f'{yaml_path}: cannot read ({err.strerror})') from err
+        if file_path is not None and file_path.name not in (
+                Path(p).name for p in info.relative_file_paths):
+            info = None  # the metadata describes other files
+    if file_path is None:
+        if info is not None and info.relative_file_paths:
+            if len(info.relative_file_paths) > 1:
+                raise BagError(f'{bag_dir}: split bags ({len(info.relative_file_paths)} files)'
+                               ' are not supported')
+            file_path = bag_dir / Path(info.relative_file_paths[0]).name
+            if not file_path.exists():
+                raise BagError(f'{file_path}: listed in metadata.yaml but missing')
+        else:
+            candidates = sorted(bag_dir.glob('*.mcap'))
+            if not candidates:
+                raise BagError(f'{bag_dir}: no metadata.yaml and no .mcap file; not a bag')
+            if len(candidates) > 1:
+                raise BagError(f'{bag_dir}: no metadata.yaml and {len(candidates)} .mcap files')
+            file_path = candidates[0]
+    return bag_dir, file_path, info
+
+
+class BagReader:
+    """Read-only access to one bag: topics, times, raw messages and decoded messages."""
+
+    def __init__(self, path: str | os.PathLike, *, allow_truncated: bool = False,
+                 validate_crcs: bool = True) -> None:
+        self.bag_dir, self.file_path, self.info = resolve_bag(path)
+        self.finished = _check_magic(self.file_path)
+        self.truncated = not self.finished
+        if self.truncated and not allow_truncated:
+            raise BagError(f'{self.file_path}: truncated MCAP file (no summary; the writer did'
+                           ' not finish it)')
+        self._validate_crcs = validate_crcs
+        self._scanned_chunks = 0
+        self.profile = ''
+        self.library = ''
+        self.rosbag2_metadata: str | None = None
+        self.topics: dict[str, TopicSummary] = {}
+        self._by_channel: dict[int, TopicSummary] = {}
+        self.start_ns = 0
+        self.end_ns = 0
+        self.message_count = 0
+        self.chunk_count = 0
+        try:
+            if self.finished:
+                self._load_summary()
+            else:
+                self._scan()
+        except BagError:
+            raise
+        except (McapError, CRCValidationError, struct.error, ValueError, EOFError) as err:
+            raise BagError(f'{self.file_path}: corrupt MCAP file ({err})') from err
+        except OSError as err:
+            raise BagError(f'{self.file_path}: cannot read ({err.strerror})') from err
+        self._merge_metadata()
+
+    # -- loading ------------------------------------------------------------------------
+    def _add_channel(self, channel: Channel, schemas: dict[int, McapSchema]) -> TopicSummary:
+        schema_record = schemas.get(channel.schema_id)
+        type_name = schema_record.name if schema_record else ''
+        summary = TopicSummary(
+            name=channel.topic,
+            type=type_name,
+            offered_qos_profiles=meta.parse_qos(channel.metadata.get('offered_qos_profiles')),
+            type_hash=channel.metadata.get('topic_type_hash', ''),
+            schema=(schema_mod.Schema(schema_record.name, schema_record.encoding,
+                                      schema_record.data.decode('utf-8'))
+                    if schema_record else None),
+            channel_id=channel.id,
+        )
+        self.topics[channel.topic] = summary
+        self._by_channel[channel.id] = summary
+        return summary
+
+    def _load_summary(self) -> None:
+        with open(self.file_path, 'rb') as stream:
+            reader = make_reader(stream, validate_crcs=self._validate_crcs)
+            header = reader.get_header()
+            self.profile, self.library = header.profile, header.library
+            summary = reader.get_summary()
+            if summary is None:
+                raise BagError(f'{self.file_path}: MCAP file has no summary section')
+            for channel in summary.channels.values():
+                self._add_channel(channel, summary.schemas)
+            stats = summary.statistics
+            if stats is not None:
+                for channel_id, count in stats.channel_message_counts.items():
+                    if channel_id in self._by_channel:
+                        self._by_channel[channel_id].message_count = count
+                self.message_count = stats.message_count
+                self.start_ns, self.end_ns = stats.message_start_time, stats.message_end_time
+                self.chunk_count = stats.chunk_count
+            else:  # no statistics record: count from the chunk-level message indexes
+                self._count_by_iteration()
+            for record in reader.iter_metadata():
+                if record.name == 'rosbag2':
+                    self.rosbag2_metadata = record.metadata.get('serialized_metadata')
+
+    def _count_by_iteration(self) -> None:
+        for message in self.messages():
+            self.topics[message.topic].message_count += 1
+            self._note_time(message.log_time_ns)
+
+    def _note_time(self, log_time_ns: int) -> None:
+        if self.message_count == 0:
+            self.start_ns = self.end_ns = log_time_ns
+        self.start_ns = min(self.start_ns, log_time_ns)
+        self.end_ns = max(self.end_ns, log_time_ns)
+        self.message_count += 1
+
+    def _scan_records(self) -> Iterator[Any]:
+        """Records in file order, stopping quietly at the torn end of a truncated file.
+
+        Chunks are opened here (CRC-checked when validate_crcs) so they can be counted; the
+        chunk the writer was filling when it died is incomplete and ends the scan.
+        """
+        with open(self.file_path, 'rb') as stream:
+            reader = StreamReader(stream, validate_crcs=False, emit_chunks=True)
+            iterator = reader.records
+            while True:
+                try:
+                    record = next(iterator)
+                    if isinstance(record, Chunk):
+                        inner = breakup_chunk(record, validate_crc=self._validate_crcs)
+                except StopIteration:
+                    return
+                except (McapError, struct.error, EOFError, ValueError, CRCValidationError):
+                    return  # a torn record at the end: everything before it is intact
+                if isinstance(record, Chunk):
+                    self._scanned_chunks += 1
+                    yield from inner
+                else:
+                    yield record
+
+    def _scan(self) -> None:
+        self._scanned_chunks = 0
+        schemas: dict[int, McapSchema] = {}
+        for record in self._scan_records():
+            if isinstance(record, McapSchema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                self._add_channel(record, schemas)
+            elif isinstance(record, Message):
+                summary = self._by_channel.get(record.channel_id)
+                if summary is not None:
+                    summary.message_count += 1
+                self._note_time(record.log_time)
+            elif isinstance(record, Metadata) and record.name == 'rosbag2':
+                self.rosbag2_metadata = record.metadata.get('serialized_metadata')
+            elif type(record).__name__ == 'Header':
+                self.profile, self.library = record.profile, record.library
+        self.chunk_count = self._scanned_chunks
+
+    def _merge_metadata(self) -> None:
+        """QoS from metadata.yaml where the channel has none (old writers put it only there)."""
+        if self.info is None:
+            return
+        for record in self.info.topics:
+            summary = self.topics.get(record.name)
+            if summary is None:
+                continue
+            if not summary.offered_qos_profiles:
+                summary.offered_qos_profiles = list(record.offered_qos_profiles)
+            if not summary.type_hash:
+                summary.type_hash = record.type_description_hash
+
+    # -- access -------------------------------------------------------------------------
+    @property
+    def duration_ns(self) -> int:
+        """Time from the first to the last message (log time), ns."""
+        return max(0, self.end_ns - self.start_ns) if self.message_count else 0
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Stored messages in log-time order (file order for a truncated file), raw bytes."""
+        wanted = None if topics is None else set(topics)
+        try:
+            if self.finished:
+                with open(self.file_path, 'rb') as stream:
+                    reader = make_reader(stream, validate_crcs=self._validate_crcs)
+                    for _, channel, message in reader.iter_messages(
+                            topics=None if wanted is None else sorted(wanted),
+                            log_time_order=True):
+                        summary = self._by_channel.get(channel.id)
+                        yield BagMessage(channel.topic, summary.type if summary else '',
+                                         message.log_time, message.publish_time,
+                                         message.sequence, bytes(message.data))
+            else:
+                for record in self._scan_records():
+                    if not isinstance(record, Message):
+                        continue
+                    summary = self._by_channel.get(record.channel_id)
+                    if summary is None or (wanted is not None and summary.name not in wanted):
+                        continue
+                    yield BagMessage(summary.name, summary.type, record.log_time,
+                                     record.publish_time, record.sequence, bytes(record.data))
+        except (McapError, CRCValidationError, struct.error, ValueError, EOFError) as err:
+            raise BagError(f'{self.file_path}: corrupt MCAP data ({err})') from err
+
+    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
+        """(message, decoded object) pairs; decoding from the embedded schemas (mcap_ros2)."""
+        from mcap_ros2.decoder import DecoderFactory
+
+        factory = DecoderFactory()
+        decoders: dict[str, Any] = {}
+        for message in self.messages(topics):
+            decoder = decoders.get(message.topic)
+            if decoder is None:
+                summary = self.topics[message.topic]
+                if summary.schema is None:
+                    raise BagError(f'{self.file_path}: topic {message.topic} has no schema')
+                record = McapSchema(id=summary.channel_id, name=summary.schema.name,
+                                    encoding=summary.schema.encoding, data=summary.schema.data)
+                decoder = factory.decoder_for('cdr', record)
+                if decoder is None:
+                    raise BagError(f'{self.file_path}: cannot decode {summary.schema.encoding}'
+                                   f' schema of {message.topic}')
+                decoders[message.topic] = decoder
+            yield message, decoder(message.data)
+
+    def __enter__(self) -> 'BagReader':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None

@@ -1,0 +1,318 @@
+"""The recorder node: every topic of the contract (and discovered ones) into a rosbag2 MCAP bag.
+
+Subscriptions are raw, so the bag holds exactly the bytes that were published. Each topic's
+channel is registered on its first message, with the QoS its publishers offer at that
+moment; discovered topics are subscribed with a QoS matched to their publishers (reliable
+or transient-local only when every publisher offers it, as rosbag2 does). Ctrl-C and SIGTERM
+finalise the bag (summary, statistics, metadata.yaml); a write failure (unwritable
+directory, full disk) stops the node with a clear error and a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+from snake_msgs_py import contract, diagnostics, qos, spin
+from snake_msgs_py.bag import metadata as meta
+from snake_msgs_py.bag import schema as schema_mod
+from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
+from snake_msgs_py.errors import BagError
+
+NODE_NAME = 'recorder'
+DIAGNOSTIC_NAME = 'recorder'
+
+
+def message_class(type_name: str) -> Any:
+    """The Python message class of 'pkg/msg/Type'; BagError if it is not installed."""
+    package, namespace, name = schema_mod.split_type(type_name)
+    try:
+        return getattr(importlib.import_module(f'{package}.{namespace}'), name)
+    except (ImportError, AttributeError) as err:
+        raise BagError(f'message type {type_name!r} is not installed ({err})') from err
+
+
+def offered_profile(profile: QoSProfile) -> meta.QosProfile:
+    """An rclpy QoSProfile (as discovery reports a publisher's) in rosbag2's terms."""
+    return meta.QosProfile(
+        history=meta._HISTORY.get(int(profile.history), 'unknown'),
+        depth=int(profile.depth),
+        reliability=meta._RELIABILITY.get(int(profile.reliability), 'unknown'),
+        durability=meta._DURABILITY.get(int(profile.durability), 'unknown'),
+        deadline=meta.duration_from_ns(profile.deadline.nanoseconds),
+        lifespan=meta.duration_from_ns(profile.lifespan.nanoseconds),
+        liveliness=meta._LIVELINESS.get(int(profile.liveliness), 'unknown'),
+        liveliness_lease_duration=meta.duration_from_ns(
+            profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def request_profile(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
+    """Subscription QoS that matches every publisher: reliable / transient-local only if all offer it."""
+    reliable = bool(offered) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def contract_profile(topic: str, depth: int) -> QoSProfile:
+    """The contract's QoS for one of its topics, with the recorder's queue depth."""
+    base = qos.for_topic(topic)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=base.reliability, durability=base.durability)
+
+
+@dataclass
+class _Recorded:
+    name: str
+    type: str
+    subscription: Any = None
+    channel: int | None = None
+    profile: QoSProfile | None = None
+    count: int = 0
+    fallback_qos: list[meta.QosProfile] = field(default_factory=list)
+
+
+class Recorder(Node):
+    """Records topics into the bag directory given by the ``output`` parameter."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.declare_parameter('output', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='bag directory to create (must not exist, or be empty)'))
+        self.declare_parameter('topics', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='topics to record (relative names resolve in the node namespace);'
+                        ' empty: every topic of the contract'))
+        self.declare_parameter('include', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='regular expressions: also record discovered topics whose full name'
+                        ' matches one (e.g. ".*" for everything)'))
+        self.declare_parameter('exclude', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='regular expressions: never record discovered topics matching one'))
+        self.declare_parameter('compression', 'zstd', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description=f'chunk compression, one of {sorted(COMPRESSIONS)}'))
+        self.declare_parameter('chunk_size_kib', 256, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='MCAP chunk size (KiB); a chunk is also closed every flush_period_s',
+            integer_range=[IntegerRange(from_value=1, to_value=65536, step=1)]))
+        self.declare_parameter('flush_period_s', 1.0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
+            description='longest time (s) data waits in memory; bounds the loss after SIGKILL',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
+        self.declare_parameter('discovery_period_s', 0.5, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+            description='period (s) of the topic discovery and QoS check',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
+        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='subscription queue depth (messages) absorbing bursts',
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        output = self.get_parameter('output').value
+        if not output:
+            raise BagError('parameter output (the bag directory) is empty; set it with'
+                           ' --ros-args -p output:=<dir>')
+        self._depth = int(self.get_parameter('queue_depth').value)
+        self._include = self._patterns('include')
+        self._exclude = self._patterns('exclude')
+        self._writer = BagWriter(
+            output,
+            compression=self.get_parameter('compression').value,
+            chunk_size=int(self.get_parameter('chunk_size_kib').value) * 1024,
+            flush_interval_s=float(self.get_parameter('flush_period_s').value))
+        self._clock = self.get_clock()
+        self._topics: dict[str, _Recorded] = {}
+        self._failure: BagError | None = None
+
+        requested = [t for t in self.get_parameter('topics').value if t]
+        if requested:
+            for name in requested:
+                self._want(name, None)
+        else:
+            for name, type_name in contract.TOPIC_TYPES.items():
+                self._want(name, type_name)
+        self._discover()
+        self._diagnostics = self.create_publisher(
+            diagnostics.DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_timer(min(0.1, float(self.get_parameter('flush_period_s').value)),
+                          self._flush_tick)
+        self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover)
+        self.create_timer(1.0, self._report)
+        self.get_logger().info(
+            f'recording {len(self._topics)} topics to {self._writer.file_path}')
+
+    # -- parameters ---------------------------------------------------------------------
+    def _patterns(self, name: str) -> list[re.Pattern]:
+        patterns = []
+        for text in self.get_parameter(name).value:
+            if not text:
+                continue
+            try:
+                patterns.append(re.compile(text))
+            except re.error as err:
+                raise BagError(f'parameter {name}: {text!r} is not a regular expression'
+                               f' ({err})') from err
+        return patterns
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        for param in params:
+            if param.name == 'flush_period_s' and not 0.05 <= float(param.value) <= 60.0:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'flush_period_s {param.value} s is outside 0.05..60 s')
+        return SetParametersResult(successful=True)
+
+    # -- subscriptions ------------------------------------------------------------------
+    def _want(self, name: str, type_name: str | None) -> None:
+        resolved = self.resolve_topic_name(name)
+        if resolved in self._topics:
+            return
+        entry = _Recorded(resolved, type_name or '')
+        self._topics[resolved] = entry
+        if type_name is not None:
+            short = name if name in contract.TOPIC_QOS else None
+            profile = (contract_profile(short, self._depth) if short
+                       else QoSProfile(depth=self._depth))
+            self._subscribe(entry, profile)
+
+    def _subscribe(self, entry: _Recorded, profile: QoSProfile) -> None:
+        if entry.subscription is not None:
+            self.destroy_subscription(entry.subscription)
+        entry.profile = profile
+        entry.subscription = self.create_subscription(
+            message_class(entry.type), entry.name, self._callback_for(entry), profile, raw=True)
+
+    def _discover(self) -> None:
+        """Subscribe to newly seen topics and re-match QoS to the publishers of each topic."""
+        names_and_types = dict(self.get_topic_names_and_types())
+        for name, types in names_and_types.items():
+            if name in self._topics or not types:
+                continue
+            if not any(p.fullmatch(name) for p in self._include):
+                continue
+            if any(p.fullmatch(name) for p in self._exclude):
+                continue
+            self._topics[name] = _Recorded(name, '')
+        for entry in self._topics.values():
+            if not entry.type:
+                types = names_and_types.get(entry.name)
+                if not types:
+                    continue
+                entry.type = schema_mod.normalise_type(types[0])
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(entry.name)]
+            if not offered:
+                continue
+            wanted = request_profile(offered, self._depth)
+            if (entry.profile is None or entry.profile.reliability != wanted.reliability
+                    or entry.profile.durability != wanted.durability):
+                if entry.profile is not None:
+                    self.get_logger().info(
+                        f'{entry.name}: matching the publishers\' QoS'
+                        f' ({wanted.reliability.name.lower()}, {wanted.durability.name.lower()})')
+                self._subscribe(entry, wanted)
+
+    def _callback_for(self, entry: _Recorded):
+        writer = self._writer
+        clock = self._clock
+
+        def on_message(data: bytes, info: dict) -> None:
+            receive_ns = clock.now().nanoseconds
+            if entry.channel is None:
+                self._register(entry)
+            source_ns = info.get('source_timestamp') or receive_ns
+            try:
+                writer.write(entry.channel, data, receive_ns, source_ns,
+                             info.get('publication_sequence_number') or 0)
+            except BagError as err:
+                self._fail(err)
+            entry.count += 1
+
+        return on_message
+
+    def _register(self, entry: _Recorded) -> None:
+        offered = [offered_profile(i.qos_profile)
+                   for i in self.get_publishers_info_by_topic(entry.name)]
+        try:
+            entry.channel = self._writer.add_topic(entry.name, entry.type, offered)
+        except BagError as err:
+            self._fail(err)
+
+    def _fail(self, err: BagError) -> None:
+        self._failure = err
+        self.get_logger().error(f'recording stopped: {err}')
+        raise err
+
+    # -- timers -------------------------------------------------------------------------
+    def _flush_tick(self) -> None:
+        try:
+            self._writer.flush_if_due()
+        except BagError as err:
+            self._fail(err)
+
+    def _report(self) -> None:
+        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count}
+        values.update({name: e.count for name, e in self._topics.items()})
+        waiting = [name for name, e in self._topics.items() if e.subscription is None]
+        message = (f'recording {self._writer.message_count} messages' if not waiting
+                   else f'waiting for publishers on {", ".join(waiting)}')
+        level = diagnostics.OK
+        self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
+            diagnostics.status(f'{self.get_name()}: {DIAGNOSTIC_NAME}', level, message,
+                               values=values)]))
+
+    # -- shutdown -----------------------------------------------------------------------
+    @property
+    def writer(self) -> BagWriter:
+        """The bag writer (for tests and tools)."""
+        return self._writer
+
+    def finish(self) -> None:
+        """Finalise the bag once (summary, statistics, metadata.yaml) and log what it holds."""
+        if self._writer.closed:
+            return
+        self._writer.close()
+        counts = ', '.join(f'{t.name}: {t.message_count}' for t in self._writer.topics())
+        text = (f'bag finished: {self._writer.message_count} messages in'
+                f' {self._writer.file_path}' + (f' ({counts})' if counts else ''))
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:  # after Ctrl-C/SIGTERM the context is gone and /rosout cannot take the line
+            print(f'[recorder] {text}', file=sys.stderr, flush=True)
+
+    def destroy_node(self) -> None:
+        """Finalise the bag, then destroy the node (runs on Ctrl-C and SIGTERM too)."""
+        try:
+            self.finish()
+        finally:
+            super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point: spin the recorder; exit code 1 with a one-line error if the bag fails."""
+    try:
+        spin.run(Recorder, args)
+    except BagError as err:
+        print(f'recorder: error: {err}', file=sys.stderr, flush=True)
+        sys.exit(1)
+
+
+if __name__ == '__main__':
+    main()

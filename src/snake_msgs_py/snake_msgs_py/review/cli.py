@@ -1,0 +1,75 @@
+"""``snake_bag``: look at a recorded bag (info) from the command line.
+
+Any problem with the bag itself (missing, truncated, not MCAP) is reported as one line
+naming the file and the problem, with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence, TextIO
+
+from snake_msgs_py.bag.reader import BagReader
+from snake_msgs_py.errors import BagError, SnakeMsgsError
+
+EXIT_BAG_ERROR = 2
+NS_PER_S = 1e9
+
+
+def format_info(reader: BagReader) -> str:
+    """Human-readable summary: file, duration, and per topic its type, count and rate (Hz)."""
+    duration_s = reader.duration_ns / NS_PER_S
+    lines = [
+        f'bag:       {reader.bag_dir}',
+        f'file:      {reader.file_path.name} ({reader.file_path.stat().st_size} bytes,'
+        f' {reader.chunk_count} chunks{", TRUNCATED" if reader.truncated else ""})',
+        f'metadata:  version {reader.info.version}' if reader.info else 'metadata:  none',
+        f'duration:  {duration_s:.3f} s',
+        f'messages:  {reader.message_count}',
+        'topics:',
+    ]
+    width = max((len(t.name) for t in reader.topics.values()), default=0)
+    type_width = max((len(t.type) for t in reader.topics.values()), default=0)
+    for topic in sorted(reader.topics.values(), key=lambda t: t.name):
+        rate = topic.message_count / duration_s if duration_s > 0 else 0.0
+        lines.append(f'  {topic.name:<{width}}  {topic.type:<{type_width}}'
+                     f'  {topic.message_count:>8} msgs  {rate:9.2f} Hz')
+    return '\n'.join(lines)
+
+
+def cmd_info(args: argparse.Namespace, out: TextIO) -> int:
+    """Print the summary of a bag."""
+    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    print(format_info(reader), file=out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of snake_bag."""
+    parser = argparse.ArgumentParser(prog='snake_bag', description='Review a recorded bag.')
+    commands = parser.add_subparsers(dest='command', required=True)
+    info = commands.add_parser('info', help='topics, types, counts, duration, rates')
+    info.add_argument('bag', help='bag directory or .mcap file')
+    info.add_argument('--allow-truncated', action='store_true',
+                      help='read a file the recorder did not finish, up to its last chunk')
+    info.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
+    """Entry point; returns (and exits with) 0, or 2 for a bag problem."""
+    out = out or sys.stdout
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.func(args, out)
+    except BagError as err:
+        print(f'snake_bag: error: {err}', file=sys.stderr)
+        code = EXIT_BAG_ERROR
+    except SnakeMsgsError as err:
+        print(f'snake_bag: error: {err}', file=sys.stderr)
+        code = 1
+    if argv is None:
+        sys.exit(code)
+    return code

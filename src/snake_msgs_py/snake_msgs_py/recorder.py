@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 import re
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -83,7 +83,8 @@ class _Recorded:
     channel: int | None = None
     profile: QoSProfile | None = None
     count: int = 0
-    fallback_qos: list[meta.QosProfile] = field(default_factory=list)
+    skipped: bool = False
+    schema: schema_mod.Schema | None = None
 
 
 class Recorder(Node):
@@ -196,6 +197,8 @@ class Recorder(Node):
     def _subscribe(self, entry: _Recorded, profile: QoSProfile) -> None:
         if entry.subscription is not None:
             self.destroy_subscription(entry.subscription)
+        if entry.schema is None:  # fails here, not at the first message, if a .msg is missing
+            entry.schema = schema_mod.full_text(entry.type)
         entry.profile = profile
         entry.subscription = self.create_subscription(
             message_class(entry.type), entry.name, self._callback_for(entry), profile, raw=True)
@@ -212,6 +215,8 @@ class Recorder(Node):
                 continue
             self._topics[name] = _Recorded(name, '')
         for entry in self._topics.values():
+            if entry.skipped:
+                continue
             if not entry.type:
                 types = names_and_types.get(entry.name)
                 if not types:
@@ -227,7 +232,11 @@ class Recorder(Node):
                     self.get_logger().info(
                         f'{entry.name}: matching the publishers\' QoS'
                         f' ({wanted.reliability.name.lower()}, {wanted.durability.name.lower()})')
-                self._subscribe(entry, wanted)
+                try:
+                    self._subscribe(entry, wanted)
+                except BagError as err:
+                    entry.skipped = True
+                    self.get_logger().warning(f'{entry.name}: not recorded: {err}')
 
     def _callback_for(self, entry: _Recorded):
         writer = self._writer
@@ -251,7 +260,8 @@ class Recorder(Node):
         offered = [offered_profile(i.qos_profile)
                    for i in self.get_publishers_info_by_topic(entry.name)]
         try:
-            entry.channel = self._writer.add_topic(entry.name, entry.type, offered)
+            entry.channel = self._writer.add_topic(entry.name, entry.type, offered,
+                                                   schema=entry.schema)
         except BagError as err:
             self._fail(err)
 
@@ -301,6 +311,12 @@ class Recorder(Node):
         """Finalise the bag, then destroy the node (runs on Ctrl-C and SIGTERM too)."""
         try:
             self.finish()
+        except BagError as err:
+            if self._failure is None:
+                raise
+            # The first failure is the one to report; finishing after it is a best effort.
+            print(f'[recorder] could not finish the bag after the failure: {err}',
+                  file=sys.stderr, flush=True)
         finally:
             super().destroy_node()
 

@@ -158,3 +158,111 @@ def test_refuses_existing_bag(graph, tmp_path: Path) -> None:
     assert proc.stop() == 1
     assert 'already exists' in proc.stderr()
     assert (bag / 'taken_0.mcap').read_bytes() == b'precious'
+
+
+def test_discovered_topics_and_matched_qos(graph, tmp_path: Path) -> None:
+    from rclpy.qos import ReliabilityPolicy
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    g, env = graph
+    bag = tmp_path / 'disc'
+    lossy = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+    extra = g.node.create_publisher(String, 'extra', lossy)
+    ignored = g.node.create_publisher(String, 'extra_ignored', lossy)
+    # A contract topic offered best-effort: a reliable subscription would never match it.
+    markers = g.node.create_publisher(MarkerArray, contract.MARKERS, lossy)
+    with _recorder(env, bag, tmp_path, '-p', f"include:=['{NAMESPACE}/extra.*']",
+                   '-p', "exclude:=['.*_ignored']", '-p', 'discovery_period_s:=0.2') as proc:
+        def delivered() -> bool:
+            # Best-effort gives no delivery guarantee: publish until the recorder has some.
+            extra.publish(String(data='hello'))
+            ignored.publish(String(data='nope'))
+            markers.publish(MarkerArray())
+            return (g.recorded(f'{NAMESPACE}/extra') >= 3
+                    and g.recorded(f'{NAMESPACE}/markers') >= 3) or not proc.alive()
+        wait_until(delivered, TIMEOUT_S, 'the recorder to record the discovered topics')
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    reader = BagReader(bag)
+    assert f'{NAMESPACE}/extra_ignored' not in reader.topics
+    topic = reader.topics[f'{NAMESPACE}/extra']
+    assert topic.type == 'std_msgs/msg/String' and topic.message_count >= 3
+    assert topic.offered_qos_profiles[0].reliability == 'best_effort'
+    assert reader.topics[f'{NAMESPACE}/markers'].offered_qos_profiles[0].reliability == (
+        'best_effort')
+    assert {m.data for _, m in reader.decoded([f'{NAMESPACE}/extra'])} == {'hello'}
+
+
+def _publish_states(g: Graph, count: int) -> None:
+    burst = QoSProfile(depth=2 * count, reliability=qos.STATES.reliability,
+                       durability=qos.STATES.durability)
+    states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+    wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0,
+               TIMEOUT_S, 'the recorder to subscribe')
+    for i in range(count):
+        states.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+
+
+def test_sigkill_leaves_everything_up_to_the_last_chunk(graph, tmp_path: Path) -> None:
+    g, env = graph
+    bag = tmp_path / 'killed'
+    with _recorder(env, bag, tmp_path, '-p', 'flush_period_s:=0.2') as proc:
+        _publish_states(g, N_STATES)
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+
+        def flushed() -> bool:
+            # The flush timer closes the open chunk within flush_period_s.
+            reader = BagReader(bag, allow_truncated=True)
+            topic = reader.topics.get(f'{NAMESPACE}/joint_states')
+            return topic is not None and topic.message_count >= N_STATES
+        wait_until(flushed, TIMEOUT_S, 'the messages to reach the file')
+        proc.stop(signal.SIGKILL)
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(Exception, match='truncated'):
+        BagReader(bag)
+    reader = BagReader(bag, allow_truncated=True)
+    states = [m for _, m in reader.decoded([f'{NAMESPACE}/joint_states'])]
+    assert [m.header.stamp.sec for m in states] == list(range(N_STATES))
+
+
+def test_unwritable_output_is_an_error_exit(graph, tmp_path: Path) -> None:
+    _, env = graph
+    (tmp_path / 'plain_file').write_text('not a directory')
+    proc = _recorder(env, tmp_path / 'plain_file' / 'bag', tmp_path)
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    err = proc.stderr()
+    assert 'recorder: error: cannot create' in err and 'plain_file' in err
+
+
+def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
+    # A file size limit makes write() fail (EFBIG; Python ignores SIGXFSZ) as a full disk would.
+    g, env = graph
+    bag = tmp_path / 'full'
+    limit = 12_000
+    wrapper = ('import os, resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE,'
+               f' ({limit}, {limit})); os.execv(sys.executable, [sys.executable] + sys.argv[1:])')
+    proc = NodeProcess([sys.executable, '-c', wrapper, '-m', 'snake_msgs_py.recorder',
+                        '--ros-args', '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}',
+                        '-p', 'chunk_size_kib:=1', '-p', 'compression:=none'],
+                       env, name='recorder', workdir=tmp_path)
+    try:
+        burst = QoSProfile(depth=500, reliability=qos.STATES.reliability,
+                           durability=qos.STATES.durability)
+        states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0
+                   or not proc.alive(), TIMEOUT_S, 'the recorder to subscribe')
+
+        def stopped() -> bool:
+            states.publish(messages.joint_state(Time(sec=1), contract.JOINT_NAMES, [0.0] * 4))
+            return not proc.alive()
+        wait_until(stopped, TIMEOUT_S, 'the recorder to stop on the write error')
+    finally:
+        code = proc.stop()
+    assert code == 1, proc.stderr()
+    assert 'recorder: error: cannot write' in proc.stderr()
+    assert 'File too large' in proc.stderr()
+    # Everything written before the failure is still readable.
+    reader = BagReader(bag, allow_truncated=True)
+    assert reader.topics[f'{NAMESPACE}/joint_states'].message_count > 0

@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -125,8 +126,17 @@ class Recorder(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='subscription queue depth (messages) absorbing bursts',
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.declare_parameter('executor', 'events', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='events: rclpy\'s C++ events executor, cheap per message, publish_time'
+                        ' = receive time; python: the Python executor, publish_time = the'
+                        ' sender\'s source timestamp, several times the CPU per message'))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self.executor_kind = self.get_parameter('executor').value
+        if self.executor_kind not in ('events', 'python'):
+            raise BagError(f'parameter executor is {self.executor_kind!r}; expected events'
+                           ' or python')
         output = self.get_parameter('output').value
         if not output:
             raise BagError('parameter output (the bag directory) is empty; set it with'
@@ -138,7 +148,9 @@ class Recorder(Node):
             output,
             compression=self.get_parameter('compression').value,
             chunk_size=int(self.get_parameter('chunk_size_kib').value) * 1024,
-            flush_interval_s=float(self.get_parameter('flush_period_s').value))
+            flush_interval_s=float(self.get_parameter('flush_period_s').value),
+            custom_data={'publish_time': 'source timestamp' if self.executor_kind == 'python'
+                         else 'receive time'})
         self._clock = self.get_clock()
         self._topics: dict[str, _Recorded] = {}
         self._failure: BagError | None = None
@@ -242,18 +254,26 @@ class Recorder(Node):
         writer = self._writer
         clock = self._clock
 
-        def on_message(data: bytes, info: dict) -> None:
-            receive_ns = clock.now().nanoseconds
+        def store(data: bytes, receive_ns: int, source_ns: int, sequence: int) -> None:
             if entry.channel is None:
                 self._register(entry)
-            source_ns = info.get('source_timestamp') or receive_ns
             try:
-                writer.write(entry.channel, data, receive_ns, source_ns,
-                             info.get('publication_sequence_number') or 0)
+                writer.write(entry.channel, data, receive_ns, source_ns, sequence)
             except BagError as err:
                 self._fail(err)
             entry.count += 1
 
+        if self.executor_kind == 'python':
+            def on_message_with_info(data: bytes, info: dict) -> None:
+                receive_ns = clock.now().nanoseconds
+                store(data, receive_ns, info.get('source_timestamp') or receive_ns,
+                      info.get('publication_sequence_number') or 0)
+            return on_message_with_info
+
+        # The events executor cannot pass message info (rclpy 7.1 raises SystemError).
+        def on_message(data: bytes) -> None:
+            receive_ns = clock.now().nanoseconds
+            store(data, receive_ns, receive_ns, entry.count + 1)
         return on_message
 
     def _register(self, entry: _Recorded) -> None:
@@ -321,10 +341,43 @@ class Recorder(Node):
             super().destroy_node()
 
 
+class _EventsSpinner:
+    """rclpy's C++ EventsExecutor driven by spin_once, so Ctrl-C/SIGTERM end the spin.
+
+    Its spin() does not return on shutdown in rclpy 7.1; spin_once raises
+    ExternalShutdownException once the signal handler has shut the context down.
+    """
+
+    def __init__(self) -> None:
+        from rclpy.experimental import EventsExecutor
+        self._executor = EventsExecutor()
+
+    def add_node(self, node: Node) -> None:
+        self._executor.add_node(node)
+
+    def spin(self) -> None:
+        import rclpy
+        while rclpy.ok():
+            self._executor.spin_once(timeout_sec=0.2)
+        raise ExternalShutdownException()
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point: spin the recorder; exit code 1 with a one-line error if the bag fails."""
+    built: list[Recorder] = []
+
+    def make() -> Recorder:
+        built.append(Recorder())
+        return built[0]
+
+    def executor():
+        if built and built[0].executor_kind == 'events':
+            return _EventsSpinner()
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
     try:
-        spin.run(Recorder, args)
+        spin.run(make, args, executor=executor)
     except BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr, flush=True)
         sys.exit(1)

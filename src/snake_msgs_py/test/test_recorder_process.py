@@ -77,7 +77,8 @@ def _recorder(env: dict[str, str], bag: Path, tmp_path: Path, *extra: str) -> No
                        env, name='recorder', workdir=tmp_path)
 
 
-def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int) -> tuple[Path, list]:
+def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int,
+            *extra: str) -> tuple[Path, list]:
     bag = tmp_path / 'bag'
     # A burst of N_STATES: a keep-last history of 10 on the sending side would drop the
     # oldest before delivery, so the test's publisher keeps them all.
@@ -87,7 +88,7 @@ def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int) -> tupl
     commands = graph.node.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS,
                                            qos.COMMANDS)
     sent = []
-    with _recorder(env, bag, tmp_path) as proc:
+    with _recorder(env, bag, tmp_path, *extra) as proc:
         wait_until(lambda: (graph.spin_a_little() or states.get_subscription_count() > 0
                             and commands.get_subscription_count() > 0) or not proc.alive(),
                    TIMEOUT_S, 'the recorder to subscribe')
@@ -112,10 +113,11 @@ def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int) -> tupl
     return bag, sent
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int) -> None:
+@pytest.mark.parametrize('sig,executor', [(signal.SIGINT, 'events'), (signal.SIGTERM, 'python')],
+                         ids=['SIGINT-events', 'SIGTERM-python'])
+def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int, executor: str) -> None:
     g, env = graph
-    bag, sent = _record(g, env, tmp_path, sig)
+    bag, sent = _record(g, env, tmp_path, sig, '-p', f'executor:={executor}')
     assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['version'] == 9
@@ -145,7 +147,11 @@ def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int) -> Non
     assert states.offered_qos_profiles and states.offered_qos_profiles[0].reliability == 'reliable'
     assert states.type_hash.startswith('RIHS01_')
     stored = list(ours.messages([f'{NAMESPACE}/joint_states']))
-    assert all(0 < m.publish_time_ns <= m.log_time_ns for m in stored)
+    if executor == 'python':  # the sender's source timestamp, before the receive time
+        assert all(0 < m.publish_time_ns < m.log_time_ns for m in stored)
+    else:  # the events executor gives no message info: publish_time = receive time
+        assert all(m.publish_time_ns == m.log_time_ns for m in stored)
+    assert [m.sequence for m in stored] == list(range(1, N_STATES + 1))
 
 
 def test_refuses_existing_bag(graph, tmp_path: Path) -> None:

@@ -8,28 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bag_contents import decoded, topic_counts_rosbags
-
-# The paper's Table 1 (degrees), typed in here independently of snake_gait's copy.
-TABLE_1_DEG = [
-    (-45, 45, -45, 45),
-    (-3, 19, -30, 38),
-    (35, -25, 13, 3),
-    (45, -45, 45, -45),
-    (1, -17, 28, -37),
-    (-36, 27, -16, 0),
-    (-45, 45, -45, 45),
-]
-
-NS = '/snake'
-EXPECTED_TOPICS = {
-    f'{NS}/joint_targets': 'sensor_msgs/msg/JointState',
-    f'{NS}/joint_states': 'sensor_msgs/msg/JointState',
-    f'{NS}/servo_commands': 'std_msgs/msg/UInt8MultiArray',
-    f'{NS}/body_poses': 'geometry_msgs/msg/PoseArray',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-
+from bag_contents import EXPECTED_TOPICS, NS, TABLE_1_DEG, decoded, topic_counts_rosbags
 
 @pytest.fixture(scope='module')
 def one_cycle_run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:

@@ -14,10 +14,9 @@ import subprocess
 
 import pytest
 
-from bag_contents import decoded, topic_counts_rosbags
+from bag_contents import EXPECTED_TOPICS, TABLE_1_DEG, decoded, topic_counts_rosbags
 from graph import Graph
 from snake_msgs_py.testing import isolated_env, wait_until
-from test_bringup import EXPECTED_TOPICS, TABLE_1_DEG
 
 
 def ip(*args: str) -> None:

@@ -15,7 +15,14 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     rclpy.init(args=args)
     node = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except Exception:
+            # A SIGINT/SIGTERM while the node is still being built shuts the context
+            # down under the constructor; that is a normal stop, not a crash.
+            if rclpy.ok():
+                raise
+            return
         if executor is None:
             rclpy.spin(node)
         else:

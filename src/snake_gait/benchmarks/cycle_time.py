@@ -241,7 +241,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             + ['--ros-args', '-p', f'cycles:={args.cycles + 1}', '-p', 'exit_when_done:=true',
                '-p', f'stepping:={args.stepping}', '-p', f'max_speed_deg_s:={args.max_speed}',
                '-p', f'tolerance_deg:={args.tolerance}', '-p', 'diagnostics_period_s:=0.1',
-               '-p', 'autostart:=false'],
+               '-p', 'autostart:=false', '-p', f'timed_margin_s:={args.timed_margin}'],
             env, name='gait_planner')
         procs.append(planner)
         # Start only once this probe hears the planner, so row 1 is not missed.
@@ -276,9 +276,13 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         phys_spreads = [1000.0 * (max(j['t_arrival'] for j in r['joints'])
                              - min(j['t_arrival'] for j in r['joints'])) for r in complete]
         closing = KHAN_TABLE_1_DEG[-1]
-        done_at = [max(j['t_arrival'] for j in r['joints']) for r in ok
-                   if all(abs(a - b) < 1e-6 for a, b in zip(r['goal'], closing))]
-        periods_phys = [b - a for a, b in zip(done_at, done_at[1:])]
+        per_cycle = khan_gait().rows_per_cycle
+        # (index, time) of each closing row every servo physically reached; a period counts
+        # only between the closing rows of consecutive cycles.
+        done_at = [(i, max(j['t_arrival'] for j in r['joints'])) for i, r in enumerate(rows)
+                   if r in ok and all(abs(a - b) < 1e-6 for a, b in zip(r['goal'], closing))]
+        periods_phys = [tb - ta for (ia, ta), (ib, tb) in zip(done_at, done_at[1:])
+                        if ib - ia == per_cycle]
         phys = {'phys_rows': len(rows), 'phys_complete': len(complete), 'phys_reached': len(ok),
                 'phys_spread_ms_median': statistics.median(phys_spreads) if phys_spreads else None,
                 'phys_spread_ms_max': max(phys_spreads) if phys_spreads else None,
@@ -309,10 +313,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--baud', type=int, default=9600)
     p.add_argument('--max-speed', type=float, default=MAX_SPEED_DEG_S)
     p.add_argument('--tolerance', type=float, default=2.0, help='closed-loop tolerance (deg)')
+    p.add_argument('--timed-margin', type=float, default=0.0, help='timed: extra s per move')
     p.add_argument('--servo-src', help='snake_servo_driver source dir put first on PYTHONPATH')
     args = p.parse_args(argv)
     r = run(args)
-    print(f"{r['graph']:5s} {r['stepping']:11s} cycles={r['cycles']} mean={r['mean_s']:.4f} s"
+    print(f"{r['graph']:5s} {r['stepping']:11s} margin={args.timed_margin:g}s cycles={r['cycles']} mean={r['mean_s']:.4f} s"
           f" (min {r['min_s']:.4f}, max {r['max_s']:.4f}); limit {r['limit_s']:.4f} s ="
           f" {r['motion_s']:.4f} motion + {r['wire_s']:.4f} wire; ratio {r['ratio']:.4f}"
           f" (vs motion only {r['ratio_motion_only']:.4f}); tolerance {r['tolerance_deg']:g}°;"

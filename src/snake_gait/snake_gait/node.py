@@ -31,7 +31,7 @@ _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: 
 
 # Parameters that map one-to-one onto PlannerConfig fields.
 _CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
-                  'min_timeout_s', 'feedback_max_age_s')
+                  'min_timeout_s', 'feedback_max_age_s', 'timed_margin_s')
 # Parameters of the serpenoid gait: parameter name -> SerpenoidParams field.
 _SERPENOID_PARAMS = {
     'serpenoid_amplitude_deg': 'amplitude_deg', 'serpenoid_phase_lag_deg': 'phase_lag_deg',
@@ -78,6 +78,10 @@ class GaitPlannerNode(Node):
         self.declare_parameter('feedback_max_age_s', 1.0, d(
             description='joint_states older than this (s) do not count as the current pose',
             floating_point_range=_float_range(0.01, 60.0)))
+        self.declare_parameter('timed_margin_s', 0.0, d(
+            description='timed stepping: extra time (s) added to every move for the serial'
+                        ' line and the servos (0 = exactly max|Δθ| / max speed)',
+            floating_point_range=_float_range(0.0, 10.0)))
         self.declare_parameter('autostart', True, d(
             description='start the gait at once (false: wait for gait/start or gait/step)',
             read_only=True))
@@ -126,6 +130,7 @@ class GaitPlannerNode(Node):
             timeout_factor=float(p('timeout_factor').value),
             min_timeout_s=float(p('min_timeout_s').value),
             feedback_max_age_s=float(p('feedback_max_age_s').value),
+            timed_margin_s=float(p('timed_margin_s').value),
             limit_deg=self._limit_deg)
         self._planner = GaitPlanner(gait, config, autostart=bool(p('autostart').value))
         self._names = contract.joint_names(gait.joint_count)

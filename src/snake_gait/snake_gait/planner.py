@@ -76,6 +76,7 @@ class PlannerConfig:
     min_timeout_s: float = 1.0
     feedback_max_age_s: float = 1.0
     limit_deg: float = JOINT_LIMIT_DEG
+    timed_margin_s: float = 0.0
 
     def validated(self) -> 'PlannerConfig':
         """Return self, or raise PlannerError naming the first bad setting."""
@@ -92,6 +93,8 @@ class PlannerConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise PlannerError(f'{name} {value}; expected a finite value > 0')
+        if not (math.isfinite(self.timed_margin_s) and self.timed_margin_s >= 0.0):
+            raise PlannerError(f'timed_margin_s {self.timed_margin_s}; expected ≥ 0 s')
         if not (math.isfinite(self.timeout_factor) and self.timeout_factor >= 1.0):
             raise PlannerError(f'timeout_factor {self.timeout_factor}; expected ≥ 1')
         return self
@@ -115,7 +118,6 @@ class PlannerStatus:
     last_spread_ms: float | None
     pending_gait: str | None
     fault: str | None
-    values: dict[str, object] = field(default_factory=dict)
 
 
 @dataclass
@@ -446,6 +448,8 @@ class GaitPlanner:
                         positions_deg=goal, speeds_deg_s=speeds, move_time_s=duration,
                         from_measured=from_measured)
         wait = duration if duration is not None else 2.0 * cfg.limit_deg / cfg.max_speed_deg_s
+        # Open loop cannot see the serial line or the servos: an allowance per move, if set.
+        wait += cfg.timed_margin_s
         anchor = now_s
         if (prev is not None and prev.deadline_s is not None and not resend
                 and 0.0 <= now_s - prev.deadline_s < MAX_SCHEDULE_LAG_S):

@@ -297,3 +297,10 @@ def test_feedback_gap_waits_then_resends_from_the_measured_pose():
     planner.measure(10.3, here)
     planner.tick(10.3)
     assert planner.phase is Phase.FAULTED
+
+
+def test_timed_margin_lengthens_every_timed_move():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1, timed_margin_s=0.05))
+    out = run_timed(planner, dt=0.001)
+    for (t0, a), (t1, _) in zip(out[1:], out[2:]):
+        assert t1 - t0 == pytest.approx(a.move_time_s + 0.05, abs=0.0015)

@@ -41,7 +41,9 @@ def rows_deg(msgs):
 
 def test_closed_loop_cycle_follows_the_servo_and_exits_0(graph):
     servo = gait_graph.FakeServo(graph, (0.0, 0.0, 0.0, 0.0))
-    proc = planner(graph, 'cycles:=1', 'exit_when_done:=true')   # closed_loop is the default
+    # closed_loop is the default; generous timeouts: this test is about order, not faults.
+    proc = planner(graph, 'cycles:=1', 'exit_when_done:=true', 'timeout_factor:=20.0',
+                   'min_timeout_s:=10.0')
     try:
         wait_until(lambda: not proc.alive(), 90.0, 'gait_planner to finish in closed loop')
     finally:
@@ -85,7 +87,7 @@ def _targets():
 def test_stuck_servo_faults_on_diagnostics_holds_then_start_resumes(graph):
     servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
     diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-    proc = planner(graph, 'timeout_factor:=2.0', 'min_timeout_s:=0.5')
+    proc = planner(graph, 'timeout_factor:=2.0', 'min_timeout_s:=1.0')
     try:
         def sent(n):
             return lambda: len(rows_deg(servo.targets)) >= n
@@ -121,7 +123,7 @@ def test_stuck_servo_faults_on_diagnostics_holds_then_start_resumes(graph):
 def test_step_service_and_parameter_validation(graph):
     servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
     diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-    proc = planner(graph, 'autostart:=false')
+    proc = planner(graph, 'autostart:=false', 'timeout_factor:=20.0', 'min_timeout_s:=10.0')
     try:
         reply = gait_graph.call_trigger(graph, contract.GAIT_STEP)
         assert reply.success, reply.message
@@ -159,7 +161,7 @@ def test_step_service_and_parameter_validation(graph):
 def test_switch_to_serpenoid_at_the_cycle_boundary_without_restart(graph):
     servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
     proc = planner(graph, 'cycles:=3', 'exit_when_done:=true', 'serpenoid_frequency_hz:=0.0',
-                   'serpenoid_rows:=6')
+                   'serpenoid_rows:=6', 'timeout_factor:=20.0', 'min_timeout_s:=10.0')
     try:
         wait_until(lambda: len(servo.targets) >= 3, 60.0, 'the khan gait under way')
         results = gait_graph.set_parameters(graph, 'gait_planner', gait='serpenoid')

@@ -190,7 +190,7 @@ def physical_rows(arrivals: list[tuple[float, tuple[float, ...]]],
                   moves: dict[int, list[dict]], match_deg: float = 0.3) -> list[dict]:
     """Per published row: when each servo physically got there (board_sim's model) and if it did.
 
-    For target i and joint j, the servo move is the first on channel j+1 commanded after the
+    For target i and joint j, the servo move is the last on channel j+1 commanded after the
     target arrived (and before the next one) whose target angle is the row's; it reached the
     row if it arrived before that channel's next command. Board and probe share the
     system's monotonic clock.
@@ -201,8 +201,10 @@ def physical_rows(arrivals: list[tuple[float, tuple[float, ...]]],
         joints = []
         for j, angle in enumerate(goal):
             chan = moves.get(j + 1, [])
-            k = next((k for k, mv in enumerate(chan) if t0 <= mv['t_command'] < t1
-                      and abs(mv['target_deg'] - angle) <= match_deg), None)
+            # The last such move: a driver may send a follow-up frame (same target, new speed).
+            k = next((k for k in range(len(chan) - 1, -1, -1)
+                      if t0 <= chan[k]['t_command'] < t1
+                      and abs(chan[k]['target_deg'] - angle) <= match_deg), None)
             if k is None:
                 joints.append(None)
                 continue

@@ -112,15 +112,27 @@ def test_stuck_servo_faults_on_diagnostics_holds_then_start_resumes(graph):
         reply = gait_graph.call_trigger(graph, contract.GAIT_START)
         assert reply.success, reply.message
         wait_until(sent(frozen_at + 2), 60.0, 'the gait to go on after gait/start')
+        # gait/stop during a move: a hold target at the measured pose, then nothing more.
+        wait_until(lambda: len(servo.targets) >= frozen_at + 3, 60.0, 'a move under way')
+        with graph.lock:
+            servo.frozen = True
         reply = gait_graph.call_trigger(graph, contract.GAIT_STOP)
-        assert reply.success
+        assert reply.success and 'measured pose' in reply.message, reply.message
+        with graph.lock:
+            hold, pose = servo.targets[-1], list(servo.pose_rad)
+            held_at = len(servo.targets)
+        # One echo tick (20 ms at up to 95 °/s) may separate the pose the planner last saw.
+        assert list(hold.position) == pytest.approx(pose, abs=math.radians(2.5))
+        with graph.lock:
+            servo.frozen = False
         reply = gait_graph.call_trigger(graph, contract.GAIT_START)
         assert reply.success
+        wait_until(lambda: len(servo.targets) >= held_at + 2, 60.0, 'the gait to resume')
     finally:
         assert proc.stop() == 0, proc.stderr()
 
 
-def test_step_service_and_parameter_validation(graph):
+def test_step_service_and_parameter_validation(graph, tmp_path):
     servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
     diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
     proc = planner(graph, 'autostart:=false', 'timeout_factor:=20.0', 'min_timeout_s:=10.0')
@@ -147,6 +159,10 @@ def test_step_service_and_parameter_validation(graph):
         assert not results[0].successful and 'stepping' in results[0].reason
         results = gait_graph.set_parameters(graph, 'gait_planner', gait='no_such_gait')
         assert not results[0].successful and 'no_such_gait' in results[0].reason
+        six = tmp_path / 'six.csv'
+        six.write_text('0,0,0,0,0,0\n10,10,10,10,10,10\n')
+        results = gait_graph.set_parameters(graph, 'gait_planner', gait=str(six))
+        assert not results[0].successful and '6 joints' in results[0].reason
         results = gait_graph.set_parameters(graph, 'gait_planner', max_speed_deg_s=47.5)
         assert results[0].successful
         reply = gait_graph.call_trigger(graph, contract.GAIT_STEP)

@@ -1,0 +1,83 @@
+"""End to end in the simulated graph: board_sim + servo_driver feed joint_states, closed loop.
+
+Needs the servo driver package (snake_servo_driver.board_sim and .node); skipped where that
+package is not present (e.g. on the gait branch alone).
+"""
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract, qos
+from snake_msgs_py.testing import NodeProcess, wait_until
+
+from snake_gait.tables import KHAN_TABLE_1_DEG
+
+_spec = importlib.util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
+gait_graph = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(gait_graph)
+
+
+def _have(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+pytestmark = pytest.mark.skipif(
+    not (_have('snake_servo_driver.board_sim') and _have('snake_servo_driver.node')),
+    reason='snake_servo_driver (board_sim, servo_driver) is not available')
+
+
+def _python(module: str) -> list[str]:
+    return [sys.executable, '-c', f'import sys; from {module} import main; sys.exit(main())']
+
+
+@pytest.fixture
+def graph():
+    g = gait_graph.Graph()
+    yield g
+    g.close()
+
+
+def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
+    got = []
+    graph.node.create_subscription(JointState, contract.JOINT_TARGETS,
+                                   lambda m: got.append(m), qos.for_topic(contract.JOINT_TARGETS))
+    states = []
+    graph.node.create_subscription(JointState, contract.JOINT_STATES,
+                                   lambda m: states.append(m), qos.for_topic(contract.JOINT_STATES))
+    board = NodeProcess(_python('snake_servo_driver.board_sim'), graph.env, name='board_sim')
+    driver = planner = None
+    try:
+        port = wait_until(lambda: board.stdout().split('\n')[0].strip()
+                          if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')
+        driver = NodeProcess(_python('snake_servo_driver.node')
+                             + ['--ros-args', '-p', f'port:={port}'], graph.env, name='servo_driver')
+        planner = NodeProcess(
+            [gait_graph.executable('gait_planner'), '--ros-args', '-p', 'cycles:=1',
+             '-p', 'exit_when_done:=true', '-p', 'timeout_factor:=20.0',
+             '-p', 'min_timeout_s:=10.0'], graph.env, name='gait_planner')
+        wait_until(lambda: not planner.alive(), 120.0, 'one closed-loop cycle on board_sim')
+        code = planner.stop()
+        log = planner.stderr()
+        assert code == 0, log
+        assert 'gait done: 1 cycles, 7 rows' in log and 'Traceback' not in log
+    finally:
+        for proc in (planner, driver, board):
+            if proc is not None:
+                proc.stop()
+    with graph.lock:
+        rows = [tuple(round(math.degrees(p), 6) for p in m.position) for m in got]
+        measured = list(states)
+    gait_rows = [r for i, r in enumerate(rows) if i == 0 or r != rows[i - 1]]
+    assert gait_rows == [tuple(map(float, r)) for r in KHAN_TABLE_1_DEG]
+    # The servos really got to the closing row: a measured pose within the tolerance (2°).
+    final = KHAN_TABLE_1_DEG[-1]
+    assert any(all(abs(math.degrees(p) - f) <= 2.0 for p, f in zip(m.position, final))
+               for m in measured[-20:])

@@ -62,10 +62,12 @@ def parse_yaml_gait(text: str, source: str, default_name: str,
     if isinstance(data, list):
         data = {'rows': data}
     if not isinstance(data, dict):
-        raise GaitTableError(f'{source}: expected a mapping with a "rows" list, got {type(data).__name__}')
+        raise GaitTableError(
+            f'{source}: expected a mapping with a "rows" list, got {type(data).__name__}')
     unknown = sorted(set(map(str, data)) - _YAML_KEYS)
     if unknown:
-        raise GaitTableError(f'{source}: unknown keys {unknown}; expected some of {sorted(_YAML_KEYS)}')
+        raise GaitTableError(
+            f'{source}: unknown keys {unknown}; expected some of {sorted(_YAML_KEYS)}')
     units = str(data.get('units', 'deg')).strip().lower()
     if units not in ('deg', 'degree', 'degrees'):
         raise GaitTableError(f'{source}: units {units!r}; expected deg')

@@ -176,8 +176,8 @@ class GaitPlannerNode(Node):
                                        command.positions, command.velocities)
             self._pub.publish(msg)
             kind = 'hold' if target.hold else f'cycle {target.cycle} row {target.row}'
-            self.get_logger().debug(
-                f'{kind}: {target.positions_deg} deg at {tuple(round(v, 2) for v in target.speeds_deg_s)} °/s')
+            speeds = tuple(round(v, 2) for v in target.speeds_deg_s)
+            self.get_logger().debug(f'{kind}: {target.positions_deg} deg at {speeds} °/s')
 
     def _on_tick(self) -> None:
         if self._finished:

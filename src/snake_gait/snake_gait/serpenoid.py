@@ -31,7 +31,8 @@ class SerpenoidParams:
         """Return self, or raise GaitTableError naming the bad setting."""
         for name in ('amplitude_deg', 'phase_lag_deg', 'frequency_hz', 'offset_deg'):
             if not math.isfinite(getattr(self, name)):
-                raise GaitTableError(f'serpenoid {name} {getattr(self, name)}; expected a finite value')
+                raise GaitTableError(
+                    f'serpenoid {name} {getattr(self, name)}; expected a finite value')
         if self.amplitude_deg <= 0.0:
             raise GaitTableError(f'serpenoid amplitude {self.amplitude_deg}°; expected > 0')
         if abs(self.amplitude_deg) + abs(self.offset_deg) > limit_deg + 1e-9:

@@ -108,7 +108,8 @@ class FakeServo:
             if not self.frozen:
                 for j, (p, g, v) in enumerate(zip(self.pose_rad, self.goal_rad, self.speed_rad_s)):
                     step = v * dt
-                    self.pose_rad[j] = g if abs(g - p) <= step else p + self._math.copysign(step, g - p)
+                    self.pose_rad[j] = (g if abs(g - p) <= step
+                                        else p + self._math.copysign(step, g - p))
             if self.silent:
                 return
             msg = self._messages.joint_state(self._graph.node.get_clock().now().to_msg(),

@@ -17,7 +17,8 @@ from snake_msgs_py.testing import NodeProcess, wait_until
 
 from snake_gait.tables import KHAN_TABLE_1_DEG
 
-_spec = importlib.util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
+_spec = importlib.util.spec_from_file_location(
+    'gait_graph', Path(__file__).with_name('gait_graph.py'))
 gait_graph = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(gait_graph)
 
@@ -57,8 +58,8 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
     try:
         port = wait_until(lambda: board.stdout().split('\n')[0].strip()
                           if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')
-        driver = NodeProcess(_python('snake_servo_driver.node')
-                             + ['--ros-args', '-p', f'port:={port}'], graph.env, name='servo_driver')
+        driver = NodeProcess(_python('snake_servo_driver.node') + ['--ros-args', '-p', f'port:={port}'],
+                             graph.env, name='servo_driver')
         planner = NodeProcess(
             [gait_graph.executable('gait_planner'), '--ros-args', '-p', 'cycles:=1',
              '-p', 'exit_when_done:=true', '-p', 'timeout_factor:=20.0',

@@ -195,6 +195,12 @@ class GaitPlannerNode(Node):
         phase = self._planner.phase
         if phase is not self._last_phase:
             self._last_phase = phase
+            status = self._planner.status(now)
+            if phase is Phase.FAULTED:
+                self.get_logger().error(f'{status.message}; holding (gait/start retries the row)')
+            else:
+                self.get_logger().info(
+                    f'{phase.value}: gait {status.gait}, cycle {status.cycle}, row {status.row}')
             self._publish_diagnostics()
         if phase is Phase.DONE and self._exit_when_done:
             self._finish()
@@ -245,7 +251,10 @@ class GaitPlannerNode(Node):
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         ok, message, hold = self._planner.stop(self._now_s())
         if hold is not None:
-            self._publish_targets([hold])
+            try:
+                self._publish_targets([hold])
+            except ContractError as err:
+                self._report_error(f'hold target not sent: {err}')
         return self._reply(response, ok, f'gait/stop: {message}')
 
     def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

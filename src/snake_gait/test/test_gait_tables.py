@@ -112,3 +112,12 @@ def test_bad_tables_name_row_and_column(rows, words):
 def test_bad_max_speed_is_rejected():
     with pytest.raises(GaitTableError, match='max speed'):
         move_time_s((1.0,), 0.0)
+
+
+def test_core_modules_do_not_import_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys; import snake_gait.tables, snake_gait.planner, snake_gait.files,'
+            ' snake_gait.serpenoid, snake_gait.gaits;'
+            ' sys.exit(1 if "rclpy" in sys.modules else 0)')
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0

@@ -48,8 +48,9 @@ def graph():
 
 def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
     got = []
-    graph.node.create_subscription(JointState, contract.JOINT_TARGETS,
-                                   lambda m: got.append(m), qos.for_topic(contract.JOINT_TARGETS))
+    targets = graph.node.create_subscription(
+        JointState, contract.JOINT_TARGETS, lambda m: got.append(m),
+        qos.for_topic(contract.JOINT_TARGETS))
     states = []
     graph.node.create_subscription(JointState, contract.JOINT_STATES,
                                    lambda m: states.append(m), qos.for_topic(contract.JOINT_STATES))
@@ -63,7 +64,13 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
         planner = NodeProcess(
             [gait_graph.executable('gait_planner'), '--ros-args', '-p', 'cycles:=1',
              '-p', 'exit_when_done:=true', '-p', 'timeout_factor:=20.0',
-             '-p', 'min_timeout_s:=10.0'], graph.env, name='gait_planner')
+             '-p', 'min_timeout_s:=10.0', '-p', 'autostart:=false'],
+            graph.env, name='gait_planner')
+        # The driver alone may satisfy the planner's wait for a subscriber: start the gait
+        # only once this probe hears the planner too, so no row goes by unseen.
+        wait_until(lambda: targets.get_publisher_count() > 0, 60.0, 'the planner publisher')
+        reply = gait_graph.call_trigger(graph, contract.GAIT_START)
+        assert reply.success, reply.message
         wait_until(lambda: not planner.alive(), 120.0, 'one closed-loop cycle on board_sim')
         code = planner.stop()
         log = planner.stderr()

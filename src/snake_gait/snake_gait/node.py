@@ -86,8 +86,12 @@ class GaitPlannerNode(Node):
             description='start the gait at once (false: wait for gait/start or gait/step)',
             read_only=True))
         self.declare_parameter('wait_for_subscriber', True, d(
-            description='do not publish the first row until joint_targets has a subscriber',
-            read_only=True))
+            description='do not publish the first row until joint_targets has min_subscribers'
+                        ' subscribers', read_only=True))
+        self.declare_parameter('min_subscribers', 1, d(
+            description='subscribers joint_targets needs before the first row (e.g. 2 for'
+                        ' servo_driver and recorder, so the bag has row 1)', read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
         self.declare_parameter('rate_hz', 100.0, d(
             description='stepping timer rate (Hz)', read_only=True,
             floating_point_range=_float_range(1.0, 1000.0)))
@@ -136,6 +140,7 @@ class GaitPlannerNode(Node):
         self._names = contract.joint_names(gait.joint_count)
         self._exit_when_done = bool(p('exit_when_done').value)
         self._wait_for_subscriber = bool(p('wait_for_subscriber').value)
+        self._min_subscribers = int(p('min_subscribers').value)
         self._started = False
         self._finished = False
         self._bad_states = 0
@@ -184,7 +189,8 @@ class GaitPlannerNode(Node):
             return
         now = self._now_s()
         if not self._started:
-            if self._wait_for_subscriber and self._pub.get_subscription_count() == 0:
+            if (self._wait_for_subscriber
+                    and self._pub.get_subscription_count() < self._min_subscribers):
                 return
             self._started = True
         try:
@@ -332,7 +338,9 @@ class GaitPlannerNode(Node):
         s = self._planner.status(now)
         level, message = _LEVELS[s.level], s.message
         if not self._started and s.phase is Phase.RUNNING:
-            level, message = diagnostics.WARN, 'waiting for a joint_targets subscriber'
+            level, message = diagnostics.WARN, (
+                f'waiting for {self._min_subscribers} joint_targets subscriber(s),'
+                f' have {self._pub.get_subscription_count()}')
         values = {
             'state': s.phase.value, 'gait': s.gait, 'cycle': s.cycle, 'row': s.row,
             'cycles_done': s.cycles_done, 'cycles': self._planner.config.cycles,

@@ -92,3 +92,30 @@ def test_bad_gait_at_start_exits_2_naming_file_row_and_column(graph, tmp_path):
     assert code == 2
     assert f'{path}: row 2 (line 2), column 4: 60°' in proc.stderr()
     assert 'Traceback' not in proc.stderr()
+
+
+def test_first_row_waits_for_min_subscribers(graph):
+    from diagnostic_msgs.msg import DiagnosticArray
+    first = gait_graph.Collector(graph, *_targets_topic())
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', 'stepping:=timed',
+            '-p', 'min_subscribers:=2', '-p', 'diagnostics_period_s:=0.2']
+    proc = NodeProcess(argv, graph.env)
+    try:
+        def waiting():
+            for m in diags.items():
+                s = gait_graph.gait_status(m)
+                if s and s['_message'].startswith('waiting for 2 joint_targets subscriber(s)'):
+                    return s
+            return None
+        wait_until(waiting, 60.0, 'the planner to report it waits for two subscribers')
+        assert first.items() == []
+        second = gait_graph.Collector(graph, *_targets_topic())
+        wait_until(lambda: len(second.items()) >= 2, 60.0, 'rows once a second subscriber exists')
+        assert [round(math.degrees(p)) for p in first.items()[0].position] == [-45, 45, -45, 45]
+    finally:
+        assert proc.stop() == 0, proc.stderr()
+
+
+def _targets_topic():
+    return JointState, contract.JOINT_TARGETS, qos.for_topic(contract.JOINT_TARGETS)

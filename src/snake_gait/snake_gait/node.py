@@ -31,7 +31,7 @@ _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: 
 
 # Parameters that map one-to-one onto PlannerConfig fields.
 _CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
-                  'min_timeout_s', 'feedback_max_age_s')
+                  'min_timeout_s', 'feedback_max_age_s', 'timed_margin_s')
 # Parameters of the serpenoid gait: parameter name -> SerpenoidParams field.
 _SERPENOID_PARAMS = {
     'serpenoid_amplitude_deg': 'amplitude_deg', 'serpenoid_phase_lag_deg': 'phase_lag_deg',
@@ -78,12 +78,20 @@ class GaitPlannerNode(Node):
         self.declare_parameter('feedback_max_age_s', 1.0, d(
             description='joint_states older than this (s) do not count as the current pose',
             floating_point_range=_float_range(0.01, 60.0)))
+        self.declare_parameter('timed_margin_s', 0.0, d(
+            description='timed stepping: extra time (s) added to every move for the serial'
+                        ' line and the servos (0 = exactly max|Δθ| / max speed)',
+            floating_point_range=_float_range(0.0, 10.0)))
         self.declare_parameter('autostart', True, d(
             description='start the gait at once (false: wait for gait/start or gait/step)',
             read_only=True))
         self.declare_parameter('wait_for_subscriber', True, d(
-            description='do not publish the first row until joint_targets has a subscriber',
-            read_only=True))
+            description='do not publish the first row until joint_targets has min_subscribers'
+                        ' subscribers', read_only=True))
+        self.declare_parameter('min_subscribers', 1, d(
+            description='subscribers joint_targets needs before the first row (e.g. 2 for'
+                        ' servo_driver and recorder, so the bag has row 1)', read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
         self.declare_parameter('rate_hz', 100.0, d(
             description='stepping timer rate (Hz)', read_only=True,
             floating_point_range=_float_range(1.0, 1000.0)))
@@ -126,11 +134,13 @@ class GaitPlannerNode(Node):
             timeout_factor=float(p('timeout_factor').value),
             min_timeout_s=float(p('min_timeout_s').value),
             feedback_max_age_s=float(p('feedback_max_age_s').value),
+            timed_margin_s=float(p('timed_margin_s').value),
             limit_deg=self._limit_deg)
         self._planner = GaitPlanner(gait, config, autostart=bool(p('autostart').value))
         self._names = contract.joint_names(gait.joint_count)
         self._exit_when_done = bool(p('exit_when_done').value)
         self._wait_for_subscriber = bool(p('wait_for_subscriber').value)
+        self._min_subscribers = int(p('min_subscribers').value)
         self._started = False
         self._finished = False
         self._bad_states = 0
@@ -171,15 +181,16 @@ class GaitPlannerNode(Node):
                                        command.positions, command.velocities)
             self._pub.publish(msg)
             kind = 'hold' if target.hold else f'cycle {target.cycle} row {target.row}'
-            self.get_logger().debug(
-                f'{kind}: {target.positions_deg} deg at {tuple(round(v, 2) for v in target.speeds_deg_s)} °/s')
+            speeds = tuple(round(v, 2) for v in target.speeds_deg_s)
+            self.get_logger().debug(f'{kind}: {target.positions_deg} deg at {speeds} °/s')
 
     def _on_tick(self) -> None:
         if self._finished:
             return
         now = self._now_s()
         if not self._started:
-            if self._wait_for_subscriber and self._pub.get_subscription_count() == 0:
+            if (self._wait_for_subscriber
+                    and self._pub.get_subscription_count() < self._min_subscribers):
                 return
             self._started = True
         try:
@@ -190,6 +201,12 @@ class GaitPlannerNode(Node):
         phase = self._planner.phase
         if phase is not self._last_phase:
             self._last_phase = phase
+            status = self._planner.status(now)
+            if phase is Phase.FAULTED:
+                self.get_logger().error(f'{status.message}; holding (gait/start retries the row)')
+            else:
+                self.get_logger().info(
+                    f'{phase.value}: gait {status.gait}, cycle {status.cycle}, row {status.row}')
             self._publish_diagnostics()
         if phase is Phase.DONE and self._exit_when_done:
             self._finish()
@@ -240,7 +257,10 @@ class GaitPlannerNode(Node):
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         ok, message, hold = self._planner.stop(self._now_s())
         if hold is not None:
-            self._publish_targets([hold])
+            try:
+                self._publish_targets([hold])
+            except ContractError as err:
+                self._report_error(f'hold target not sent: {err}')
         return self._reply(response, ok, f'gait/stop: {message}')
 
     def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -318,7 +338,9 @@ class GaitPlannerNode(Node):
         s = self._planner.status(now)
         level, message = _LEVELS[s.level], s.message
         if not self._started and s.phase is Phase.RUNNING:
-            level, message = diagnostics.WARN, 'waiting for a joint_targets subscriber'
+            level, message = diagnostics.WARN, (
+                f'waiting for {self._min_subscribers} joint_targets subscriber(s),'
+                f' have {self._pub.get_subscription_count()}')
         values = {
             'state': s.phase.value, 'gait': s.gait, 'cycle': s.cycle, 'row': s.row,
             'cycles_done': s.cycles_done, 'cycles': self._planner.config.cycles,

@@ -43,6 +43,7 @@ class DriverConfig:
     poll_rate_hz: float = 30.0          # full rounds (every joint) per second
     sync_mode: str = 'synchronised'
     max_stretch: float = 0.03
+    max_filler_bytes: int = sync.MAX_OFFSET_BYTES   # position requests allowed between frames
     reply_timeout_s: float = 0.05       # beyond the reply's own wire time
     stale_after_s: float = 0.5
     target_max_age_s: float = 1.0       # a target older than this is never sent
@@ -139,6 +140,8 @@ class ServoDriverCore:
         self._next_poll_at = float('-inf')
         self._written: list[bytes] = []
         self._followups: deque[tuple[float, bytes]] = deque()   # (clock time to write, frame)
+        self.followup_late_s = 0.0
+        self.followup_late_max_s = 0.0
         self._by_channel = dict(zip(config.channels, config.joint_names))
 
     # ---- targets -------------------------------------------------------------------------
@@ -281,7 +284,9 @@ class ServoDriverCore:
                 self._send_move(cmd, now)
                 return
         if self._followups and now >= self._followups[0][0] - self.byte_s:
-            _, frame = self._followups.popleft()
+            due, frame = self._followups.popleft()
+            self.followup_late_s = max(0.0, now - due)
+            self.followup_late_max_s = max(self.followup_late_max_s, self.followup_late_s)
             self._write(frame, now)
             self.counters.frames_sent += 1
             self.counters.followups_sent += 1
@@ -321,7 +326,8 @@ class ServoDriverCore:
         goals = self.goals(cmd, now)
         if self.config.sync_mode == 'paper':
             return sync.plan_paper(goals, self.config.baudrate)
-        return sync.plan_synchronised(goals, self.config.baudrate, self._poll_cycle, self.config.max_stretch)
+        return sync.plan_synchronised(goals, self.config.baudrate, self._poll_cycle, self.config.max_stretch,
+                                      self.config.max_filler_bytes)
 
     def _send_move(self, cmd: contract.JointCommand, now: float) -> None:
         plan = self.plan(cmd, now)   # protocol.encode_position refuses speed 0 and bad positions
@@ -393,6 +399,8 @@ class ServoDriverCore:
             values['command_rate_hz'] = (c.moves_sent - prev[1]) / dt
             values['poll_rate_hz'] = (c.replies - prev[2]) / dt / len(self.config.joint_names)
         values['poll_rate_target_hz'] = self.config.poll_rate_hz
+        values['followup_late_ms'] = self.followup_late_s * 1e3
+        values['followup_late_max_ms'] = self.followup_late_max_s * 1e3
         values['last_target_age_s'] = '' if self.last_target_t is None else now - self.last_target_t
         values['last_reject'] = self.last_reject
         for name in self.config.joint_names:

@@ -64,6 +64,10 @@ class ServoDriverNode(Node):
         self.declare_parameter('max_move_stretch', 0.03, _descriptor(
             'Largest fraction the synchronised plan may lengthen a move over its ideal time',
             P.PARAMETER_DOUBLE, float_range=(0.0, 0.2)))
+        self.declare_parameter('max_filler_bytes', 48, _descriptor(
+            'Synchronised plan: most bytes of position requests it may put between frames to'
+            ' time them (0 = frames back to back, timing by slow starts and follow-up frames)',
+            P.PARAMETER_INTEGER, int_range=(0, 240)))
         self.declare_parameter('reply_timeout_s', 0.05, _descriptor(
             'Seconds a position reply may be late beyond its own wire time', P.PARAMETER_DOUBLE,
             True, float_range=(0.001, 5.0)))
@@ -85,6 +89,7 @@ class ServoDriverNode(Node):
                 calibration=calibration, baudrate=g('baudrate').value,
                 limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
                 sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
+                max_filler_bytes=g('max_filler_bytes').value,
                 reply_timeout_s=g('reply_timeout_s').value)
             self.core = ServoDriverCore(config, time.monotonic)
         except ServoDriverError as err:
@@ -187,6 +192,8 @@ class ServoDriverNode(Node):
                     core.config.poll_rate_hz = p.value
                 elif p.name == 'max_move_stretch':
                     core.config.max_stretch = p.value
+                elif p.name == 'max_filler_bytes':
+                    core.config.max_filler_bytes = p.value
         return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:

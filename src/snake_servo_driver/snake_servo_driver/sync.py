@@ -15,6 +15,7 @@ target at the commanded speed(s).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Iterator, Sequence
@@ -30,6 +31,8 @@ MAX_OFFSET_S = 0.06
 MAX_OFFSET_BYTES = 48
 # Weight of move time against spread in the plan's cost (spread matters more).
 STRETCH_WEIGHT = 0.05
+# Weight of pre-slow-start spread in the cost when frames go back to back.
+SWITCH_SPREAD_WEIGHT = 0.01
 # A joint this much earlier than the last one gets a slow start and a follow-up frame.
 SWITCH_MIN_S = 0.5e-3
 
@@ -187,10 +190,12 @@ def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
 
 
 def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
-                      max_stretch: float = 0.03) -> MovePlan:
+                      max_stretch: float = 0.03, max_filler_bytes: int = MAX_OFFSET_BYTES) -> MovePlan:
     """Speed values and frame start bytes so the moving joints arrive together, with the move
     time at most ``max_stretch`` over the ideal; falls back to the paper's way when a start
-    angle is unknown. Gaps are filled with position requests drawn from ``request_channels``."""
+    angle is unknown. Gaps (at most ``max_filler_bytes``) are filled with position requests
+    drawn from ``request_channels``; with 0 the frames go back to back and slow starts do
+    all the timing."""
     if any(g.start_deg is None for g in goals):
         return plan_paper(goals, baud)
     tau = protocol.byte_time_s(baud)
@@ -205,10 +210,11 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     # travel[i][s]: time joint i needs at speed value s (index 0 unused: 0 is never sent).
     travel = {i: [math.inf] + [_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
                                for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
+    neg_travel = {i: [-t for t in travel[i][1:]] for i in moving}   # increasing, for bisect
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
-    steps = max(1, min(64, math.ceil((t_hi - t_lo) / (tau / 4))))
-    max_b = max(8, min(MAX_OFFSET_BYTES, int(MAX_OFFSET_S / tau)))
+    steps = max(1, min(24, math.ceil((t_hi - t_lo) / (tau / 4))))
+    max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
     best = None
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
@@ -216,10 +222,12 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         for i in moving:
             tr = travel[i]
             opts = []
-            for s in range(1, protocol.SPEED_MAX + 1):
+            # travel falls as s rises: only s with travel in the offset window can fit.
+            neg = neg_travel[i]
+            s_first = 1 + bisect.bisect_left(neg, -(target - (protocol.FRAME_BYTES - 2) * tau))
+            s_last = bisect.bisect_right(neg, -(target - (protocol.FRAME_BYTES + max_b + 2) * tau))
+            for s in range(s_first, s_last + 1):
                 ideal_b = (target - tr[s]) / tau - protocol.FRAME_BYTES
-                if ideal_b < -2 or ideal_b > max_b + 2:
-                    continue
                 for b in (2 * math.floor(ideal_b / 2), 2 * math.ceil(ideal_b / 2)):
                     if 0 <= b <= max_b:
                         opts.append((abs((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
@@ -230,7 +238,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
         # option at or after the end of the previous frame (pushed later if none is free).
-        order = sorted(moving, key=lambda i: options[i][0][2])
+        order = sorted(moving, key=lambda i: (options[i][0][2], -_delta(goals[i])))
         free_b = 0
         chosen = []
         for i in order:
@@ -248,7 +256,9 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         shift = chosen[0][2]
         arrivals = [(b - shift + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen]
         spread = max(arrivals) - min(arrivals)
-        cost = spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
+        # Spread left here is removed below by slow starts (timer-timed, so less exact than
+        # the wire): with fillers allowed prefer plans that need few; without, move time.
+        cost = (spread if max_b > 0 else SWITCH_SPREAD_WEIGHT * spread) + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
         if best is None or cost < best[0]:
             best = (cost, [(i, s, b - shift) for i, s, b in chosen])
     chosen = best[1]
@@ -265,9 +275,18 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     burst_s = (end_b + protocol.FRAME_BYTES * len(still)) * tau
     switches = {}
     for i, s, b in chosen:
-        if latest - arrival[i] > SWITCH_MIN_S:
-            slow = _slow_start(goals[i], s, latest - arrival[i], burst_s, (b + protocol.FRAME_BYTES) * tau)
+        late = latest - arrival[i]
+        if late <= SWITCH_MIN_S:
+            continue
+        # First the slowest speed value that still arrives by the latest joint, then a slow
+        # start one value (or a few) lower absorbs the remainder.
+        tr = travel[i]
+        final = min(v for v in range(1, protocol.SPEED_MAX + 1) if tr[v] <= tr[s] + late + 1e-12)
+        speeds[i] = final
+        rest = tr[s] + late - tr[final]
+        if rest > SWITCH_MIN_S:
+            slow = _slow_start(goals[i], final, rest, burst_s, (b + protocol.FRAME_BYTES) * tau)
             if slow is not None:
                 speeds[i] = slow[0]
-                switches[i] = (s, slow[1])
+                switches[i] = (final, slow[1])
     return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels, switches)

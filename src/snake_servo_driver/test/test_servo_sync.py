@@ -37,13 +37,16 @@ def run_on_board(plan, start, baud):
     return {ch: mv.t_arrival for ch, mv in final.items()}, m
 
 
+@pytest.mark.parametrize('fillers', [sync.MAX_OFFSET_BYTES, 0])
 @pytest.mark.parametrize('baud', [9600, 115200])
 @pytest.mark.parametrize('move', range(6))
-def test_synchronised_arrivals_beat_the_paper_by_four(move, baud):
+def test_synchronised_arrivals_beat_the_paper_by_four(move, baud, fillers):
     start, target = MOVES[move]
     g = goals(start, target)
     paper = sync.plan_paper(g, baud)
-    ours = sync.plan_synchronised(g, baud, itertools.cycle([1, 2, 3, 4]))
+    ours = sync.plan_synchronised(g, baud, itertools.cycle([1, 2, 3, 4]), max_filler_bytes=fillers)
+    if fillers == 0:
+        assert len(ours.burst) == 16
     paper_arr, _ = run_on_board(paper, start, baud)
     ours_arr, board = run_on_board(ours, start, baud)
     moving = [k + 1 for k in range(4) if start[k] != target[k]]

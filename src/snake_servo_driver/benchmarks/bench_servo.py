@@ -1,0 +1,213 @@
+#!/usr/bin/env python3
+"""Servo driver benchmarks on board_sim (a script, not a test): latency and arrival spread.
+
+1. Latency: time from a joint_targets publish to the last byte of its frames arriving at
+   board_sim, as a ratio to the wire-time floor of the four frames (16 bytes x 10 / baud),
+   median and p99, at 9600 and 115200 baud, in both sync modes.
+2. Arrival spread: the Table 1 gait run closed-loop (next row once every joint is within
+   2° of its target); per move, the spread of the servos' arrival times at board_sim and the
+   move time over its ideal (max |Δθ| / 95 °/s), the paper's way versus synchronised.
+
+Run with the venv (scripts/env.sh sets PATH):
+  source scripts/env.sh && python src/snake_servo_driver/benchmarks/bench_servo.py [--markdown FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import signal
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract, messages, qos
+from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+
+from snake_servo_driver.board_sim import read_events
+from snake_servo_driver.calibration import joint_calibration
+
+TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
+           (1, -17, 28, -37), (-36, 27, -16, 0), (-45, 45, -45, 45)]
+CAL = joint_calibration('servo')
+MAX_SPEED = 95.0
+# (sync_mode, max_filler_bytes) runs; the first is the paper's way, the baseline.
+CONFIGS = ('paper 0', 'synchronised 48', 'synchronised 0')
+
+
+def speeds_for(start, target):
+    """Table 5 velocities (deg/s): the largest |Δθ| at 95 °/s, the others proportional."""
+    d = [abs(b - a) for a, b in zip(start, target)]
+    return [MAX_SPEED * x / max(d) for x in d]
+
+
+class Rig:
+    """board_sim + servo_driver processes and an in-process publisher on one isolated graph."""
+
+    def __init__(self, baud: int, mode: str, fillers: int, workdir: Path, domain: int) -> None:
+        self.baud = baud
+        self.env = isolated_env(domain)
+        self.events = workdir / f'events-{baud}-{mode}-{fillers}.jsonl'
+        self.sim = NodeProcess([shutil.which('board_sim'), '--baud', str(baud), '--events', str(self.events)],
+                               self.env, 'board_sim', workdir)
+        path = wait_until(lambda: self.sim.stdout().endswith('\n') and self.sim.stdout().splitlines()[0],
+                          30, 'board_sim path')
+        self.drv = NodeProcess([shutil.which('servo_driver'), '--ros-args', '-p', f'port:={path}',
+                                '-p', f'baudrate:={baud}', '-p', f'sync_mode:={mode}',
+                                '-p', f'max_filler_bytes:={fillers}'],
+                               self.env, 'servo_driver', workdir)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('servo_bench', context=self.context)
+        self.pub = self.node.create_publisher(JointState, contract.JOINT_TARGETS, qos.COMMANDS)
+        self.lock = threading.Lock()
+        self.state_deg = None
+        self.node.create_subscription(JointState, contract.JOINT_STATES, self._state, qos.STATES)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        wait_until(lambda: self.state_deg is not None, 60, 'joint_states')
+        wait_until(lambda: self.pub.get_subscription_count() > 0, 60, 'driver subscription')
+
+    def _state(self, msg: JointState) -> None:
+        with self.lock:
+            self.state_deg = [math.degrees(p) for p in msg.position]
+
+    def publish(self, target_deg, speeds_deg_s) -> float:
+        """Publish one target; returns the monotonic time just before publishing."""
+        msg = messages.joint_state(self.node.get_clock().now().to_msg(), contract.JOINT_NAMES,
+                                   [math.radians(a) for a in target_deg],
+                                   [math.radians(v) for v in speeds_deg_s])
+        t = time.monotonic()
+        self.pub.publish(msg)
+        return t
+
+    def at(self, target_deg, tol_deg=2.0) -> bool:
+        with self.lock:
+            s = self.state_deg
+        return s is not None and all(abs(a - b) <= tol_deg for a, b in zip(s, target_deg))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self.drv.stop(signal.SIGINT)
+        self.sim.stop(signal.SIGINT)
+
+
+def bench_latency(rig: Rig, count: int) -> dict:
+    """Publish ``count`` gait rows paced apart; latency of each to its last frame byte at the board."""
+    pubs = []
+    for k in range(count):
+        a, b = TABLE_1[k % 6], TABLE_1[k % 6 + 1]
+        pubs.append((rig.publish(b, speeds_for(a, b)), b))
+        time.sleep(0.12)   # pacing, so each target is sent on its own (no coalescing)
+    time.sleep(0.3)
+    frames = [e for e in read_events(rig.events) if e['kind'] == 'frame']
+    floor = 16 * 10 / rig.baud
+    lat = []
+    for i, (t_pub, target) in enumerate(pubs):
+        t_next = pubs[i + 1][0] if i + 1 < len(pubs) else math.inf
+        want = {ch: CAL.position_value(a) for ch, a in enumerate(target, 1)}
+        first = {}
+        for f in frames:
+            if t_pub < f['t'] < t_next and want.get(f['channel']) == f['position'] and f['channel'] not in first:
+                first[f['channel']] = f['t']
+        if len(first) == 4:
+            lat.append(max(first.values()) - t_pub)
+    lat.sort()
+    p99 = lat[min(len(lat) - 1, math.ceil(0.99 * len(lat)) - 1)]
+    return {'n': len(lat), 'floor_ms': floor * 1e3, 'median_ms': statistics.median(lat) * 1e3,
+            'p99_ms': p99 * 1e3, 'median_ratio': statistics.median(lat) / floor, 'p99_ratio': p99 / floor}
+
+
+def bench_spread(rig: Rig, cycles: int) -> list[dict]:
+    """Run the gait closed-loop; per move the measured arrival spread and move time at the board."""
+    tau = 10 / rig.baud
+    rig.publish(TABLE_1[0], [MAX_SPEED] * 4)
+    wait_until(lambda: rig.at(TABLE_1[0], 0.2), 60, 'row 1')
+    time.sleep(0.2)
+    marks = []
+    for _ in range(cycles):
+        for k in range(6):
+            a, b = TABLE_1[k], TABLE_1[k + 1]
+            t = rig.publish(b, speeds_for(a, b))
+            marks.append((t, k, a, b))
+            wait_until(lambda: rig.at(b), 60, f'row {k + 2}')
+            time.sleep(0.05)
+    time.sleep(0.6)
+    moves = [e for e in read_events(rig.events) if e['kind'] == 'move']
+    out = []
+    for i, (t, k, a, b) in enumerate(marks):
+        t_next = marks[i + 1][0] if i + 1 < len(marks) else math.inf
+        last = {}
+        for m in moves:
+            if t < m['t_command'] < t_next:
+                last[m['channel']] = m
+        first_cmd = min(m['t_command'] for m in moves if t < m['t_command'] < t_next)
+        arrivals = [last[ch]['t_arrival'] for ch in range(1, 5) if a[ch - 1] != b[ch - 1]]
+        ideal = max(abs(y - x) for x, y in zip(a, b)) / MAX_SPEED
+        start = first_cmd - 4 * tau   # the move's first frame began 4 bytes before it acted
+        out.append({'move': k + 1, 'spread_ms': (max(arrivals) - min(arrivals)) * 1e3,
+                    'move_ratio': (max(arrivals) - start) / ideal})
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--count', type=int, default=60, help='targets per latency run')
+    p.add_argument('--cycles', type=int, default=2, help='gait cycles per spread run')
+    p.add_argument('--markdown', help='write the results as markdown here')
+    opts = p.parse_args(argv)
+    if not shutil.which('board_sim') or not shutil.which('servo_driver'):
+        sys.exit('board_sim/servo_driver not on PATH: source scripts/env.sh first')
+    work = Path(tempfile.mkdtemp(prefix='bench-servo-'))
+    lat, spread = {}, {}
+    domain = 150
+    for baud in (9600, 115200):
+        for mode in CONFIGS:
+            domain += 1
+            rig = Rig(baud, mode.split()[0], int(mode.split()[1]), work, domain)
+            try:
+                lat[baud, mode] = bench_latency(rig, opts.count)
+                spread[baud, mode] = bench_spread(rig, opts.cycles)
+            finally:
+                rig.close()
+            print(f'{baud} {mode}: latency {lat[baud, mode]}', flush=True)
+            for r in spread[baud, mode]:
+                print(f'   move {r["move"]}: spread {r["spread_ms"]:.2f} ms, move time/ideal {r["move_ratio"]:.4f}')
+    lines = ['## Latency: joint_targets publish -> last byte of its frames at board_sim', '',
+             '| baud | sync mode, max filler bytes | targets | floor (16 B) ms | median ms | p99 ms | median / floor | p99 / floor |',
+             '|---|---|---|---|---|---|---|---|']
+    for (baud, mode), r in lat.items():
+        lines.append(f'| {baud} | {mode} | {r["n"]} | {r["floor_ms"]:.2f} | {r["median_ms"]:.2f} | {r["p99_ms"]:.2f}'
+                     f' | {r["median_ratio"]:.2f} | {r["p99_ratio"]:.2f} |')
+    for baud in (9600, 115200):
+        for ours in CONFIGS[1:]:
+            lines += ['', f'## Arrival spread at board_sim, Table 1 gait, {baud} baud, ours = {ours}'
+                      f' ({opts.cycles} cycles, worst per move)', '',
+                      '| move | paper spread ms | ours spread ms | ours / paper | paper move time / ideal | ours move time / ideal |',
+                      '|---|---|---|---|---|---|']
+            for k in range(1, 7):
+                pp = [r for r in spread[baud, CONFIGS[0]] if r['move'] == k]
+                oo = [r for r in spread[baud, ours] if r['move'] == k]
+                ps, os_ = max(r['spread_ms'] for r in pp), max(r['spread_ms'] for r in oo)
+                pm, om = max(r['move_ratio'] for r in pp), max(r['move_ratio'] for r in oo)
+                lines.append(f'| {k} | {ps:.2f} | {os_:.2f} | {os_ / ps:.3f} | {pm:.4f} | {om:.4f} |')
+    text = '\n'.join(lines) + '\n'
+    print(text)
+    if opts.markdown:
+        Path(opts.markdown).write_text(text)
+
+
+if __name__ == '__main__':
+    main()

@@ -164,19 +164,25 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
                     tuple(sorted(followups)))
 
 
-def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float,
-                done_s: float) -> tuple[int, float] | None:
+def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float, done_s: float,
+                frame_s: float, busy: list[tuple[float, float]]) -> tuple[int, float] | None:
     """(slow speed value, slow phase s) that delays ``goal``'s arrival by ``late_by_s``, with
-    the follow-up frame after the burst and before the servo arrives; None if impossible."""
+    the follow-up frame after the burst, clear of the other follow-ups in ``busy`` (wire
+    intervals), and landing well before the servo arrives; None if impossible."""
     cal = goal.calibration
     d = _delta(goal)
     w = cal.speed_deg_s(speed)
     for slow in range(speed - 1, protocol.SPEED_MIN - 1, -1):
         w0 = cal.speed_deg_s(slow)
         x = late_by_s / (1.0 - w0 / w)
-        # The follow-up must leave after the burst and land well before the target is reached.
-        if done_s + x > burst_s + 0.01 and w0 * x < 0.8 * d:
-            return slow, x
+        land = done_s + x
+        if not (land > burst_s + 0.01 and w0 * x < 0.8 * d):
+            continue
+        lo, hi = land - frame_s - frame_s / 4, land + frame_s / 4
+        if any(lo < b_hi and b_lo < hi for b_lo, b_hi in busy):
+            continue   # two follow-ups on the wire at once: the second would land late
+        busy.append((lo, hi))
+        return slow, x
     return None
 
 
@@ -274,6 +280,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     latest = max(arrival.values())
     burst_s = (end_b + protocol.FRAME_BYTES * len(still)) * tau
     switches = {}
+    busy: list[tuple[float, float]] = []
     for i, s, b in chosen:
         late = latest - arrival[i]
         if late <= SWITCH_MIN_S:
@@ -285,7 +292,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         speeds[i] = final
         rest = tr[s] + late - tr[final]
         if rest > SWITCH_MIN_S:
-            slow = _slow_start(goals[i], final, rest, burst_s, (b + protocol.FRAME_BYTES) * tau)
+            slow = _slow_start(goals[i], final, rest, burst_s, (b + protocol.FRAME_BYTES) * tau, frame_s, busy)
             if slow is not None:
                 speeds[i] = slow[0]
                 switches[i] = (final, slow[1])

@@ -43,7 +43,7 @@ class DriverConfig:
     poll_rate_hz: float = 30.0          # full rounds (every joint) per second
     sync_mode: str = 'synchronised'
     max_stretch: float = 0.03
-    max_filler_bytes: int = sync.MAX_OFFSET_BYTES   # position requests allowed between frames
+    max_filler_bytes: int = sync.DEFAULT_FILLER_BYTES   # position-request bytes allowed between frames
     reply_timeout_s: float = 0.05       # beyond the reply's own wire time
     stale_after_s: float = 0.5
     target_max_age_s: float = 1.0       # a target older than this is never sent

@@ -20,6 +20,7 @@ from snake_servo_driver.calibration import default_calibration, load_calibration
 from snake_servo_driver.driver import (MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore,
                                        check_limit_deg)
 from snake_servo_driver.errors import ServoDriverError
+from snake_servo_driver.sync import DEFAULT_FILLER_BYTES
 
 
 def _descriptor(description: str, type_: int, read_only: bool = False,
@@ -64,7 +65,7 @@ class ServoDriverNode(Node):
         self.declare_parameter('max_move_stretch', 0.03, _descriptor(
             'Largest fraction the synchronised plan may lengthen a move over its ideal time',
             P.PARAMETER_DOUBLE, float_range=(0.0, 0.2)))
-        self.declare_parameter('max_filler_bytes', 48, _descriptor(
+        self.declare_parameter('max_filler_bytes', DEFAULT_FILLER_BYTES, _descriptor(
             'Synchronised plan: most bytes of position requests it may put between frames to'
             ' time them (0 = frames back to back, timing by slow starts and follow-up frames)',
             P.PARAMETER_INTEGER, int_range=(0, 240)))

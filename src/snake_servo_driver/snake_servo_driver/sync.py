@@ -29,10 +29,15 @@ MIN_MOVE_DEG = 0.1
 # bytes (each pair a position request the board answers: a fast line is not flooded).
 MAX_OFFSET_S = 0.06
 MAX_OFFSET_BYTES = 48
+# Default: frames back to back (lowest latency); slow starts do the timing, which measured
+# as well as fillers on board_sim (src/snake_servo_driver/BENCHMARKS.md).
+DEFAULT_FILLER_BYTES = 0
 # Weight of move time against spread in the plan's cost (spread matters more).
 STRETCH_WEIGHT = 0.05
-# Weight of pre-slow-start spread in the cost when frames go back to back.
-SWITCH_SPREAD_WEIGHT = 0.01
+# Fillers time frames only if they can span this much (at 9600 baud 48 bytes = 50 ms).
+FILLER_WINDOW_S = 0.02
+# Weight of pre-slow-start spread in the cost when slow starts do the timing.
+SWITCH_SPREAD_WEIGHT = 1e-3
 # A joint this much earlier than the last one gets a slow start and a follow-up frame.
 SWITCH_MIN_S = 0.5e-3
 
@@ -196,7 +201,7 @@ def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
 
 
 def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
-                      max_stretch: float = 0.03, max_filler_bytes: int = MAX_OFFSET_BYTES) -> MovePlan:
+                      max_stretch: float = 0.03, max_filler_bytes: int = DEFAULT_FILLER_BYTES) -> MovePlan:
     """Speed values and frame start bytes so the moving joints arrive together, with the move
     time at most ``max_stretch`` over the ideal; falls back to the paper's way when a start
     angle is unknown. Gaps (at most ``max_filler_bytes``) are filled with position requests
@@ -217,10 +222,17 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     travel = {i: [math.inf] + [_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
                                for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
     neg_travel = {i: [-t for t in travel[i][1:]] for i in moving}   # increasing, for bisect
+    max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
+    # Arriving late stretches the move; arriving early a slow start can fix (less exactly
+    # than the wire), so unless fillers can time the frames, early is nearly free.
+    fillers_time = max_b * tau >= FILLER_WINDOW_S
+    early_weight = 1.0 if fillers_time else SWITCH_SPREAD_WEIGHT
+
+    def miss(e: float) -> float:
+        return e if e >= 0 else -e * early_weight
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
     steps = max(1, min(24, math.ceil((t_hi - t_lo) / (tau / 4))))
-    max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
     best = None
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
@@ -236,10 +248,13 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
                 ideal_b = (target - tr[s]) / tau - protocol.FRAME_BYTES
                 for b in (2 * math.floor(ideal_b / 2), 2 * math.ceil(ideal_b / 2)):
                     if 0 <= b <= max_b:
-                        opts.append((abs((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
-            if not opts:
-                # Too far even at full speed from the first slot: run flat out.
-                opts.append((0.0, protocol.SPEED_MAX, 0))
+                        opts.append((miss((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
+            # Always offered: for each slot a frame may end up in, the slowest speed on time
+            # from there (a slow start fixes the earliness), or flat out if none is.
+            for slot in range(len(moving)):
+                end = (slot + 1) * protocol.FRAME_BYTES * tau
+                s_on = min(protocol.SPEED_MAX, 1 + bisect.bisect_left(neg, -(target - end)))
+                opts.append((miss(protocol.FRAME_BYTES * tau + tr[s_on] - target), s_on, 0))
             opts.sort()
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
@@ -252,7 +267,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
             pick = None
             for _, s, b in options[i]:
                 b2 = max(b, free_b)
-                e = abs((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
+                e = miss((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
                 if pick is None or e < pick[0]:
                     pick = (e, s, b2)
                 if b >= free_b:
@@ -264,7 +279,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         spread = max(arrivals) - min(arrivals)
         # Spread left here is removed below by slow starts (timer-timed, so less exact than
         # the wire): with fillers allowed prefer plans that need few; without, move time.
-        cost = (spread if max_b > 0 else SWITCH_SPREAD_WEIGHT * spread) + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
+        cost = early_weight * spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
         if best is None or cost < best[0]:
             best = (cost, [(i, s, b - shift) for i, s, b in chosen])
     chosen = best[1]

@@ -369,6 +369,12 @@ class ServoDriverCore:
             out.append(math.radians(m.angle_deg))
         return out
 
+    def oldest_report_t(self) -> float | None:
+        """Time of the least recent position report across the joints (None until all reported)."""
+        if len(self.measured) < len(self.config.joint_names):
+            return None
+        return min(m.t for m in self.measured.values())
+
     def status(self, now: float) -> tuple[int, str]:
         """Overall diagnostic level and message."""
         if not self.link.is_open:

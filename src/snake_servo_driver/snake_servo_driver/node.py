@@ -108,7 +108,7 @@ class ServoDriverNode(Node):
         self.create_timer(g('io_period_s').value, self._on_io, callback_group=group)
         self.create_timer(g('diagnostics_period_s').value, self._on_diagnostics, callback_group=group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._last_state_reply = -1
+        self._last_state_t = float('-inf')
         self._was_open = False
         self.get_logger().info(f'servo_driver on {self._port!r} at {g("baudrate").value} baud,'
                                f' channels {list(g("channels").value)}')
@@ -152,10 +152,12 @@ class ServoDriverNode(Node):
                 self.get_logger().error(f'port {self._port}: {core.link_state}')
         elif not core.link.is_open:
             self.get_logger().error(f'port {self._port}: {core.link_state}', throttle_duration_sec=5.0)
-        if core.counters.replies != self._last_state_reply:
+        # One joint_states per poll round: once every joint has reported since the last one.
+        oldest = core.oldest_report_t()
+        if oldest is not None and oldest > self._last_state_t:
             positions = core.positions_rad(time.monotonic())
             if positions is not None:
-                self._last_state_reply = core.counters.replies
+                self._last_state_t = oldest
                 self._states.publish(messages.joint_state(
                     self.get_clock().now().to_msg(), self._names, positions))
 

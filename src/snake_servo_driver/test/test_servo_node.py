@@ -244,3 +244,42 @@ def test_enable_service_and_parameters(ros_probe, processes, tmp_path):
     wait_until(lambda: (t.publish_deg(contract.JOINT_NAMES, [15.0] * 4), frames())[1], 30,
                'frames of an allowed target', interval_s=0.2)
     assert {f['position'] for f in frames()} == {round(811 + 391 / 45 * 15)}
+
+
+def test_calibration_file_parameter(ros_probe, processes, tmp_path):
+    env, probe = ros_probe
+    cal = tmp_path / 'cal.yaml'
+    # joint_3's servo mounted the other way round.
+    cal.write_text('joints:\n  joint_3:\n    position: [[-45, 1202], [0, 811], [45, 420]]\n')
+    events = tmp_path / 'events.jsonl'
+    sim, path = processes.board_sim(env, '--events', str(events))
+    processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}')
+    t = Topics(probe.node)
+    wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states')
+    wait_until(lambda: (t.publish_deg(contract.JOINT_NAMES, [20.0] * 4),
+                        len({e['channel'] for e in read_events(events) if e['kind'] == 'frame'}) == 4)[1],
+               60, 'frames for all four joints', interval_s=0.2)
+    wait_until(lambda: all(abs(a - 20.0) < 0.2 for a in t.latest_deg()), 60, 'joint_states at 20°')
+    first = {}
+    for e in read_events(events):
+        if e['kind'] == 'frame':
+            first.setdefault(e['channel'], e['position'])
+    assert first == {1: 985, 2: 985, 3: 637, 4: 985}   # 811 ± 391/45 * 20
+
+
+def test_invalid_calibration_file_reports_and_writes_nothing(ros_probe, processes, tmp_path):
+    env, probe = ros_probe
+    cal = tmp_path / 'bad.yaml'
+    cal.write_text('default:\n  speed: [[2, 1], [50, 0]]\n')
+    events = tmp_path / 'events.jsonl'
+    sim, path = processes.board_sim(env, '--events', str(events))
+    drv = processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}', 'diagnostics_period_s:=0.2')
+    t = Topics(probe.node)
+    level, message, _ = wait_until(t.diag_values, 60, 'diagnostics')
+    assert level == b'\x02' and 'speed[1]' in message and 'outside 1–63' in message
+    t.publish_deg(contract.JOINT_NAMES, [10.0] * 4)
+    n = len(t.diags)
+    wait_until(lambda: len(t.diags) > n + 3, 30, 'more diagnostics')
+    assert drv.alive()
+    assert not [e for e in read_events(events) if e['kind'] == 'rx']
+    assert drv.stop(signal.SIGINT) == 0

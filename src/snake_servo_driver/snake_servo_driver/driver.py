@@ -217,6 +217,9 @@ class ServoDriverCore:
             delay = self.backoff.failed(now)
             self.link_state = f'{err}; reopening in {delay:.1f} s'
             self._outstanding.clear()
+            # A follow-up belongs to a move the board may have lost (or restarted from):
+            # never send it late into a new connection.
+            self._followups.clear()
 
     def _read(self, now: float) -> None:
         data = self.link.read()
@@ -278,8 +281,14 @@ class ServoDriverCore:
         if self.pending is not None:
             cmd, t_received = self.pending
             self.pending = None
+            limit_rad = math.radians(self.config.limit_deg) + 1e-9
             if now - t_received > self.config.target_max_age_s:
                 self.counters.targets_expired += 1
+            elif any(abs(p) > limit_rad for p in cmd.positions):
+                # The limit was tightened while this target waited for the line.
+                self.counters.targets_rejected += 1
+                self.last_reject = f'target rejected: outside the joint limit ±{self.config.limit_deg}° tightened since it arrived'
+                self.last_reject_t = now
             else:
                 self._send_move(cmd, now)
                 return

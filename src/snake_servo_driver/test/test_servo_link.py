@@ -211,3 +211,28 @@ def test_target_waits_for_the_line_newest_wins(make_board):
     with board.lock:
         positions = [f.position for _, f in board.model.frames]
     assert positions[4:] == [round(811 + 391 / 45 * 24.5)] * 4
+
+
+def test_waiting_target_checked_against_a_limit_tightened_meanwhile(make_board):
+    board = make_board()
+    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper')
+    core.service()
+    now = time.monotonic()
+    assert core.submit_target(NAMES, [0.0] * 4, [], now) == ''
+    core.service(now)                                   # on the wire: the line is now busy
+    assert core.submit_target(NAMES, [math.radians(40)] * 4, [], now) == ''
+    core.set_limit_deg(30.0)
+    pump_until(core, lambda: core.counters.targets_rejected == 1, what='the waiting target to be dropped')
+    assert core.counters.moves_sent == 1 and 'tightened' in core.last_reject
+
+
+def test_link_loss_forgets_follow_ups(make_board):
+    board = make_board()
+    core = make_core(board.path)
+    pump_until(core, lambda: core.positions_rad(time.monotonic()) is not None, what='positions')
+    core.submit_target(NAMES, [math.radians(a) for a in (45, 45, 45, 45)], [math.radians(95)] * 4, time.monotonic())
+    core.service()
+    assert core._followups, 'equal full-speed moves need follow-up frames'
+    board.board.request_drop(30.0)
+    pump_until(core, lambda: not core.link.is_open, what='the port to vanish')
+    assert not core._followups

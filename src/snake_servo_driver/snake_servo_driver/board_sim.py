@@ -16,7 +16,6 @@ import json
 import os
 import select
 import signal
-import sys
 import threading
 import time
 import tty
@@ -193,12 +192,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(args: Sequence[str] | None = None) -> None:
     """Console entry point: board_sim [--baud 9600] [options]."""
-    opts = _parser().parse_args(args)
+    parser = _parser()
+    opts = parser.parse_args(args)
     for name in ('garbage_rate', 'truncate_rate'):
         if not 0.0 <= getattr(opts, name) <= 1.0:
-            sys.exit(f'board_sim: --{name.replace("_", "-")} must be within 0–1')
+            parser.error(f'--{name.replace("_", "-")} must be within 0–1, got {getattr(opts, name)}')
     if opts.baud <= 0:
-        sys.exit(f'board_sim: --baud must be positive, got {opts.baud}')
+        parser.error(f'--baud must be positive, got {opts.baud}')
     events = open(opts.events, 'w') if opts.events else None
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
                        faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))

@@ -1,16 +1,16 @@
 """Arrival synchronisation: turn one ideal move into SC16A frames that arrive together (no rclpy).
 
 A target's velocities define one move time for all joints, but speed values are integers
-(Table 3) and frames leave one after another (4 bytes each). The paper's way (round each
-speed, send frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
-chooses, per joint, a speed value and the byte at which its frame starts, filling gaps on
-the wire with position requests (2 bytes, harmless and useful), and may stretch the move
-time by at most ``max_stretch`` over the ideal. Where two frames cannot end together
-(two joints both at full speed), the early joint starts one speed value slower and a
-follow-up frame at a planned moment restores its speed: the arrival then moves by only
-~5 % of any lateness of that frame, so timer jitter hardly matters. Times are seconds from
-the moment the burst's first byte starts on the wire; arrival = when the servo reaches its
-target at the commanded speed(s).
+(Table 3) and frames leave one after another (4 bytes each), so the paper's way (round each
+speed, send the frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
+picks a move time at most ``max_stretch`` over the ideal and, per joint, the slowest speed
+value that still arrives by then from its place on the wire. What is left over (a joint
+arriving early) is removed by a slow start: the joint's frame carries a slightly lower speed
+value and a follow-up frame at a planned moment restores its speed, so a late follow-up
+moves the arrival by only a few percent of its lateness. Optionally (``max_filler_bytes``)
+frames can instead be spaced on the wire by position requests, timing them by the baud
+rate itself. Times are seconds from the moment the burst's first byte starts on the wire;
+arrival = when the servo reaches its target at the commanded speed(s).
 """
 
 from __future__ import annotations

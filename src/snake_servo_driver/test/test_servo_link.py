@@ -1,7 +1,6 @@
 """The serial link and the driver core against board_sim's model on a real pseudo-terminal."""
 
 import math
-import os
 import time
 
 import pytest

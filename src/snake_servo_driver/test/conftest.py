@@ -127,5 +127,4 @@ def processes():
     procs = Processes()
     yield procs
     for p in reversed(procs.procs):
-        if not p._out.closed:
-            p.stop()
+        p.stop()   # a no-op signal for processes a test already stopped

@@ -235,3 +235,16 @@ def test_link_loss_forgets_follow_ups(make_board):
     board.board.request_drop(30.0)
     pump_until(core, lambda: not core.link.is_open, what='the port to vanish')
     assert not core._followups
+
+
+@pytest.mark.parametrize('kw, match', [
+    ({'channels': (1, 2, 3)}, '3 channels for 4 joints'),
+    ({'channels': (0, 2, 3, 4)}, 'joint_1 channel 0 is outside 1–32'),
+    ({'channels': (1, 2, 2, 4)}, 'repeat a channel'),
+    ({'limit_deg': 0.0}, r'\(0, 45\]'),
+    ({'sync_mode': 'fast'}, "sync_mode 'fast'"),
+])
+def test_bad_configuration_is_named(kw, match):
+    args = {'channels': (1, 2, 3, 4), **kw}
+    with pytest.raises(Exception, match=match):
+        DriverConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args).check()

@@ -203,8 +203,7 @@ def main(args: Sequence[str] | None = None) -> None:
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
                        faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))
     board = PtyBoard(model, link=opts.link, events=events)
-    print(board.path, flush=True)
-
+    # Handlers first: a client may signal us as soon as it has read the path.
     signal.signal(signal.SIGINT, lambda *_: board.stop())
     signal.signal(signal.SIGTERM, lambda *_: board.stop())
     signal.signal(signal.SIGUSR1, lambda *_: board.request_drop(opts.down_s))
@@ -212,6 +211,7 @@ def main(args: Sequence[str] | None = None) -> None:
     def toggle_mute(*_: object) -> None:
         model.faults.mute = not model.faults.mute
     signal.signal(signal.SIGUSR2, toggle_mute)
+    print(board.path, flush=True)
 
     timers = []
     if opts.drop_after is not None:

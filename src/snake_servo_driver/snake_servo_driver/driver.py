@@ -211,7 +211,10 @@ class ServoDriverCore:
         try:
             self._read(now)
             self._expire(now)
-            self._write_due(now)
+            # Up to two items per call: a slow timer still keeps up with the poll rate, and
+            # the line model never lets more than one request's bytes queue.
+            if self._write_due(now):
+                self._write_due(now)
         except LinkError as err:
             self.counters.link_errors += 1
             delay = self.backoff.failed(now)
@@ -275,9 +278,10 @@ class ServoDriverCore:
         # At most one request's bytes may still be queued ahead: never a backlog.
         return self.link.busy_for(now) <= protocol.REQUEST_BYTES * self.byte_s + 1e-9
 
-    def _write_due(self, now: float) -> None:
+    def _write_due(self, now: float) -> bool:
+        """Write the most urgent due item if the line is free; True if something was written."""
         if not self._line_free(now):
-            return
+            return False
         if self.pending is not None:
             cmd, t_received = self.pending
             self.pending = None
@@ -291,7 +295,7 @@ class ServoDriverCore:
                 self.last_reject_t = now
             else:
                 self._send_move(cmd, now)
-                return
+                return True
         if self._followups and now >= self._followups[0][0] - self.byte_s:
             due, frame = self._followups.popleft()
             self.followup_late_s = max(0.0, now - due)
@@ -299,16 +303,18 @@ class ServoDriverCore:
             self._write(frame, now)
             self.counters.frames_sent += 1
             self.counters.followups_sent += 1
-            return
+            return True
         if self._followups and self._followups[0][0] - now < protocol.REQUEST_BYTES * self.byte_s:
-            return   # keep the line clear for a follow-up frame that is almost due
+            return False   # keep the line clear for a follow-up frame that is almost due
         if self.config.poll_rate_hz > 0 and now >= self._next_poll_at:
+            interval = 1.0 / (self.config.poll_rate_hz * len(self.config.channels))
+            self._next_poll_at = max(self._next_poll_at + interval, now - interval)
             if len(self._outstanding) < len(self.config.channels):
                 ch = next(self._poll_cycle)
                 done = self._write(protocol.encode_request(ch), now)
                 self._register_requests([ch], done - protocol.REQUEST_BYTES * self.byte_s)
-            interval = 1.0 / (self.config.poll_rate_hz * len(self.config.channels))
-            self._next_poll_at = max(self._next_poll_at + interval, now - interval)
+                return True
+        return False
 
     def _register_requests(self, channels: Sequence[int], start: float) -> None:
         for k, ch in enumerate(channels):

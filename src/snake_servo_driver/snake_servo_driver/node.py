@@ -72,7 +72,7 @@ class ServoDriverNode(Node):
         self.declare_parameter('reply_timeout_s', 0.05, _descriptor(
             'Seconds a position reply may be late beyond its own wire time', P.PARAMETER_DOUBLE,
             True, float_range=(0.001, 5.0)))
-        self.declare_parameter('io_period_s', 0.004, _descriptor(
+        self.declare_parameter('io_period_s', 0.008, _descriptor(
             'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
         self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))

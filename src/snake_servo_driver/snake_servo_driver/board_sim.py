@@ -16,7 +16,6 @@ import json
 import os
 import select
 import signal
-import sys
 import threading
 import time
 import tty
@@ -193,18 +192,18 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(args: Sequence[str] | None = None) -> None:
     """Console entry point: board_sim [--baud 9600] [options]."""
-    opts = _parser().parse_args(args)
+    parser = _parser()
+    opts = parser.parse_args(args)
     for name in ('garbage_rate', 'truncate_rate'):
         if not 0.0 <= getattr(opts, name) <= 1.0:
-            sys.exit(f'board_sim: --{name.replace("_", "-")} must be within 0–1')
+            parser.error(f'--{name.replace("_", "-")} must be within 0–1, got {getattr(opts, name)}')
     if opts.baud <= 0:
-        sys.exit(f'board_sim: --baud must be positive, got {opts.baud}')
+        parser.error(f'--baud must be positive, got {opts.baud}')
     events = open(opts.events, 'w') if opts.events else None
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
                        faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))
     board = PtyBoard(model, link=opts.link, events=events)
-    print(board.path, flush=True)
-
+    # Handlers first: a client may signal us as soon as it has read the path.
     signal.signal(signal.SIGINT, lambda *_: board.stop())
     signal.signal(signal.SIGTERM, lambda *_: board.stop())
     signal.signal(signal.SIGUSR1, lambda *_: board.request_drop(opts.down_s))
@@ -212,6 +211,7 @@ def main(args: Sequence[str] | None = None) -> None:
     def toggle_mute(*_: object) -> None:
         model.faults.mute = not model.faults.mute
     signal.signal(signal.SIGUSR2, toggle_mute)
+    print(board.path, flush=True)
 
     timers = []
     if opts.drop_after is not None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from snake_msgs_py import contract
@@ -43,6 +43,7 @@ class DriverConfig:
     poll_rate_hz: float = 30.0          # full rounds (every joint) per second
     sync_mode: str = 'synchronised'
     max_stretch: float = 0.03
+    max_filler_bytes: int = sync.DEFAULT_FILLER_BYTES   # position-request bytes allowed between frames
     reply_timeout_s: float = 0.05       # beyond the reply's own wire time
     stale_after_s: float = 0.5
     target_max_age_s: float = 1.0       # a target older than this is never sent
@@ -139,6 +140,8 @@ class ServoDriverCore:
         self._next_poll_at = float('-inf')
         self._written: list[bytes] = []
         self._followups: deque[tuple[float, bytes]] = deque()   # (clock time to write, frame)
+        self.followup_late_s = 0.0
+        self.followup_late_max_s = 0.0
         self._by_channel = dict(zip(config.channels, config.joint_names))
 
     # ---- targets -------------------------------------------------------------------------
@@ -208,12 +211,18 @@ class ServoDriverCore:
         try:
             self._read(now)
             self._expire(now)
-            self._write_due(now)
+            # Up to two items per call: a slow timer still keeps up with the poll rate, and
+            # the line model never lets more than one request's bytes queue.
+            if self._write_due(now):
+                self._write_due(now)
         except LinkError as err:
             self.counters.link_errors += 1
             delay = self.backoff.failed(now)
             self.link_state = f'{err}; reopening in {delay:.1f} s'
             self._outstanding.clear()
+            # A follow-up belongs to a move the board may have lost (or restarted from):
+            # never send it late into a new connection.
+            self._followups.clear()
 
     def _read(self, now: float) -> None:
         data = self.link.read()
@@ -269,32 +278,43 @@ class ServoDriverCore:
         # At most one request's bytes may still be queued ahead: never a backlog.
         return self.link.busy_for(now) <= protocol.REQUEST_BYTES * self.byte_s + 1e-9
 
-    def _write_due(self, now: float) -> None:
+    def _write_due(self, now: float) -> bool:
+        """Write the most urgent due item if the line is free; True if something was written."""
         if not self._line_free(now):
-            return
+            return False
         if self.pending is not None:
             cmd, t_received = self.pending
             self.pending = None
+            limit_rad = math.radians(self.config.limit_deg) + 1e-9
             if now - t_received > self.config.target_max_age_s:
                 self.counters.targets_expired += 1
+            elif any(abs(p) > limit_rad for p in cmd.positions):
+                # The limit was tightened while this target waited for the line.
+                self.counters.targets_rejected += 1
+                self.last_reject = f'target rejected: outside the joint limit ±{self.config.limit_deg}° tightened since it arrived'
+                self.last_reject_t = now
             else:
                 self._send_move(cmd, now)
-                return
+                return True
         if self._followups and now >= self._followups[0][0] - self.byte_s:
-            _, frame = self._followups.popleft()
+            due, frame = self._followups.popleft()
+            self.followup_late_s = max(0.0, now - due)
+            self.followup_late_max_s = max(self.followup_late_max_s, self.followup_late_s)
             self._write(frame, now)
             self.counters.frames_sent += 1
             self.counters.followups_sent += 1
-            return
+            return True
         if self._followups and self._followups[0][0] - now < protocol.REQUEST_BYTES * self.byte_s:
-            return   # keep the line clear for a follow-up frame that is almost due
+            return False   # keep the line clear for a follow-up frame that is almost due
         if self.config.poll_rate_hz > 0 and now >= self._next_poll_at:
+            interval = 1.0 / (self.config.poll_rate_hz * len(self.config.channels))
+            self._next_poll_at = max(self._next_poll_at + interval, now - interval)
             if len(self._outstanding) < len(self.config.channels):
                 ch = next(self._poll_cycle)
                 done = self._write(protocol.encode_request(ch), now)
                 self._register_requests([ch], done - protocol.REQUEST_BYTES * self.byte_s)
-            interval = 1.0 / (self.config.poll_rate_hz * len(self.config.channels))
-            self._next_poll_at = max(self._next_poll_at + interval, now - interval)
+                return True
+        return False
 
     def _register_requests(self, channels: Sequence[int], start: float) -> None:
         for k, ch in enumerate(channels):
@@ -321,7 +341,8 @@ class ServoDriverCore:
         goals = self.goals(cmd, now)
         if self.config.sync_mode == 'paper':
             return sync.plan_paper(goals, self.config.baudrate)
-        return sync.plan_synchronised(goals, self.config.baudrate, self._poll_cycle, self.config.max_stretch)
+        return sync.plan_synchronised(goals, self.config.baudrate, self._poll_cycle, self.config.max_stretch,
+                                      self.config.max_filler_bytes)
 
     def _send_move(self, cmd: contract.JointCommand, now: float) -> None:
         plan = self.plan(cmd, now)   # protocol.encode_position refuses speed 0 and bad positions
@@ -363,6 +384,12 @@ class ServoDriverCore:
             out.append(math.radians(m.angle_deg))
         return out
 
+    def oldest_report_t(self) -> float | None:
+        """Time of the least recent position report across the joints (None until all reported)."""
+        if len(self.measured) < len(self.config.joint_names):
+            return None
+        return min(m.t for m in self.measured.values())
+
     def status(self, now: float) -> tuple[int, str]:
         """Overall diagnostic level and message."""
         if not self.link.is_open:
@@ -393,6 +420,8 @@ class ServoDriverCore:
             values['command_rate_hz'] = (c.moves_sent - prev[1]) / dt
             values['poll_rate_hz'] = (c.replies - prev[2]) / dt / len(self.config.joint_names)
         values['poll_rate_target_hz'] = self.config.poll_rate_hz
+        values['followup_late_ms'] = self.followup_late_s * 1e3
+        values['followup_late_max_ms'] = self.followup_late_max_s * 1e3
         values['last_target_age_s'] = '' if self.last_target_t is None else now - self.last_target_t
         values['last_reject'] = self.last_reject
         for name in self.config.joint_names:

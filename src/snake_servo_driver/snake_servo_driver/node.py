@@ -20,6 +20,7 @@ from snake_servo_driver.calibration import default_calibration, load_calibration
 from snake_servo_driver.driver import (MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore,
                                        check_limit_deg)
 from snake_servo_driver.errors import ServoDriverError
+from snake_servo_driver.sync import DEFAULT_FILLER_BYTES
 
 
 def _descriptor(description: str, type_: int, read_only: bool = False,
@@ -64,10 +65,14 @@ class ServoDriverNode(Node):
         self.declare_parameter('max_move_stretch', 0.03, _descriptor(
             'Largest fraction the synchronised plan may lengthen a move over its ideal time',
             P.PARAMETER_DOUBLE, float_range=(0.0, 0.2)))
+        self.declare_parameter('max_filler_bytes', DEFAULT_FILLER_BYTES, _descriptor(
+            'Synchronised plan: most bytes of position requests it may put between frames to'
+            ' time them (0 = frames back to back, timing by slow starts and follow-up frames)',
+            P.PARAMETER_INTEGER, int_range=(0, 240)))
         self.declare_parameter('reply_timeout_s', 0.05, _descriptor(
             'Seconds a position reply may be late beyond its own wire time', P.PARAMETER_DOUBLE,
             True, float_range=(0.001, 5.0)))
-        self.declare_parameter('io_period_s', 0.004, _descriptor(
+        self.declare_parameter('io_period_s', 0.008, _descriptor(
             'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
         self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))
@@ -85,6 +90,7 @@ class ServoDriverNode(Node):
                 calibration=calibration, baudrate=g('baudrate').value,
                 limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
                 sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
+                max_filler_bytes=g('max_filler_bytes').value,
                 reply_timeout_s=g('reply_timeout_s').value)
             self.core = ServoDriverCore(config, time.monotonic)
         except ServoDriverError as err:
@@ -102,7 +108,7 @@ class ServoDriverNode(Node):
         self.create_timer(g('io_period_s').value, self._on_io, callback_group=group)
         self.create_timer(g('diagnostics_period_s').value, self._on_diagnostics, callback_group=group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._last_state_reply = -1
+        self._last_state_t = float('-inf')
         self._was_open = False
         self.get_logger().info(f'servo_driver on {self._port!r} at {g("baudrate").value} baud,'
                                f' channels {list(g("channels").value)}')
@@ -146,10 +152,12 @@ class ServoDriverNode(Node):
                 self.get_logger().error(f'port {self._port}: {core.link_state}')
         elif not core.link.is_open:
             self.get_logger().error(f'port {self._port}: {core.link_state}', throttle_duration_sec=5.0)
-        if core.counters.replies != self._last_state_reply:
+        # One joint_states per poll round: once every joint has reported since the last one.
+        oldest = core.oldest_report_t()
+        if oldest is not None and oldest > self._last_state_t:
             positions = core.positions_rad(time.monotonic())
             if positions is not None:
-                self._last_state_reply = core.counters.replies
+                self._last_state_t = oldest
                 self._states.publish(messages.joint_state(
                     self.get_clock().now().to_msg(), self._names, positions))
 
@@ -187,6 +195,8 @@ class ServoDriverNode(Node):
                     core.config.poll_rate_hz = p.value
                 elif p.name == 'max_move_stretch':
                     core.config.max_stretch = p.value
+                elif p.name == 'max_filler_bytes':
+                    core.config.max_filler_bytes = p.value
         return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:

@@ -1,20 +1,21 @@
 """Arrival synchronisation: turn one ideal move into SC16A frames that arrive together (no rclpy).
 
 A target's velocities define one move time for all joints, but speed values are integers
-(Table 3) and frames leave one after another (4 bytes each). The paper's way (round each
-speed, send frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
-chooses, per joint, a speed value and the byte at which its frame starts, filling gaps on
-the wire with position requests (2 bytes, harmless and useful), and may stretch the move
-time by at most ``max_stretch`` over the ideal. Where two frames cannot end together
-(two joints both at full speed), the early joint starts one speed value slower and a
-follow-up frame at a planned moment restores its speed: the arrival then moves by only
-~5 % of any lateness of that frame, so timer jitter hardly matters. Times are seconds from
-the moment the burst's first byte starts on the wire; arrival = when the servo reaches its
-target at the commanded speed(s).
+(Table 3) and frames leave one after another (4 bytes each), so the paper's way (round each
+speed, send the frames back to back) spreads arrivals by tens of ms. ``plan_synchronised``
+picks a move time at most ``max_stretch`` over the ideal and, per joint, the slowest speed
+value that still arrives by then from its place on the wire. What is left over (a joint
+arriving early) is removed by a slow start: the joint's frame carries a slightly lower speed
+value and a follow-up frame at a planned moment restores its speed, so a late follow-up
+moves the arrival by only a few percent of its lateness. Optionally (``max_filler_bytes``)
+frames can instead be spaced on the wire by position requests, timing them by the baud
+rate itself. Times are seconds from the moment the burst's first byte starts on the wire;
+arrival = when the servo reaches its target at the commanded speed(s).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Iterator, Sequence
@@ -28,8 +29,15 @@ MIN_MOVE_DEG = 0.1
 # bytes (each pair a position request the board answers: a fast line is not flooded).
 MAX_OFFSET_S = 0.06
 MAX_OFFSET_BYTES = 48
+# Default: frames back to back (lowest latency); slow starts do the timing, which measured
+# as well as fillers on board_sim (src/snake_servo_driver/BENCHMARKS.md).
+DEFAULT_FILLER_BYTES = 0
 # Weight of move time against spread in the plan's cost (spread matters more).
 STRETCH_WEIGHT = 0.05
+# Fillers time frames only if they can span this much (at 9600 baud 48 bytes = 50 ms).
+FILLER_WINDOW_S = 0.02
+# Weight of pre-slow-start spread in the cost when slow starts do the timing.
+SWITCH_SPREAD_WEIGHT = 1e-3
 # A joint this much earlier than the last one gets a slow start and a follow-up frame.
 SWITCH_MIN_S = 0.5e-3
 
@@ -161,19 +169,25 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
                     tuple(sorted(followups)))
 
 
-def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float,
-                done_s: float) -> tuple[int, float] | None:
+def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float, done_s: float,
+                frame_s: float, busy: list[tuple[float, float]]) -> tuple[int, float] | None:
     """(slow speed value, slow phase s) that delays ``goal``'s arrival by ``late_by_s``, with
-    the follow-up frame after the burst and before the servo arrives; None if impossible."""
+    the follow-up frame after the burst, clear of the other follow-ups in ``busy`` (wire
+    intervals), and landing well before the servo arrives; None if impossible."""
     cal = goal.calibration
     d = _delta(goal)
     w = cal.speed_deg_s(speed)
     for slow in range(speed - 1, protocol.SPEED_MIN - 1, -1):
         w0 = cal.speed_deg_s(slow)
         x = late_by_s / (1.0 - w0 / w)
-        # The follow-up must leave after the burst and land well before the target is reached.
-        if done_s + x > burst_s + 0.01 and w0 * x < 0.8 * d:
-            return slow, x
+        land = done_s + x
+        if not (land > burst_s + 0.01 and w0 * x < 0.8 * d):
+            continue
+        lo, hi = land - frame_s - frame_s / 4, land + frame_s / 4
+        if any(lo < b_hi and b_lo < hi for b_lo, b_hi in busy):
+            continue   # two follow-ups on the wire at once: the second would land late
+        busy.append((lo, hi))
+        return slow, x
     return None
 
 
@@ -187,10 +201,12 @@ def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
 
 
 def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
-                      max_stretch: float = 0.03) -> MovePlan:
+                      max_stretch: float = 0.03, max_filler_bytes: int = DEFAULT_FILLER_BYTES) -> MovePlan:
     """Speed values and frame start bytes so the moving joints arrive together, with the move
     time at most ``max_stretch`` over the ideal; falls back to the paper's way when a start
-    angle is unknown. Gaps are filled with position requests drawn from ``request_channels``."""
+    angle is unknown. Gaps (at most ``max_filler_bytes``) are filled with position requests
+    drawn from ``request_channels``; with 0 the frames go back to back and slow starts do
+    all the timing."""
     if any(g.start_deg is None for g in goals):
         return plan_paper(goals, baud)
     tau = protocol.byte_time_s(baud)
@@ -205,10 +221,18 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     # travel[i][s]: time joint i needs at speed value s (index 0 unused: 0 is never sent).
     travel = {i: [math.inf] + [_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
                                for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
+    neg_travel = {i: [-t for t in travel[i][1:]] for i in moving}   # increasing, for bisect
+    max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
+    # Arriving late stretches the move; arriving early a slow start can fix (less exactly
+    # than the wire), so unless fillers can time the frames, early is nearly free.
+    fillers_time = max_b * tau >= FILLER_WINDOW_S
+    early_weight = 1.0 if fillers_time else SWITCH_SPREAD_WEIGHT
+
+    def miss(e: float) -> float:
+        return e if e >= 0 else -e * early_weight
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
-    steps = max(1, min(64, math.ceil((t_hi - t_lo) / (tau / 4))))
-    max_b = max(8, min(MAX_OFFSET_BYTES, int(MAX_OFFSET_S / tau)))
+    steps = max(1, min(24, math.ceil((t_hi - t_lo) / (tau / 4))))
     best = None
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
@@ -216,21 +240,26 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         for i in moving:
             tr = travel[i]
             opts = []
-            for s in range(1, protocol.SPEED_MAX + 1):
+            # travel falls as s rises: only s with travel in the offset window can fit.
+            neg = neg_travel[i]
+            s_first = 1 + bisect.bisect_left(neg, -(target - (protocol.FRAME_BYTES - 2) * tau))
+            s_last = bisect.bisect_right(neg, -(target - (protocol.FRAME_BYTES + max_b + 2) * tau))
+            for s in range(s_first, s_last + 1):
                 ideal_b = (target - tr[s]) / tau - protocol.FRAME_BYTES
-                if ideal_b < -2 or ideal_b > max_b + 2:
-                    continue
                 for b in (2 * math.floor(ideal_b / 2), 2 * math.ceil(ideal_b / 2)):
                     if 0 <= b <= max_b:
-                        opts.append((abs((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
-            if not opts:
-                # Too far even at full speed from the first slot: run flat out.
-                opts.append((0.0, protocol.SPEED_MAX, 0))
+                        opts.append((miss((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
+            # Always offered: for each slot a frame may end up in, the slowest speed on time
+            # from there (a slow start fixes the earliness), or flat out if none is.
+            for slot in range(len(moving)):
+                end = (slot + 1) * protocol.FRAME_BYTES * tau
+                s_on = min(protocol.SPEED_MAX, 1 + bisect.bisect_left(neg, -(target - end)))
+                opts.append((miss(protocol.FRAME_BYTES * tau + tr[s_on] - target), s_on, 0))
             opts.sort()
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
         # option at or after the end of the previous frame (pushed later if none is free).
-        order = sorted(moving, key=lambda i: options[i][0][2])
+        order = sorted(moving, key=lambda i: (options[i][0][2], -_delta(goals[i])))
         free_b = 0
         chosen = []
         for i in order:
@@ -238,7 +267,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
             pick = None
             for _, s, b in options[i]:
                 b2 = max(b, free_b)
-                e = abs((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
+                e = miss((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
                 if pick is None or e < pick[0]:
                     pick = (e, s, b2)
                 if b >= free_b:
@@ -248,7 +277,9 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
         shift = chosen[0][2]
         arrivals = [(b - shift + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen]
         spread = max(arrivals) - min(arrivals)
-        cost = spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
+        # Spread left here is removed below by slow starts (timer-timed, so less exact than
+        # the wire): with fillers allowed prefer plans that need few; without, move time.
+        cost = early_weight * spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
         if best is None or cost < best[0]:
             best = (cost, [(i, s, b - shift) for i, s, b in chosen])
     chosen = best[1]
@@ -264,10 +295,20 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     latest = max(arrival.values())
     burst_s = (end_b + protocol.FRAME_BYTES * len(still)) * tau
     switches = {}
+    busy: list[tuple[float, float]] = []
     for i, s, b in chosen:
-        if latest - arrival[i] > SWITCH_MIN_S:
-            slow = _slow_start(goals[i], s, latest - arrival[i], burst_s, (b + protocol.FRAME_BYTES) * tau)
+        late = latest - arrival[i]
+        if late <= SWITCH_MIN_S:
+            continue
+        # First the slowest speed value that still arrives by the latest joint, then a slow
+        # start one value (or a few) lower absorbs the remainder.
+        tr = travel[i]
+        final = min(v for v in range(1, protocol.SPEED_MAX + 1) if tr[v] <= tr[s] + late + 1e-12)
+        speeds[i] = final
+        rest = tr[s] + late - tr[final]
+        if rest > SWITCH_MIN_S:
+            slow = _slow_start(goals[i], final, rest, burst_s, (b + protocol.FRAME_BYTES) * tau, frame_s, busy)
             if slow is not None:
                 speeds[i] = slow[0]
-                switches[i] = (s, slow[1])
+                switches[i] = (final, slow[1])
     return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels, switches)

@@ -91,7 +91,10 @@ def link_poses(theta: Sequence[float] | np.ndarray, l: float = DEFAULT_HALF_LENG
     org = np.asarray(origin, dtype=float)
     if org.shape[-1:] != (3,):
         raise GeometryError(f'origin {origin!r}; expected (x m, y m, yaw rad)')
-    psi = headings(theta, org[..., 2])
+    th = _as_theta(theta)
+    if th.ndim == 1 and org.ndim == 1 and th.size <= _LOOP_MAX_JOINTS:
+        return _link_poses_loop(th.tolist(), l, float(org[0]), float(org[1]), float(org[2]))
+    psi = headings(th, org[..., 2])
     u = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
     # c_{k} = c_1 − l·Σ_{j<k} (u_j + u_{j+1}): every joint adds a half link on each side.
     steps = u[..., :-1, :] + u[..., 1:, :]
@@ -99,6 +102,24 @@ def link_poses(theta: Sequence[float] | np.ndarray, l: float = DEFAULT_HALF_LENG
                              axis=-2)
     centres = org[..., None, :2] - l * offsets
     return np.concatenate([centres, psi[..., None]], axis=-1)
+
+
+# One body at a time, numpy's per-call overhead outweighs its speed for chains this short
+# (see BENCHMARKS.md), so a plain loop builds them.
+_LOOP_MAX_JOINTS = 200
+
+
+def _link_poses_loop(theta: list[float], l: float, x: float, y: float, yaw: float) -> np.ndarray:
+    out = [(x, y, yaw)]
+    cos, sin = math.cos, math.sin
+    for t in theta:
+        x -= l * cos(yaw)
+        y -= l * sin(yaw)
+        yaw += t
+        x -= l * cos(yaw)
+        y -= l * sin(yaw)
+        out.append((x, y, yaw))
+    return np.array(out)
 
 
 def joint_points(poses: np.ndarray, l: float = DEFAULT_HALF_LENGTH_M) -> np.ndarray:

@@ -31,10 +31,10 @@ from snake_kinematics.errors import GeometryError
 # Smoothing of the dissipation near zero slip, relative to the step's largest deformation
 # displacement: a coarse stage to get near, a fine one so a sticking tip barely slips.
 SMOOTHING_STAGES = (1e-3, 1e-6)
-NEWTON_ITERATIONS = 8
+NEWTON_ITERATIONS = 6
 # Sticking candidates: the scale tips slipping least after Newton (at most this many, and
 # only those slipping less than PIN_SLIP of the step) are held exactly in place in turn.
-PIN_CANDIDATES = 2
+PIN_CANDIDATES = 1
 PIN_SLIP = 0.05
 # The search over the rotation about a pinned tip: points per grid and zooms (each zoom
 # narrows the range to two grid spacings, so precision ≈ range·(2/(points−1))^zooms).
@@ -43,6 +43,8 @@ GRID_ZOOMS = 6
 # A scale tip grips when its slip in a step is below this fraction of the step's largest
 # deformation displacement.
 GRIP_FRACTION = 0.02
+# Spacing of the recorded body path, in units of l.
+PATH_SPACING = 0.2
 
 
 @dataclass(frozen=True)
@@ -300,15 +302,18 @@ class WorldModel:
         return arr
 
     def update(self, theta: Sequence[float]) -> WorldState:
-        """Move to shape θ (rad): split the change into steps ≤ max_step_rad and solve each step."""
+        """Move to shape θ (rad): split the change into steps of about max_step_rad and solve each."""
         theta = self._check(theta)
         if self.state is None:
             return self.reset(theta)
         st = self.state
         delta = theta - st.theta
-        steps = int(math.ceil(float(np.max(np.abs(delta))) / self.max_step_rad)) if delta.size else 0
-        if steps == 0:
+        largest = float(np.max(np.abs(delta))) if delta.size else 0.0
+        if largest == 0.0:
             return st
+        # Steps of about max_step_rad (rounded, so at most 1.5× it): a change just over one
+        # step is one solve, not two half steps.
+        steps = max(1, int(round(largest / self.max_step_rad)))
         steps = min(steps, self.max_steps_per_update)
         for k in range(1, steps + 1):
             self._step(st.theta + (theta - st.theta) / (steps - k + 1))
@@ -346,6 +351,9 @@ class WorldModel:
         st.poses, st.tips, st.theta = poses, tips, theta_new
         st.gripping = grip.reshape(-1, 2)
         st.steps += 1
-        st.path.append(poses[:, :2].mean(axis=0).copy())
+        centroid = poses[:, :2].mean(axis=0)
+        # The path keeps a point per PATH_SPACING·l of travel, so it covers a long run.
+        if np.hypot(*(centroid - st.path[-1])) >= PATH_SPACING * self.geometry.l:
+            st.path.append(centroid)
         if len(st.path) > self.path_length:
             del st.path[: len(st.path) - self.path_length]

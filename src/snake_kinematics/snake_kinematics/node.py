@@ -77,6 +77,11 @@ class KinematicsNode(Node):
         self.declare_parameter('path_length', 2000, ParameterDescriptor(
             description='Points kept of the body path drawn in markers', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=100000, step=1)]))
+        self.declare_parameter('max_output_rate_hz', 200.0, _float_param(
+            'Most body_poses/odom messages per second (0 = one per joint_states); every '
+            'joint_states is still processed, the newest state is published', 0.0, 1e5))
+        self.declare_parameter('max_markers_rate_hz', 50.0, _float_param(
+            'Most markers messages per second (0 = one per joint_states)', 0.0, 1e5))
         self.declare_parameter('diagnostics_period_s', 1.0, _float_param(
             'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -96,6 +101,15 @@ class KinematicsNode(Node):
         self._last_error = ''
         self._last_pose: tuple[float, float, float] | None = None
         self._last_time_s: float | None = None
+        self._next_output_s = -math.inf
+        self._next_markers_s = -math.inf
+        self._output_period_s = self._period('max_output_rate_hz')
+        self._markers_period_s = self._period('max_markers_rate_hz')
+        self._pending = None
+        self._pending_markers = None
+        self._flush_timer = self.create_timer(
+            max(self._output_period_s, min(self._markers_period_s, 0.02), 1e-3), self._flush)
+        self._flush_timer.cancel()
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
                                                 qos.for_topic(contract.BODY_POSES))
@@ -117,6 +131,10 @@ class KinematicsNode(Node):
     def _int(self, name: str) -> int:
         return self.get_parameter(name).get_parameter_value().integer_value
 
+    def _period(self, name: str, value: float | None = None) -> float:
+        rate = self._float(name) if value is None else value
+        return 0.0 if rate <= 0.0 else 1.0 / rate
+
     def _friction_from_params(self, override: dict[str, float]) -> friction.Friction:
         value = {n: override.get(n, self._float(n)) for n in _FRICTION_PARAMS}
         return friction.Friction(forward=value['friction_forward'], backward=value['friction_backward'],
@@ -131,6 +149,10 @@ class KinematicsNode(Node):
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         changes: dict[str, object] = {}
         for p in params:
+            if p.name in ('max_output_rate_hz', 'max_markers_rate_hz'):
+                if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value < 0.0:
+                    return SetParametersResult(
+                        successful=False, reason=f'{p.name} = {p.value!r}; expected a finite float >= 0')
             if p.name in _POSITIVE_PARAMS:
                 if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value <= 0.0:
                     return SetParametersResult(
@@ -140,6 +162,10 @@ class KinematicsNode(Node):
             fr = self._friction_from_params({k: v for k, v in changes.items() if k in _FRICTION_PARAMS})
         except KinematicsError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        if 'max_output_rate_hz' in changes:
+            self._output_period_s = self._period('', float(changes['max_output_rate_hz']))
+        if 'max_markers_rate_hz' in changes:
+            self._markers_period_s = self._period('', float(changes['max_markers_rate_hz']))
         if 'joint_limit_rad' in changes:
             self._limit = float(changes['joint_limit_rad'])
         if any(k in changes for k in _FRICTION_PARAMS):
@@ -194,9 +220,36 @@ class KinematicsNode(Node):
         self.get_logger().warn(f'ignoring joint_states: {reason}', throttle_duration_sec=1.0)
 
     def _publish(self, stamp, poses) -> None:
+        now_s = stamp.sec + 1e-9 * stamp.nanosec
+        if now_s < self._last_time_s_or(now_s):
+            # Time went backwards (a replay restarted): restart the rate gates.
+            self._next_output_s = self._next_markers_s = -math.inf
+        if now_s < self._next_output_s:
+            # Gated: the newest state goes out when the flush timer fires, so the last
+            # joint_states of a burst is never left unpublished.
+            self._pending = (stamp, poses)
+            if self._flush_timer.is_canceled():
+                self._flush_timer.reset()
+            return
+        self._pending = None
+        self._next_output_s = now_s + self._output_period_s
+        self._emit(stamp, poses, now_s, markers_due=now_s >= self._next_markers_s)
+
+    def _flush(self) -> None:
+        self._flush_timer.cancel()
+        if self._pending is not None:
+            stamp, poses = self._pending
+            self._pending = None
+            now_s = stamp.sec + 1e-9 * stamp.nanosec
+            self._next_output_s = now_s + self._output_period_s
+            self._emit(stamp, poses, now_s, markers_due=True)
+        elif self._pending_markers is not None:
+            stamp, poses = self._pending_markers
+            self._emit_markers(stamp, poses, stamp.sec + 1e-9 * stamp.nanosec)
+
+    def _emit(self, stamp, poses, now_s: float, markers_due: bool) -> None:
         frame = contract.ODOM_FRAME
         self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
-        now_s = stamp.sec + 1e-9 * stamp.nanosec
         pose = (float(poses[0, 0]), float(poses[0, 1]), float(poses[0, 2]))
         velocity = (0.0, 0.0, 0.0)
         if self._last_pose is not None and self._last_time_s is not None and now_s > self._last_time_s:
@@ -207,10 +260,23 @@ class KinematicsNode(Node):
             velocity = ((c * dx + s * dy) / dt, (-s * dx + c * dy) / dt, dyaw / dt)
         self._last_pose, self._last_time_s = pose, now_s
         self._odom_pub.publish(ros_output.odometry(stamp, frame, self._link_frames[0], pose, velocity))
+        self._published += 1
+        if markers_due:
+            self._emit_markers(stamp, poses, now_s)
+        else:
+            self._pending_markers = (stamp, poses)
+            if self._flush_timer.is_canceled():
+                self._flush_timer.reset()
+
+    def _emit_markers(self, stamp, poses, now_s: float) -> None:
+        self._pending_markers = None
+        self._next_markers_s = now_s + self._markers_period_s
         state = self._model.state
         self._markers_pub.publish(ros_output.markers(
-            stamp, frame, poses, self._model.geometry, state.gripping, state.path))
-        self._published += 1
+            stamp, contract.ODOM_FRAME, poses, self._model.geometry, state.gripping, state.path))
+
+    def _last_time_s_or(self, default: float) -> float:
+        return default if self._last_time_s is None else self._last_time_s
 
     def _report(self) -> None:
         if self._rejected_since_report:

@@ -161,7 +161,11 @@ def test_world_motion_odom_and_markers(graph):
                 return False
             last = poses[-1]
             yaw = [2 * math.atan2(p.orientation.z, p.orientation.w) for p in last.poses]
-            return all(abs((yaw[i + 1] - yaw[i]) - row2[i]) < 1e-6 for i in range(4)) and odoms and marker_arrays
+            at_target = all(abs((yaw[i + 1] - yaw[i]) - row2[i]) < 1e-6 for i in range(4))
+            # The markers and odom of that same state (rate-limited outputs are flushed).
+            return (at_target and odoms and marker_arrays
+                    and marker_arrays[-1].markers[0].header.stamp == last.header.stamp
+                    and odoms[-1].header.stamp == last.header.stamp)
         testing.wait_until(at_row2, 60.0, 'body_poses at row 2')
         assert proc.alive()
     last = poses[-1]

@@ -34,7 +34,7 @@ SMOOTHING_STAGES = (1e-3, 1e-6)
 NEWTON_ITERATIONS = 6
 # Sticking candidates: the scale tips slipping least after Newton (at most this many, and
 # only those slipping less than PIN_SLIP of the step) are held exactly in place in turn.
-PIN_CANDIDATES = 1
+PIN_CANDIDATES = 2
 PIN_SLIP = 0.05
 # The search over the rotation about a pinned tip: points per grid and zooms (each zoom
 # narrows the range to two grid spacings, so precision ≈ range·(2/(points−1))^zooms).

@@ -1,4 +1,4 @@
-"""``snake_bag``: look at a recorded bag (info) from the command line.
+"""``snake_bag``: review a recorded bag: info, export (CSV), plot (PNG), report (one page).
 
 Any problem with the bag itself (missing, truncated, not MCAP) is reported as one line
 naming the file and the problem, with exit code 2.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Sequence, TextIO
 
 from snake_msgs_py.bag.reader import BagReader
@@ -45,6 +46,46 @@ def cmd_info(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+def _out_dir(args: argparse.Namespace, reader: BagReader, suffix: str) -> Path:
+    if args.out:
+        return Path(args.out)
+    # Beside the bag, not inside it: the bag directory stays as the recorder left it.
+    return reader.bag_dir.parent / f'{reader.bag_dir.name}_{suffix}'
+
+
+def cmd_export(args: argparse.Namespace, out: TextIO) -> int:
+    """One CSV per topic; prints the files written."""
+    from snake_msgs_py.review.export import export_csv
+    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    for topic, path in export_csv(reader, _out_dir(args, reader, 'csv')).items():
+        print(f'{topic}: {path}', file=out)
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace, out: TextIO) -> int:
+    """The PNG figures; prints their paths."""
+    from snake_msgs_py.review.analysis import summarise
+    from snake_msgs_py.review.plots import plot_all
+    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    figures = plot_all(summarise(reader), _out_dir(args, reader, 'plots'))
+    for path in figures.values():
+        print(path, file=out)
+    if not figures:
+        print('no figures: the bag has no joint_targets, joint_states or body_poses',
+              file=sys.stderr)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
+    """Figures, numbers and one page; prints the page's path."""
+    from snake_msgs_py.review.analysis import summarise
+    from snake_msgs_py.review.report import write_report
+    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    path = write_report(summarise(reader), _out_dir(args, reader, 'report'), args.format)
+    print(path, file=out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of snake_bag."""
     parser = argparse.ArgumentParser(prog='snake_bag', description='Review a recorded bag.')
@@ -54,6 +95,21 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument('--allow-truncated', action='store_true',
                       help='read a file the recorder did not finish, up to its last chunk')
     info.set_defaults(func=cmd_info)
+    for name, func, help_text, suffix in (
+            ('export', cmd_export, 'one CSV file per topic', 'csv'),
+            ('plot', cmd_plot, 'PNG figures: joints, arrival spread, body path', 'plots'),
+            ('report', cmd_report, 'one page with the figures and the run\'s numbers',
+             'report')):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument('bag', help='bag directory or .mcap file')
+        sub.add_argument('--out', help=f'output directory (default: <bag>_{suffix} beside'
+                                       ' the bag)')
+        sub.add_argument('--allow-truncated', action='store_true',
+                         help='read a file the recorder did not finish, up to its last chunk')
+        if name == 'report':
+            sub.add_argument('--format', choices=['md', 'html'], default='md',
+                             help='Markdown (default) or HTML')
+        sub.set_defaults(func=func)
     return parser
 
 

@@ -165,8 +165,7 @@ class Recorder(Node):
         self._discover()
         self._diagnostics = self.create_publisher(
             diagnostics.DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_timer(min(0.1, float(self.get_parameter('flush_period_s').value)),
-                          self._flush_tick)
+        self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
         self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover)
         self.create_timer(1.0, self._report)
         self.get_logger().info(
@@ -191,6 +190,9 @@ class Recorder(Node):
                 return SetParametersResult(
                     successful=False,
                     reason=f'flush_period_s {param.value} s is outside 0.05..60 s')
+        for param in params:
+            if param.name == 'flush_period_s' and hasattr(self, '_writer'):
+                self._writer.flush_interval_s = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- subscriptions ------------------------------------------------------------------

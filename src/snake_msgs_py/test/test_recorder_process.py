@@ -272,3 +272,24 @@ def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
     # Everything written before the failure is still readable.
     reader = BagReader(bag, allow_truncated=True)
     assert reader.topics[f'{NAMESPACE}/joint_states'].message_count > 0
+
+
+def test_topics_parameter_limits_the_recording(graph, tmp_path: Path) -> None:
+    g, env = graph
+    bag = tmp_path / 'only'
+    with _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                   '-p', 'discovery_period_s:=0.2') as proc:
+        burst = QoSProfile(depth=2 * N_STATES, reliability=qos.STATES.reliability,
+                           durability=qos.STATES.durability)
+        states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+        targets = g.node.create_publisher(JointState, contract.JOINT_TARGETS, qos.COMMANDS)
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0,
+                   TIMEOUT_S, 'the recorder to subscribe to joint_states')
+        for i in range(N_STATES):
+            states.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+            targets.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        assert targets.get_subscription_count() == 0
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    assert set(BagReader(bag).topics) == {f'{NAMESPACE}/joint_states'}

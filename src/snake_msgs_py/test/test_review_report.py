@@ -201,3 +201,25 @@ def test_bad_bags_give_one_line_and_exit_2(run_bag: Path, tmp_path: Path, comman
     expected = {'missing': 'does not exist', 'truncated': 'truncated',
                 'not_mcap': 'not an MCAP file'}[problem]
     assert expected in err[0] and str(bag) in err[0]
+
+
+def test_recover_a_killed_bag(run_bag: Path, tmp_path: Path,
+                              capsys: pytest.CaptureFixture) -> None:
+    from rosbags.highlevel import AnyReader
+
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    data = (run_bag / 'run_0.mcap').read_bytes()
+    (killed / 'killed_0.mcap').write_bytes(data[:len(data) // 2])  # no summary, no yaml
+    partial = BagReader(killed, allow_truncated=True)
+    assert 0 < partial.message_count < BagReader(run_bag).message_count
+    assert cli.main(['recover', str(killed)]) == 0
+    assert str(tmp_path / 'killed_recovered') in capsys.readouterr().out
+    fixed = BagReader(tmp_path / 'killed_recovered')
+    assert fixed.finished and fixed.message_count == partial.message_count
+    with AnyReader([tmp_path / 'killed_recovered']) as reader:
+        assert sum(c.msgcount for c in reader.connections) == partial.message_count
+    original = [m for m in BagReader(run_bag).messages()][:partial.message_count]
+    assert [(m.topic, m.log_time_ns, m.data) for m in fixed.messages()] == [
+        (m.topic, m.log_time_ns, m.data) for m in original]
+    assert cli.main(['recover', str(killed)]) == cli.EXIT_BAG_ERROR  # never overwrites

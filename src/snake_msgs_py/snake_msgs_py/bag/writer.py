@@ -123,6 +123,17 @@ class BagWriter:
             raise _describe_os_error(err, self.file_path, doing) from err
 
     @property
+    def flush_interval_s(self) -> float:
+        """Longest time (s) a message waits in the open chunk before flush_if_due writes it."""
+        return self._flush_interval_s
+
+    @flush_interval_s.setter
+    def flush_interval_s(self, value: float) -> None:
+        if not value > 0.0:
+            raise BagError(f'flush interval {value} s must be > 0')
+        self._flush_interval_s = float(value)
+
+    @property
     def closed(self) -> bool:
         """True once close() ran."""
         return self._closed

@@ -86,6 +86,34 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+def recover(source: BagReader, target: Path) -> BagReader:
+    """Copy every readable message of a (truncated) bag into a new, finished bag at target."""
+    from snake_msgs_py.bag.writer import BagWriter
+    with BagWriter(target) as writer:
+        channels = {}
+        for topic in source.topics.values():
+            if topic.schema is None:
+                raise BagError(f'{source.file_path}: topic {topic.name} has no schema')
+            channels[topic.name] = writer.add_topic(
+                topic.name, topic.type, topic.offered_qos_profiles, topic.type_hash,
+                topic.schema)
+        for message in source.messages():
+            writer.write(channels[message.topic], message.data, message.log_time_ns,
+                         message.publish_time_ns, message.sequence)
+    return BagReader(target)
+
+
+def cmd_recover(args: argparse.Namespace, out: TextIO) -> int:
+    """Rewrite a bag the recorder could not finish (SIGKILL) as a finished copy; prints it."""
+    reader = BagReader(args.bag, allow_truncated=True)
+    target = Path(args.out) if args.out else (
+        reader.bag_dir.parent / f'{reader.bag_dir.name}_recovered')
+    copy = recover(reader, target)
+    print(f'{copy.bag_dir} ({copy.message_count} messages'
+          f'{"; the source was truncated" if reader.truncated else ""})', file=out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of snake_bag."""
     parser = argparse.ArgumentParser(prog='snake_bag', description='Review a recorded bag.')
@@ -110,6 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument('--format', choices=['md', 'html'], default='md',
                              help='Markdown (default) or HTML')
         sub.set_defaults(func=func)
+    rec = commands.add_parser(
+        'recover', help='copy what a killed recorder left (up to its last chunk) into a'
+                        ' finished bag that every reader opens')
+    rec.add_argument('bag', help='bag directory or .mcap file')
+    rec.add_argument('--out', help='new bag directory (default: <bag>_recovered beside it)')
+    rec.set_defaults(func=cmd_recover)
     return parser
 
 

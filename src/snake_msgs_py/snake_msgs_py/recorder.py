@@ -44,13 +44,13 @@ def message_class(type_name: str) -> Any:
 def offered_profile(profile: QoSProfile) -> meta.QosProfile:
     """An rclpy QoSProfile (as discovery reports a publisher's) in rosbag2's terms."""
     return meta.QosProfile(
-        history=meta._HISTORY.get(int(profile.history), 'unknown'),
+        history=meta.policy_name('history', profile.history),
         depth=int(profile.depth),
-        reliability=meta._RELIABILITY.get(int(profile.reliability), 'unknown'),
-        durability=meta._DURABILITY.get(int(profile.durability), 'unknown'),
+        reliability=meta.policy_name('reliability', profile.reliability),
+        durability=meta.policy_name('durability', profile.durability),
         deadline=meta.duration_from_ns(profile.deadline.nanoseconds),
         lifespan=meta.duration_from_ns(profile.lifespan.nanoseconds),
-        liveliness=meta._LIVELINESS.get(int(profile.liveliness), 'unknown'),
+        liveliness=meta.policy_name('liveliness', profile.liveliness),
         liveliness_lease_duration=meta.duration_from_ns(
             profile.liveliness_lease_duration.nanoseconds),
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
@@ -154,7 +154,15 @@ class Recorder(Node):
         self._clock = self.get_clock()
         self._topics: dict[str, _Recorded] = {}
         self._failure: BagError | None = None
+        try:
+            self._start()
+        except BagError:
+            self._discard_empty_bag()
+            raise
+        self.get_logger().info(
+            f'recording {len(self._topics)} topics to {self._writer.file_path}')
 
+    def _start(self) -> None:
         requested = [t for t in self.get_parameter('topics').value if t]
         if requested:
             for name in requested:
@@ -168,8 +176,20 @@ class Recorder(Node):
         self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
         self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover)
         self.create_timer(1.0, self._report)
-        self.get_logger().info(
-            f'recording {len(self._topics)} topics to {self._writer.file_path}')
+
+    def _discard_empty_bag(self) -> None:
+        """Remove the bag just created when the node could not start (it holds nothing)."""
+        try:
+            self._writer.close()
+        except BagError:
+            pass
+        if self._writer.message_count == 0:
+            for path in (self._writer.file_path, self._writer.path / 'metadata.yaml'):
+                path.unlink(missing_ok=True)
+            try:
+                self._writer.path.rmdir()
+            except OSError:
+                pass  # not empty: something else was there before
 
     # -- parameters ---------------------------------------------------------------------
     def _patterns(self, name: str) -> list[re.Pattern]:
@@ -197,7 +217,11 @@ class Recorder(Node):
 
     # -- subscriptions ------------------------------------------------------------------
     def _want(self, name: str, type_name: str | None) -> None:
-        resolved = self.resolve_topic_name(name)
+        try:
+            resolved = self.resolve_topic_name(name)
+        except RuntimeError as err:  # rclpy's RCLError for an invalid name
+            raise BagError(f'parameter topics: {name!r} is not a valid topic name'
+                           f' ({str(err).split(", at ")[0]})') from err
         if resolved in self._topics:
             return
         entry = _Recorded(resolved, type_name or '')

@@ -293,3 +293,20 @@ def test_topics_parameter_limits_the_recording(graph, tmp_path: Path) -> None:
         assert targets.get_subscription_count() == 0
         assert proc.stop(signal.SIGINT) == 0, proc.stderr()
     assert set(BagReader(bag).topics) == {f'{NAMESPACE}/joint_states'}
+
+
+def test_bad_parameter_leaves_no_bag_behind(graph, tmp_path: Path) -> None:
+    _, env = graph
+    bag = tmp_path / 'never'
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                     '-p', "include:=['(unclosed']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert 'include' in proc.stderr() and 'not a regular expression' in proc.stderr()
+    assert not bag.exists()
+    # An error after the bag was created removes the empty bag again.
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['bad name!']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert "'bad name!' is not a valid topic name" in proc.stderr()
+    assert not bag.exists()

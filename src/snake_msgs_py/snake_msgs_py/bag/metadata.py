@@ -36,6 +36,11 @@ _POLICIES = {'history': _HISTORY, 'reliability': _RELIABILITY, 'durability': _DU
              'liveliness': _LIVELINESS}
 
 
+def policy_name(policy: str, value: int) -> str:
+    """rosbag2's name for an rmw enum value of a QoS policy (history, reliability, ...)."""
+    return _POLICIES[policy].get(int(value), 'unknown')
+
+
 def _policy(name: str, value: Any) -> str:
     table = _POLICIES[name]
     if isinstance(value, bool):

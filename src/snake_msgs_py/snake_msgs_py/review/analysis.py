@@ -178,15 +178,18 @@ def moves(targets: JointSeries, states: JointSeries | None,
                       previous is None or np.isnan(previous[j])
                       or abs(target[j] - previous[j]) > tolerance)]
         arrival = []
+        if states is not None:  # the states inside [start, end), states.t being sorted
+            lo = int(np.searchsorted(states.t, start, side='left'))
+            hi = int(np.searchsorted(states.t, end, side='left'))
         for j in moving:
             column = state_index.get(targets.names[j])
             if states is None or column is None:
                 arrival.append(math.nan)
                 continue
-            window = (states.t >= start) & (states.t < end)
-            close = np.abs(states.position[window, column] - target[j]) <= tolerance
+            first, last = lo, hi
+            close = np.abs(states.position[first:last, column] - target[j]) <= tolerance
             hits = np.flatnonzero(close)
-            arrival.append(float(states.t[window][hits[0]]) if hits.size else math.nan)
+            arrival.append(float(states.t[first + hits[0]]) if hits.size else math.nan)
         result.append(Move(k, float(start), target, moving, arrival))
     return result
 

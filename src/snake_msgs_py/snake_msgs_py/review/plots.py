@@ -38,8 +38,9 @@ def plot_joints(summary: RunSummary, path: Path) -> Path | None:
             if end > t[-1]:  # the last target holds until the end of the record
                 t, values = np.append(t, end), np.append(values, values[-1])
             ax.step(t, values, where='post', lw=1.2, color='tab:orange', label='target')
-        for t in summary.cycle_start_times:
-            ax.axvline(t, color='0.85', lw=0.8, zorder=0)
+        if summary.cycle_start_times:  # one collection, however many cycles
+            ax.vlines(summary.cycle_start_times, 0, 1, transform=ax.get_xaxis_transform(),
+                      colors='0.85', lw=0.8, zorder=0)
         ax.set_ylabel(f'{name} (°)')
         ax.grid(True, alpha=0.3)
     axes[0][0].legend(loc='upper right', fontsize='small')
@@ -59,7 +60,9 @@ def plot_spread(summary: RunSummary, path: Path) -> Path | None:
     index = [m.index for m in summary.moves]
     spread = [m.spread_s * 1e3 if m.arrived else 0.0 for m in summary.moves]
     colors = ['tab:green' if m.arrived else 'tab:red' for m in summary.moves]
-    ax.bar(index, spread, color=colors, width=0.8)
+    # Stems as one collection: a long run has thousands of moves.
+    ax.vlines(index, 0, spread, colors=colors,
+              lw=6.0 if len(index) < 50 else 2.0 if len(index) < 200 else 0.6)
     missed = [m.index for m in summary.moves if not m.arrived]
     if missed:
         ax.plot(missed, [0] * len(missed), 'rx', label='a joint never arrived')

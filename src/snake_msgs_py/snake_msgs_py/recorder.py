@@ -58,7 +58,7 @@ def offered_profile(profile: QoSProfile) -> meta.QosProfile:
 
 
 def request_profile(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
-    """Subscription QoS that matches every publisher: reliable / transient-local only if all offer it."""
+    """Subscription QoS matching every publisher: reliable/transient-local only if all offer it."""
     reliable = bool(offered) and all(
         p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(
@@ -324,12 +324,20 @@ class Recorder(Node):
             self._fail(err)
 
     def _report(self) -> None:
-        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count}
+        """Publish the recorder's state on /diagnostics: counts per topic, waiting, skipped."""
+        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count,
+                  'log_time_raised': self._writer.reordered}
         values.update({name: e.count for name, e in self._topics.items()})
-        waiting = [name for name, e in self._topics.items() if e.subscription is None]
-        message = (f'recording {self._writer.message_count} messages' if not waiting
-                   else f'waiting for publishers on {", ".join(waiting)}')
+        waiting = [name for name, e in self._topics.items()
+                   if e.subscription is None and not e.skipped]
+        skipped = [name for name, e in self._topics.items() if e.skipped]
+        message = f'recording {self._writer.message_count} messages'
+        if waiting:
+            message += f'; waiting for publishers on {", ".join(waiting)}'
         level = diagnostics.OK
+        if skipped:
+            level = diagnostics.WARN
+            message += f'; not recordable (no message definition): {", ".join(skipped)}'
         self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
             diagnostics.status(f'{self.get_name()}: {DIAGNOSTIC_NAME}', level, message,
                                values=values)]))

@@ -64,7 +64,7 @@ def _duration(value: Any, what: str) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class QosProfile:
-    """One offered QoS profile as rosbag2 stores it; durations as (sec, nsec), (0, 0) = unspecified.
+    """One offered QoS profile as rosbag2 stores it; durations (sec, nsec), (0, 0) unspecified.
 
     Durations stay as the (sec, nsec) pair read, since old bags hold non-normalised values
     (Fast DDS's former "infinite" is sec 2147483647, nsec 4294967295).

@@ -28,7 +28,7 @@ MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One stored message: topic, type (pkg/msg/Type), times in ns since the epoch, raw CDR bytes."""
+    """One stored message: topic, type (pkg/msg/Type), times (ns since the epoch), CDR bytes."""
 
     topic: str
     type: str
@@ -52,7 +52,7 @@ class TopicSummary:
 
 
 def _check_magic(path: Path) -> bool:
-    """True when the file ends with the MCAP magic (it was finished); BagError if not MCAP at all."""
+    """True when the file ends with the MCAP magic (finished); BagError if it is not MCAP."""
     try:
         size = path.stat().st_size
         with open(path, 'rb') as stream:
@@ -72,7 +72,7 @@ def _check_magic(path: Path) -> bool:
 
 
 def resolve_bag(path: str | os.PathLike) -> tuple[Path, Path, meta.BagInfo | None]:
-    """(bag directory, .mcap file, parsed metadata.yaml or None) for a bag directory or .mcap file."""
+    """(bag directory, .mcap file, parsed metadata.yaml or None) for a bag dir or .mcap file."""
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag (the path does not exist)')

@@ -1,4 +1,4 @@
-"""Message schemas for MCAP bags, built from the `.msg` files the way rosbag2 Jazzy does (no rclpy).
+"""Message schemas for MCAP bags from the `.msg` files, as rosbag2 Jazzy builds them; no rclpy.
 
 rosbag2's ``LocalMessageDefinitionSource`` (SPEC §5) stores, for a type, its ``.msg`` text
 followed by each dependency once, depth-first, dependencies of each type visited in sorted
@@ -187,7 +187,7 @@ class SchemaPart:
 
 
 def split_full_text(text: str) -> list[SchemaPart]:
-    """Split a ros2msg schema back into its root and dependency definitions (inverse of full_text)."""
+    """Split a ros2msg schema into its root and dependency definitions (inverse of full_text)."""
     pieces = text.split('\n' + DELIMITER)
     parts = [SchemaPart('', pieces[0])]
     for piece in pieces[1:]:

@@ -230,7 +230,7 @@ class BagWriter:
                                     self._custom_data)
 
     def close(self) -> None:
-        """Finish the file (chunk, metadata record, summary) and write metadata.yaml. Idempotent."""
+        """Finish the file (chunk, metadata record, summary), write metadata.yaml; idempotent."""
         if self._closed:
             return
         self._closed = True

@@ -1,6 +1,8 @@
 """The recorder node: every topic of the contract (and discovered ones) into a rosbag2 MCAP bag.
 
-Subscriptions are raw, so the bag holds exactly the bytes that were published. Each topic's
+Subscriptions are raw, so the bag holds exactly the bytes that were published; log_time is
+the receive time and publish_time the sender's source timestamp (with ``executor:=events``,
+cheaper per message, publish_time is the receive time too; see BENCHMARKS.md). Each topic's
 channel is registered on its first message, with the QoS its publishers offer at that
 moment; discovered topics are subscribed with a QoS matched to their publishers (reliable
 or transient-local only when every publisher offers it, as rosbag2 does). Ctrl-C and SIGTERM
@@ -126,11 +128,12 @@ class Recorder(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='subscription queue depth (messages) absorbing bursts',
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter('executor', 'events', ParameterDescriptor(
+        self.declare_parameter('executor', 'python', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='events: rclpy\'s C++ events executor, cheap per message, publish_time'
-                        ' = receive time; python: the Python executor, publish_time = the'
-                        ' sender\'s source timestamp, several times the CPU per message'))
+            description='python: rclpy\'s Python executor, publish_time = the sender\'s source'
+                        ' timestamp (SPEC §5); events: rclpy\'s C++ events executor, about a'
+                        ' fifth of the CPU per message, but publish_time = receive time'
+                        ' (it cannot pass message info to raw subscriptions in rclpy 7.1)'))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.executor_kind = self.get_parameter('executor').value

@@ -33,7 +33,10 @@ TIMEOUT_S = 60.0
 class Graph:
     """The test's own rclpy context in the recorder's domain: publishers and a /diagnostics tap."""
 
-    def __init__(self, env: dict[str, str]) -> None:
+    def __init__(self, env: dict[str, str], workdir: Path) -> None:
+        # Only reports about bags under workdir count: another suite that happens to share
+        # the random domain could run a recorder of its own.
+        self.workdir = str(workdir)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('recorder_test', namespace=NAMESPACE, context=self.context)
@@ -45,8 +48,10 @@ class Graph:
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name.endswith('recorder'):
-                self.counts = {kv.key: kv.value for kv in status.values}
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('recorder') and values.get('bag', '').startswith(
+                    self.workdir):
+                self.counts = values
 
     def spin_a_little(self) -> None:
         self.executor.spin_once(timeout_sec=0.05)
@@ -62,11 +67,12 @@ class Graph:
 
 
 @pytest.fixture
-def graph(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Graph, dict[str, str]]]:
+def graph(monkeypatch: pytest.MonkeyPatch,
+          tmp_path: Path) -> Iterator[tuple[Graph, dict[str, str]]]:
     env = isolated_env()
     monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    g = Graph(env)
+    g = Graph(env, tmp_path)
     yield g, env
     g.close()
 

@@ -12,11 +12,14 @@ directory, full disk) stops the node with a clear error and a non-zero exit code
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import re
+import signal
 import sys
+import threading
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -355,7 +358,8 @@ class Recorder(Node):
         """Finalise the bag once (summary, statistics, metadata.yaml) and log what it holds."""
         if self._writer.closed:
             return
-        self._writer.close()
+        with _signals_ignored():
+            self._writer.close()
         counts = ', '.join(f'{t.name}: {t.message_count}' for t in self._writer.topics())
         text = (f'bag finished: {self._writer.message_count} messages in'
                 f' {self._writer.file_path}' + (f' ({counts})' if counts else ''))
@@ -376,6 +380,26 @@ class Recorder(Node):
                   file=sys.stderr, flush=True)
         finally:
             super().destroy_node()
+
+
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """Ignore SIGINT/SIGTERM meanwhile: a second Ctrl-C must not cut the bag's summary short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, signal.SIG_IGN)
+        except (OSError, ValueError):
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            if handler is not None:  # None: installed outside Python (rclpy), keep ignoring
+                signal.signal(sig, handler)
 
 
 class _EventsSpinner:

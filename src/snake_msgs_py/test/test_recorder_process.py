@@ -316,3 +316,21 @@ def test_bad_parameter_leaves_no_bag_behind(graph, tmp_path: Path) -> None:
     assert proc.stop() == 1
     assert "'bad name!' is not a valid topic name" in proc.stderr()
     assert not bag.exists()
+
+
+def test_repeated_signals_still_finish_the_bag(graph, tmp_path: Path) -> None:
+    # An impatient Ctrl-C Ctrl-C (or SIGINT then SIGTERM) must not cut the summary short.
+    g, env = graph
+    bag = tmp_path / 'impatient'
+    proc = _recorder(env, bag, tmp_path)
+    try:
+        _publish_states(g, N_STATES)
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM, signal.SIGINT):
+            proc.proc.send_signal(sig)
+    finally:
+        code = proc.stop(signal.SIGINT)
+    assert code == 0, proc.stderr()
+    assert (bag / 'metadata.yaml').exists()
+    assert BagReader(bag).topics[f'{NAMESPACE}/joint_states'].message_count == N_STATES

@@ -126,6 +126,10 @@ def test_info_shows_rates(run_bag: Path, capsys: pytest.CaptureFixture) -> None:
     line = [x for x in out.splitlines() if f'{NS}/joint_states' in x][0]
     assert 'sensor_msgs/msg/JointState' in line and f'{int(END_S / STATE_PERIOD_S) + 1}' in line
     assert float(line.split()[-2]) == pytest.approx(1 / STATE_PERIOD_S, rel=0.01)
+    assert cli.main(['info', '--json', str(run_bag)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info['topics'][f'{NS}/joint_targets']['messages'] == CYCLES * len(ROWS_DEG)
+    assert info['duration_s'] == pytest.approx(END_S, abs=1e-3)  # last pose at +0.1 ms
 
 
 def test_export_writes_one_csv_per_topic(run_bag: Path, tmp_path: Path,

@@ -7,6 +7,7 @@ naming the file and the problem, with exit code 2.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Sequence, TextIO
@@ -42,7 +43,18 @@ def format_info(reader: BagReader) -> str:
 def cmd_info(args: argparse.Namespace, out: TextIO) -> int:
     """Print the summary of a bag."""
     reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
-    print(format_info(reader), file=out)
+    if args.json:
+        duration_s = reader.duration_ns / NS_PER_S
+        print(json.dumps({
+            'bag': str(reader.bag_dir), 'file': str(reader.file_path),
+            'truncated': reader.truncated, 'duration_s': duration_s,
+            'messages': reader.message_count,
+            'topics': {t.name: {'type': t.type, 'messages': t.message_count,
+                                'rate_hz': t.message_count / duration_s if duration_s else 0.0}
+                       for t in sorted(reader.topics.values(), key=lambda t: t.name)},
+        }, indent=2), file=out)
+    else:
+        print(format_info(reader), file=out)
     return 0
 
 
@@ -122,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument('bag', help='bag directory or .mcap file')
     info.add_argument('--allow-truncated', action='store_true',
                       help='read a file the recorder did not finish, up to its last chunk')
+    info.add_argument('--json', action='store_true', help='machine-readable output')
     info.set_defaults(func=cmd_info)
     for name, func, help_text, suffix in (
             ('export', cmd_export, 'one CSV file per topic', 'csv'),

@@ -334,3 +334,27 @@ def test_repeated_signals_still_finish_the_bag(graph, tmp_path: Path) -> None:
     assert code == 0, proc.stderr()
     assert (bag / 'metadata.yaml').exists()
     assert BagReader(bag).topics[f'{NAMESPACE}/joint_states'].message_count == N_STATES
+
+
+def test_runtime_parameters_checked(graph, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    g, env = graph
+    with _recorder(env, tmp_path / 'params', tmp_path) as proc:
+        client = AsyncParameterClient(g.node, f'{NAMESPACE}/recorder')
+        wait_until(lambda: g.spin_a_little() or client.services_are_ready()
+                   or not proc.alive(), TIMEOUT_S, 'the recorder\'s parameter services')
+
+        def set_(param: Parameter):
+            future = client.set_parameters([param])
+            wait_until(lambda: g.spin_a_little() or future.done(), TIMEOUT_S,
+                       f'the answer to setting {param.name}')
+            return future.result().results[0]
+
+        bad = set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 600.0))
+        assert not bad.successful and 'flush_period_s' in bad.reason
+        assert set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 0.5)).successful
+        fixed = set_(Parameter('output', Parameter.Type.STRING, str(tmp_path / 'other')))
+        assert not fixed.successful  # read-only: the bag cannot move while recording
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()

@@ -1,6 +1,8 @@
 """The recorder node: every topic of the contract (and discovered ones) into a rosbag2 MCAP bag.
 
-Subscriptions are raw, so the bag holds exactly the bytes that were published. Each topic's
+Subscriptions are raw, so the bag holds exactly the bytes that were published; log_time is
+the receive time and publish_time the sender's source timestamp (with ``executor:=events``,
+cheaper per message, publish_time is the receive time too; see BENCHMARKS.md). Each topic's
 channel is registered on its first message, with the QoS its publishers offer at that
 moment; discovered topics are subscribed with a QoS matched to their publishers (reliable
 or transient-local only when every publisher offers it, as rosbag2 does). Ctrl-C and SIGTERM
@@ -10,11 +12,14 @@ directory, full disk) stops the node with a clear error and a non-zero exit code
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import re
+import signal
 import sys
+import threading
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -44,13 +49,13 @@ def message_class(type_name: str) -> Any:
 def offered_profile(profile: QoSProfile) -> meta.QosProfile:
     """An rclpy QoSProfile (as discovery reports a publisher's) in rosbag2's terms."""
     return meta.QosProfile(
-        history=meta._HISTORY.get(int(profile.history), 'unknown'),
+        history=meta.policy_name('history', profile.history),
         depth=int(profile.depth),
-        reliability=meta._RELIABILITY.get(int(profile.reliability), 'unknown'),
-        durability=meta._DURABILITY.get(int(profile.durability), 'unknown'),
+        reliability=meta.policy_name('reliability', profile.reliability),
+        durability=meta.policy_name('durability', profile.durability),
         deadline=meta.duration_from_ns(profile.deadline.nanoseconds),
         lifespan=meta.duration_from_ns(profile.lifespan.nanoseconds),
-        liveliness=meta._LIVELINESS.get(int(profile.liveliness), 'unknown'),
+        liveliness=meta.policy_name('liveliness', profile.liveliness),
         liveliness_lease_duration=meta.duration_from_ns(
             profile.liveliness_lease_duration.nanoseconds),
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
@@ -58,7 +63,7 @@ def offered_profile(profile: QoSProfile) -> meta.QosProfile:
 
 
 def request_profile(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
-    """Subscription QoS that matches every publisher: reliable / transient-local only if all offer it."""
+    """Subscription QoS matching every publisher: reliable/transient-local only if all offer it."""
     reliable = bool(offered) and all(
         p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(
@@ -126,11 +131,12 @@ class Recorder(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='subscription queue depth (messages) absorbing bursts',
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter('executor', 'events', ParameterDescriptor(
+        self.declare_parameter('executor', 'python', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='events: rclpy\'s C++ events executor, cheap per message, publish_time'
-                        ' = receive time; python: the Python executor, publish_time = the'
-                        ' sender\'s source timestamp, several times the CPU per message'))
+            description='python: rclpy\'s Python executor, publish_time = the sender\'s source'
+                        ' timestamp (SPEC §5); events: rclpy\'s C++ events executor, about a'
+                        ' fifth of the CPU per message, but publish_time = receive time'
+                        ' (it cannot pass message info to raw subscriptions in rclpy 7.1)'))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.executor_kind = self.get_parameter('executor').value
@@ -154,7 +160,15 @@ class Recorder(Node):
         self._clock = self.get_clock()
         self._topics: dict[str, _Recorded] = {}
         self._failure: BagError | None = None
+        try:
+            self._start()
+        except BagError:
+            self._discard_empty_bag()
+            raise
+        self.get_logger().info(
+            f'recording {len(self._topics)} topics to {self._writer.file_path}')
 
+    def _start(self) -> None:
         requested = [t for t in self.get_parameter('topics').value if t]
         if requested:
             for name in requested:
@@ -165,12 +179,23 @@ class Recorder(Node):
         self._discover()
         self._diagnostics = self.create_publisher(
             diagnostics.DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_timer(min(0.1, float(self.get_parameter('flush_period_s').value)),
-                          self._flush_tick)
+        self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
         self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover)
         self.create_timer(1.0, self._report)
-        self.get_logger().info(
-            f'recording {len(self._topics)} topics to {self._writer.file_path}')
+
+    def _discard_empty_bag(self) -> None:
+        """Remove the bag just created when the node could not start (it holds nothing)."""
+        try:
+            self._writer.close()
+        except BagError:
+            pass
+        if self._writer.message_count == 0:
+            for path in (self._writer.file_path, self._writer.path / 'metadata.yaml'):
+                path.unlink(missing_ok=True)
+            try:
+                self._writer.path.rmdir()
+            except OSError:
+                pass  # not empty: something else was there before
 
     # -- parameters ---------------------------------------------------------------------
     def _patterns(self, name: str) -> list[re.Pattern]:
@@ -191,11 +216,18 @@ class Recorder(Node):
                 return SetParametersResult(
                     successful=False,
                     reason=f'flush_period_s {param.value} s is outside 0.05..60 s')
+        for param in params:
+            if param.name == 'flush_period_s' and hasattr(self, '_writer'):
+                self._writer.flush_interval_s = float(param.value)
         return SetParametersResult(successful=True)
 
     # -- subscriptions ------------------------------------------------------------------
     def _want(self, name: str, type_name: str | None) -> None:
-        resolved = self.resolve_topic_name(name)
+        try:
+            resolved = self.resolve_topic_name(name)
+        except RuntimeError as err:  # rclpy's RCLError for an invalid name
+            raise BagError(f'parameter topics: {name!r} is not a valid topic name'
+                           f' ({str(err).split(", at ")[0]})') from err
         if resolved in self._topics:
             return
         entry = _Recorded(resolved, type_name or '')
@@ -298,12 +330,20 @@ class Recorder(Node):
             self._fail(err)
 
     def _report(self) -> None:
-        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count}
+        """Publish the recorder's state on /diagnostics: counts per topic, waiting, skipped."""
+        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count,
+                  'log_time_raised': self._writer.reordered}
         values.update({name: e.count for name, e in self._topics.items()})
-        waiting = [name for name, e in self._topics.items() if e.subscription is None]
-        message = (f'recording {self._writer.message_count} messages' if not waiting
-                   else f'waiting for publishers on {", ".join(waiting)}')
+        waiting = [name for name, e in self._topics.items()
+                   if e.subscription is None and not e.skipped]
+        skipped = [name for name, e in self._topics.items() if e.skipped]
+        message = f'recording {self._writer.message_count} messages'
+        if waiting:
+            message += f'; waiting for publishers on {", ".join(waiting)}'
         level = diagnostics.OK
+        if skipped:
+            level = diagnostics.WARN
+            message += f'; not recordable (no message definition): {", ".join(skipped)}'
         self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
             diagnostics.status(f'{self.get_name()}: {DIAGNOSTIC_NAME}', level, message,
                                values=values)]))
@@ -318,7 +358,8 @@ class Recorder(Node):
         """Finalise the bag once (summary, statistics, metadata.yaml) and log what it holds."""
         if self._writer.closed:
             return
-        self._writer.close()
+        with _signals_ignored():
+            self._writer.close()
         counts = ', '.join(f'{t.name}: {t.message_count}' for t in self._writer.topics())
         text = (f'bag finished: {self._writer.message_count} messages in'
                 f' {self._writer.file_path}' + (f' ({counts})' if counts else ''))
@@ -341,24 +382,65 @@ class Recorder(Node):
             super().destroy_node()
 
 
-class _EventsSpinner:
-    """rclpy's C++ EventsExecutor driven by spin_once, so Ctrl-C/SIGTERM end the spin.
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """Ignore SIGINT/SIGTERM meanwhile: a second Ctrl-C must not cut the bag's summary short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, signal.SIG_IGN)
+        except (OSError, ValueError):
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            if handler is not None:  # None: installed outside Python (rclpy), keep ignoring
+                signal.signal(sig, handler)
 
-    Its spin() does not return on shutdown in rclpy 7.1; spin_once raises
-    ExternalShutdownException once the signal handler has shut the context down.
+
+class _Spinner:
+    """Spins the recorder until a SIGINT/SIGTERM arrives, then leaves spin() so the bag is
+    finished; any later signal is ignored until then.
+
+    rclpy's own handlers, once triggered, give the signals back to their previous owners
+    (SIGTERM: the default action, which kills the process at once), so with them a second
+    signal could end the process before the bag's summary is written. The handler here only
+    sets a flag: shutting rclpy down from inside a signal handler can break the executor
+    in the middle of building its wait set.
     """
 
-    def __init__(self) -> None:
-        from rclpy.experimental import EventsExecutor
-        self._executor = EventsExecutor()
+    def __init__(self, kind: str) -> None:
+        from rclpy.signals import uninstall_signal_handlers
+
+        if kind == 'events':
+            # rclpy's C++ executor; its spin() does not return on shutdown in rclpy 7.1,
+            # spin_once does.
+            from rclpy.experimental import EventsExecutor
+            self._executor = EventsExecutor()
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            self._executor = SingleThreadedExecutor()
+        self.stop_requested = False
+        uninstall_signal_handlers()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        self.stop_requested = True
 
     def add_node(self, node: Node) -> None:
         self._executor.add_node(node)
 
     def spin(self) -> None:
         import rclpy
-        while rclpy.ok():
-            self._executor.spin_once(timeout_sec=0.2)
+        while not self.stop_requested and rclpy.ok():
+            self._executor.spin_once(timeout_sec=0.1)
         raise ExternalShutdownException()
 
 
@@ -370,11 +452,8 @@ def main(args: list[str] | None = None) -> None:
         built.append(Recorder())
         return built[0]
 
-    def executor():
-        if built and built[0].executor_kind == 'events':
-            return _EventsSpinner()
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
+    def executor() -> _Spinner:
+        return _Spinner(built[0].executor_kind)
 
     try:
         spin.run(make, args, executor=executor)

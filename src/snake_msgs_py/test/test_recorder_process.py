@@ -33,7 +33,10 @@ TIMEOUT_S = 60.0
 class Graph:
     """The test's own rclpy context in the recorder's domain: publishers and a /diagnostics tap."""
 
-    def __init__(self, env: dict[str, str]) -> None:
+    def __init__(self, env: dict[str, str], workdir: Path) -> None:
+        # Only reports about bags under workdir count: another suite that happens to share
+        # the random domain could run a recorder of its own.
+        self.workdir = str(workdir)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('recorder_test', namespace=NAMESPACE, context=self.context)
@@ -45,8 +48,10 @@ class Graph:
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name.endswith('recorder'):
-                self.counts = {kv.key: kv.value for kv in status.values}
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('recorder') and values.get('bag', '').startswith(
+                    self.workdir):
+                self.counts = values
 
     def spin_a_little(self) -> None:
         self.executor.spin_once(timeout_sec=0.05)
@@ -62,11 +67,12 @@ class Graph:
 
 
 @pytest.fixture
-def graph(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Graph, dict[str, str]]]:
+def graph(monkeypatch: pytest.MonkeyPatch,
+          tmp_path: Path) -> Iterator[tuple[Graph, dict[str, str]]]:
     env = isolated_env()
     monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    g = Graph(env)
+    g = Graph(env, tmp_path)
     yield g, env
     g.close()
 
@@ -272,3 +278,83 @@ def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
     # Everything written before the failure is still readable.
     reader = BagReader(bag, allow_truncated=True)
     assert reader.topics[f'{NAMESPACE}/joint_states'].message_count > 0
+
+
+def test_topics_parameter_limits_the_recording(graph, tmp_path: Path) -> None:
+    g, env = graph
+    bag = tmp_path / 'only'
+    with _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                   '-p', 'discovery_period_s:=0.2') as proc:
+        burst = QoSProfile(depth=2 * N_STATES, reliability=qos.STATES.reliability,
+                           durability=qos.STATES.durability)
+        states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+        targets = g.node.create_publisher(JointState, contract.JOINT_TARGETS, qos.COMMANDS)
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0,
+                   TIMEOUT_S, 'the recorder to subscribe to joint_states')
+        for i in range(N_STATES):
+            states.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+            targets.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        assert targets.get_subscription_count() == 0
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    assert set(BagReader(bag).topics) == {f'{NAMESPACE}/joint_states'}
+
+
+def test_bad_parameter_leaves_no_bag_behind(graph, tmp_path: Path) -> None:
+    _, env = graph
+    bag = tmp_path / 'never'
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                     '-p', "include:=['(unclosed']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert 'include' in proc.stderr() and 'not a regular expression' in proc.stderr()
+    assert not bag.exists()
+    # An error after the bag was created removes the empty bag again.
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['bad name!']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert "'bad name!' is not a valid topic name" in proc.stderr()
+    assert not bag.exists()
+
+
+def test_repeated_signals_still_finish_the_bag(graph, tmp_path: Path) -> None:
+    # An impatient Ctrl-C Ctrl-C (or SIGINT then SIGTERM) must not cut the summary short.
+    g, env = graph
+    bag = tmp_path / 'impatient'
+    proc = _recorder(env, bag, tmp_path)
+    try:
+        _publish_states(g, N_STATES)
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM, signal.SIGINT):
+            proc.proc.send_signal(sig)
+    finally:
+        code = proc.stop(signal.SIGINT)
+    assert code == 0, proc.stderr()
+    assert (bag / 'metadata.yaml').exists()
+    assert BagReader(bag).topics[f'{NAMESPACE}/joint_states'].message_count == N_STATES
+
+
+def test_runtime_parameters_checked(graph, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    g, env = graph
+    with _recorder(env, tmp_path / 'params', tmp_path) as proc:
+        client = AsyncParameterClient(g.node, f'{NAMESPACE}/recorder')
+        wait_until(lambda: g.spin_a_little() or client.services_are_ready()
+                   or not proc.alive(), TIMEOUT_S, 'the recorder\'s parameter services')
+
+        def set_(param: Parameter):
+            future = client.set_parameters([param])
+            wait_until(lambda: g.spin_a_little() or future.done(), TIMEOUT_S,
+                       f'the answer to setting {param.name}')
+            return future.result().results[0]
+
+        bad = set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 600.0))
+        assert not bad.successful and 'flush_period_s' in bad.reason
+        assert set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 0.5)).successful
+        fixed = set_(Parameter('output', Parameter.Type.STRING, str(tmp_path / 'other')))
+        assert not fixed.successful  # read-only: the bag cannot move while recording
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()

@@ -123,6 +123,17 @@ class BagWriter:
             raise _describe_os_error(err, self.file_path, doing) from err
 
     @property
+    def flush_interval_s(self) -> float:
+        """Longest time (s) a message waits in the open chunk before flush_if_due writes it."""
+        return self._flush_interval_s
+
+    @flush_interval_s.setter
+    def flush_interval_s(self, value: float) -> None:
+        if not value > 0.0:
+            raise BagError(f'flush interval {value} s must be > 0')
+        self._flush_interval_s = float(value)
+
+    @property
     def closed(self) -> bool:
         """True once close() ran."""
         return self._closed
@@ -219,7 +230,7 @@ class BagWriter:
                                     self._custom_data)
 
     def close(self) -> None:
-        """Finish the file (chunk, metadata record, summary) and write metadata.yaml. Idempotent."""
+        """Finish the file (chunk, metadata record, summary), write metadata.yaml; idempotent."""
         if self._closed:
             return
         self._closed = True

@@ -3,11 +3,12 @@
 Subscriptions are raw, so the bag holds exactly the bytes that were published; log_time is
 the receive time and publish_time the sender's source timestamp (with ``executor:=events``,
 cheaper per message, publish_time is the receive time too; see BENCHMARKS.md). Each topic's
-channel is registered on its first message, with the QoS its publishers offer at that
-moment; discovered topics are subscribed with a QoS matched to their publishers (reliable
-or transient-local only when every publisher offers it, as rosbag2 does). Ctrl-C and SIGTERM
-finalise the bag (summary, statistics, metadata.yaml); a write failure (unwritable
-directory, full disk) stops the node with a clear error and a non-zero exit code.
+channel is registered once it has a publisher (or on its first message), with the QoS its
+publishers offer at that moment; discovered topics are subscribed with a QoS matched to
+their publishers (reliable or transient-local only when every publisher offers it, as
+rosbag2 does). Ctrl-C and SIGTERM finalise the bag (summary, statistics, metadata.yaml); a
+write failure (unwritable directory, full disk) stops the node with a clear error and a
+non-zero exit code.
 """
 
 from __future__ import annotations
@@ -281,6 +282,10 @@ class Recorder(Node):
                 except BagError as err:
                     entry.skipped = True
                     self.get_logger().warning(f'{entry.name}: not recorded: {err}')
+                    continue
+            if entry.channel is None and entry.subscription is not None:
+                # Listed in the bag as soon as it has a publisher, even if nothing comes.
+                self._register(entry, offered)
 
     def _callback_for(self, entry: _Recorded):
         writer = self._writer
@@ -308,12 +313,14 @@ class Recorder(Node):
             store(data, receive_ns, receive_ns, entry.count + 1)
         return on_message
 
-    def _register(self, entry: _Recorded) -> None:
-        offered = [offered_profile(i.qos_profile)
-                   for i in self.get_publishers_info_by_topic(entry.name)]
+    def _register(self, entry: _Recorded, offered: Sequence[QoSProfile] | None = None) -> None:
+        """Add the topic's channel to the bag, with the QoS its publishers offer now."""
+        if offered is None:
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(entry.name)]
         try:
-            entry.channel = self._writer.add_topic(entry.name, entry.type, offered,
-                                                   schema=entry.schema)
+            entry.channel = self._writer.add_topic(
+                entry.name, entry.type, [offered_profile(q) for q in offered],
+                schema=entry.schema)
         except BagError as err:
             self._fail(err)
 

@@ -358,3 +358,25 @@ def test_runtime_parameters_checked(graph, tmp_path: Path) -> None:
         fixed = set_(Parameter('output', Parameter.Type.STRING, str(tmp_path / 'other')))
         assert not fixed.successful  # read-only: the bag cannot move while recording
         assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+
+
+def test_topic_with_a_publisher_but_no_message_is_listed(graph, tmp_path: Path) -> None:
+    from nav_msgs.msg import Odometry
+
+    g, env = graph
+    bag = tmp_path / 'quiet'
+    odom = g.node.create_publisher(Odometry, contract.ODOM, qos.OUTPUTS)
+    with _recorder(env, bag, tmp_path, '-p', 'discovery_period_s:=0.2') as proc:
+        wait_until(lambda: g.spin_a_little() or odom.get_subscription_count() > 0
+                   or not proc.alive(), TIMEOUT_S, 'the recorder to subscribe to odom')
+        # Registration follows the subscription within one discovery period; wait on the
+        # recorder's own reports to be sure a discovery pass ran after it subscribed.
+        first = g.recorded('messages')
+        wait_until(lambda: g.recorded('messages') > first + 1, TIMEOUT_S,
+                   'two more recorder reports')
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    reader = BagReader(bag)
+    assert reader.topics[f'{NAMESPACE}/odom'].message_count == 0
+    assert reader.topics[f'{NAMESPACE}/odom'].offered_qos_profiles[0].reliability == 'reliable'
+    with AnyReader([bag]) as other:
+        assert {c.topic: c.msgcount for c in other.connections}[f'{NAMESPACE}/odom'] == 0

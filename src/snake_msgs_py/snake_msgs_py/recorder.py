@@ -442,9 +442,11 @@ class _Spinner:
         self.stop_requested = True
 
     def add_node(self, node: Node) -> None:
+        """Add the node to the executor."""
         self._executor.add_node(node)
 
     def spin(self) -> None:
+        """Run callbacks until a signal or shutdown; raises ExternalShutdownException then."""
         import rclpy
         while not self.stop_requested and rclpy.ok():
             self._executor.spin_once(timeout_sec=0.1)

@@ -17,7 +17,8 @@ fi
 stamp_inputs() {
   cat "$SNAKE_ROOT/requirements.txt" "$SNAKE_ROOT"/src/*/setup.py "$SNAKE_ROOT"/src/*/setup.cfg
   echo "ros_sourced=$ros_sourced"
-  find "$SNAKE_ROOT"/src/*/config -type f 2>/dev/null | sort
+  # New modules of an editable package need a reinstall only when a package appears.
+  (cd "$SNAKE_ROOT" && find src -name __init__.py -not -path '*/test/*' | sort)
 }
 want=$(stamp_inputs | sha256sum | cut -d' ' -f1)
 have=$(cat "$VENV/.snake-stamp" 2>/dev/null || true)

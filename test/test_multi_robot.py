@@ -30,8 +30,10 @@ def test_two_robots_run_independently(tmp_path):
                 graph.start('servo_driver', f'port:={port}')
                 graph.start('kinematics')
             for ns, graph in graphs.items():
+                # Two subscribers (the driver and this probe) before the first row, so
+                # the probe sees every target.
                 graph.start('gait_planner', 'cycles:=1', 'exit_when_done:=true',
-                            f'max_speed_deg_s:={SPEEDS_DEG_S[ns]}')
+                            'min_subscribers:=2', f'max_speed_deg_s:={SPEEDS_DEG_S[ns]}')
             for ns, graph in graphs.items():
                 planner = graph.processes['gait_planner']
                 wait_until(lambda: not planner.alive(), 180, f'{ns} gait to finish')

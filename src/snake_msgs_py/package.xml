@@ -18,6 +18,9 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- mcap and mcap-ros2-support come from PyPI (requirements.txt): no rosdep keys. -->
+  <test_depend>python3-rosbags</test_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -6,6 +6,7 @@ ROS_DOMAIN_ID with localhost-only discovery, so suites side by side never see ea
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
 import signal
@@ -16,10 +17,35 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 
+# Domain ids this process holds (lock files stay open until the process exits), so test
+# suites running side by side on one machine never draw the same domain.
+_DOMAIN_LOCKS: dict[int, int] = {}
+_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'snake-ros-domains'
+
+
+def _claim_domain() -> int:
+    """A ROS domain id no other process on this machine has claimed through this function."""
+    _DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    candidates = list(range(1, 201))
+    random.shuffle(candidates)
+    for domain in candidates:
+        if domain in _DOMAIN_LOCKS:
+            continue
+        fd = os.open(_DOMAIN_LOCK_DIR / f'{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _DOMAIN_LOCKS[domain] = fd
+        return domain
+    raise RuntimeError(f'all ROS domain ids 1-200 are claimed (lock files in {_DOMAIN_LOCK_DIR})')
+
+
 def isolated_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """A copy of the environment with its own ROS domain and localhost-only discovery."""
     env = dict(os.environ if base is None else base)
-    env['ROS_DOMAIN_ID'] = str(random.randint(1, 200) if domain_id is None else domain_id)
+    env['ROS_DOMAIN_ID'] = str(_claim_domain() if domain_id is None else domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['PYTHONUNBUFFERED'] = '1'
     env.pop('ROS_LOCALHOST_ONLY', None)

@@ -1,6 +1,7 @@
 """Tests of the shared test support: deadlines, processes, the graph probe."""
 
 import signal
+import subprocess
 import sys
 
 import pytest
@@ -13,6 +14,21 @@ def test_wait_until_returns_the_value_and_times_out_with_the_reason():
     assert wait_until(lambda: calls.append(1) or len(calls) >= 3 and 'ready', 5, 'three calls') == 'ready'
     with pytest.raises(TimeoutError, match='the impossible'):
         wait_until(lambda: False, 0.05, 'the impossible')
+
+
+def test_isolated_env_never_hands_out_a_claimed_domain():
+    domains = {int(isolated_env()['ROS_DOMAIN_ID']) for _ in range(20)}
+    assert len(domains) == 20
+    assert all(1 <= d <= 200 for d in domains)
+    # Another process cannot take a domain this one holds.
+    taken = sorted(domains)[0]
+    code = ('import fcntl,os,sys; fd=os.open(sys.argv[1], os.O_RDWR)\n'
+            'try: fcntl.flock(fd, fcntl.LOCK_EX|fcntl.LOCK_NB); print("free")\n'
+            'except BlockingIOError: print("held")')
+    from snake_msgs_py import testing
+    out = subprocess.run([sys.executable, '-c', code, str(testing._DOMAIN_LOCK_DIR / f'{taken}.lock')],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert out == 'held'
 
 
 def test_isolated_env_sets_domain_and_localhost():

@@ -1,0 +1,154 @@
+# Every parameter of the snake graph, with its default. Pass it to any node with
+#   --ros-args --params-file config/snake.yaml
+# (the per-node scripts in scripts/ do). `/**/` matches the node in any namespace,
+# so the same file serves /snake, /snake1, /snake2. Read-only parameters can only be
+# set at start; the others can be changed at run time with `ros2 param set`.
+
+# snake_gait: steps through the gait table and publishes joint_targets.
+/**/gait_planner:
+  ros__parameters:
+    # start the gait at once (false: wait for gait/start or gait/step) [read-only]
+    autostart: true
+    # gait cycles to run (0 = forever)
+    cycles: 0
+    # period (s) of /diagnostics reports [read-only]
+    diagnostics_period_s: 1.0
+    # after the last cycle log "gait done: <C> cycles, <R> rows" and exit 0
+    exit_when_done: false
+    # joint_states older than this (s) do not count as the current pose
+    feedback_max_age_s: 1.0
+    # gait to run: a built-in name (khan, serpenoid) or a YAML/CSV gait file (degrees); a
+    # change applies at the next cycle boundary
+    gait: khan_table1.yaml
+    # no target beyond ±this angle (deg); eq. 12 gives 45 [read-only]
+    joint_limit_deg: 45.0
+    # speed (°/s) of the joint with the largest move of each row
+    max_speed_deg_s: 95.0
+    # subscribers joint_targets needs before the first row (e.g. 2 for servo_driver and
+    # recorder, so the bag has row 1) [read-only]
+    min_subscribers: 1
+    # closed loop: shortest move timeout (s), covers feedback latency
+    min_timeout_s: 1.0
+    # stepping timer rate (Hz) [read-only]
+    rate_hz: 100.0
+    # serpenoid α (deg); α + |γ| must stay within the joint limit
+    serpenoid_amplitude_deg: 30.0
+    # serpenoid f = ω/2π (Hz); 0 = as fast as max_speed_deg_s allows
+    serpenoid_frequency_hz: 0.25
+    # serpenoid joint count (must match the running gait to switch)
+    serpenoid_joints: 4
+    # serpenoid γ (deg), turning offset
+    serpenoid_offset_deg: 0.0
+    # serpenoid β (deg), phase lag between neighbouring joints
+    serpenoid_phase_lag_deg: 90.0
+    # serpenoid rows (samples) per period
+    serpenoid_rows: 8
+    # closed_loop: next row when every joint_states joint is within tolerance_deg of its
+    # target; timed: next row when the move time (max|Δθ| / max speed) has passed
+    stepping: closed_loop
+    # timed stepping: extra time (s) added to every move for the serial line and the servos
+    # (0 = exactly max|Δθ| / max speed)
+    timed_margin_s: 0.0
+    # closed loop: fault when a move takes longer than move time × factor
+    timeout_factor: 3.0
+    # closed loop: a joint has arrived within this many degrees
+    tolerance_deg: 2.0
+    # do not publish the first row until joint_targets has min_subscribers subscribers
+    # [read-only]
+    wait_for_subscriber: true
+
+# snake_servo_driver: joint_targets -> SC16A frames on the serial port; joint_states back.
+/**/servo_driver:
+  ros__parameters:
+    # Line rate in baud, 8N1 [read-only]
+    baudrate: 9600
+    # YAML calibration (position and speed tables per joint); empty = paper Tables 2 and 3
+    # [read-only]
+    calibration_file: ''
+    # SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count [read-
+    # only]
+    channels: [1, 2, 3, 4]
+    # Period of /diagnostics (s) [read-only]
+    diagnostics_period_s: 1.0
+    # Period of the serial service timer (s) [read-only]
+    io_period_s: 0.008
+    # Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter
+    joint_limit_deg: 45.0
+    # Synchronised plan: most bytes of position requests it may put between frames to time
+    # them (0 = frames back to back, timing by slow starts and follow-up frames)
+    max_filler_bytes: 0
+    # Largest fraction the synchronised plan may lengthen a move over its ideal time
+    max_move_stretch: 0.03
+    # Position poll rounds per second (every joint once per round); 0 = no polling
+    poll_rate_hz: 30.0
+    # Serial device of the SC16A board (or board_sim's pseudo-terminal) [read-only]
+    port: ''
+    # Seconds a position reply may be late beyond its own wire time [read-only]
+    reply_timeout_s: 0.05
+    # synchronised: planned speeds and frame offsets so joints arrive together; paper:
+    # rounded speeds, frames back to back
+    sync_mode: synchronised
+
+# snake_kinematics: joint_states -> body_poses, odom, markers.
+/**/kinematics:
+  ros__parameters:
+    # Period of the /diagnostics report in s [read-only]
+    diagnostics_period_s: 1.0
+    # Friction coefficient of a scale tip sliding backwards
+    friction_backward: 1.0
+    # Isotropic friction coefficient of the tips of the plain links 2, 4, ...
+    friction_connector: 0.1
+    # Friction coefficient of a scale tip sliding forwards (towards the head)
+    friction_forward: 0.1
+    # Friction coefficient of a scale tip sliding sideways
+    friction_lateral: 1.0
+    # Number of joints (links = joints + 1); names joint_1..joint_N [read-only]
+    joint_count: 4
+    # Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a margin
+    # for measurement); beyond it a message is rejected
+    joint_limit_rad: 0.8726646259971648
+    # Link half-length l in m: half the centre member and the transverse half-length of each
+    # cross (r = sqrt(2)*l)
+    l: 0.05
+    # Most markers messages per second (0 = one per joint_states)
+    max_markers_rate_hz: 50.0
+    # Most body_poses/odom messages per second (0 = one per joint_states); every
+    # joint_states is still processed, the newest state is published
+    max_output_rate_hz: 200.0
+    # Most world-motion steps for one joint_states message (a larger jump is walked in
+    # fewer, larger steps)
+    max_steps_per_message: 100
+    # Points kept of the body path drawn in markers [read-only]
+    path_length: 2000
+    # Joint change in rad that triggers a world-motion step (and the step size a big jump is
+    # walked in)
+    world_step_rad: 0.03490658503988659
+
+# snake_msgs_py: records the contract topics into a rosbag2-compatible MCAP bag.
+/**/recorder:
+  ros__parameters:
+    # MCAP chunk size (KiB); a chunk is also closed every flush_period_s [read-only]
+    chunk_size_kib: 256
+    # chunk compression, one of ['lz4', 'none', 'zstd'] [read-only]
+    compression: zstd
+    # period (s) of the topic discovery and QoS check [read-only]
+    discovery_period_s: 0.5
+    # regular expressions: never record discovered topics matching one [read-only]
+    exclude: ['']
+    # python: rclpy's Python executor, publish_time = the sender's source timestamp (SPEC
+    # §5); events: rclpy's C++ events executor, about a fifth of the CPU per message, but
+    # publish_time = receive time (it cannot pass message info to raw subscriptions in rclpy
+    # 7.1) [read-only]
+    executor: python
+    # longest time (s) data waits in memory; bounds the loss after SIGKILL
+    flush_period_s: 1.0
+    # regular expressions: also record discovered topics whose full name matches one (e.g.
+    # ".*" for everything) [read-only]
+    include: ['']
+    # bag directory to create (must not exist, or be empty) [read-only]
+    output: ''
+    # subscription queue depth (messages) absorbing bursts [read-only]
+    queue_depth: 1000
+    # topics to record (relative names resolve in the node namespace); empty: every topic of
+    # the contract [read-only]
+    topics: ['']

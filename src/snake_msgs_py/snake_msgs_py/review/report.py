@@ -53,7 +53,9 @@ def _rows(n: dict[str, Any]) -> list[tuple[str, str]]:
         ('duration', _fmt(n['duration_s'], 's')),
         ('joints', ', '.join(n['joints']) or 'n/a'),
         ('moves (joint_targets)', _fmt(n['moves'])),
-        ('cycles started / complete', f'{n["cycles_started"]} / {n["cycles_complete"]}'),
+        # A gait whose last row repeats its first (Table 1) ends each cycle on a "start",
+        # so only passes from one first-row target to the next are counted.
+        ('cycles complete', _fmt(n['cycles_complete'])),
         ('rows per cycle', _fmt(n['rows_per_cycle'])),
         ('cycle time', _fmt(n['cycle_time_s'], 's')),
         (f'arrival spread (moving joints within {n["arrival_tolerance_deg"]:g}°)',

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import math
 import shutil
 from pathlib import Path
@@ -171,7 +172,8 @@ def test_report_page_and_numbers(run_bag: Path, tmp_path: Path, fmt: str,
     page = Path(capsys.readouterr().out.strip())
     assert page == out / f'report.{fmt}' and page.exists()
     text = page.read_text()
-    assert '3 / 2' in text and 'joints.png' in text and 'body_path.png' in text
+    assert re.search(r'cycles complete\W+2\W', text), text
+    assert 'joints.png' in text and 'body_path.png' in text
     assert '30.0 ms' in text
     numbers = json.loads((out / 'summary.json').read_text())
     assert numbers['cycles_started'] == CYCLES

@@ -172,7 +172,7 @@ def test_report_page_and_numbers(run_bag: Path, tmp_path: Path, fmt: str,
     page = Path(capsys.readouterr().out.strip())
     assert page == out / f'report.{fmt}' and page.exists()
     text = page.read_text()
-    assert re.search(r'cycles complete\W+2\W', text), text
+    assert re.search(r'cycles complete(?:</td><td>| \| )2\b', text), text
     assert 'joints.png' in text and 'body_path.png' in text
     assert '30.0 ms' in text
     numbers = json.loads((out / 'summary.json').read_text())

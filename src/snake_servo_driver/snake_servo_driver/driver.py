@@ -349,7 +349,7 @@ class ServoDriverCore:
         done = self._write(plan.burst, now)
         start = done - len(plan.burst) * self.byte_s
         self._register_requests_at(plan, start)
-        self.counters.frames_sent += len(plan.frames)
+        self.counters.frames_sent += (len(plan.burst) - protocol.REQUEST_BYTES * len(plan.request_channels)) // protocol.FRAME_BYTES
         self.counters.moves_sent += 1
         # A new move replaces the old one's follow-ups (its frames supersede them).
         self._followups = deque((start + t, frame) for t, frame in plan.followups)
@@ -417,8 +417,8 @@ class ServoDriverCore:
         values.update(vars(c))
         if prev is not None and now > prev[0]:
             dt = now - prev[0]
-            values['command_rate_hz'] = (c.moves_sent - prev[1]) / dt
-            values['poll_rate_hz'] = (c.replies - prev[2]) / dt / len(self.config.joint_names)
+            values['achieved_command_rate_hz'] = (c.moves_sent - prev[1]) / dt
+            values['achieved_poll_rate_hz'] = (c.replies - prev[2]) / dt / len(self.config.joint_names)
         values['poll_rate_target_hz'] = self.config.poll_rate_hz
         values['followup_late_ms'] = self.followup_late_s * 1e3
         values['followup_late_max_ms'] = self.followup_late_max_s * 1e3

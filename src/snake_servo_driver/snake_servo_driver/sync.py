@@ -128,27 +128,36 @@ def _paper_speed(goal: JointGoal, ideal_s: float) -> int:
 
 def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speeds: Sequence[int],
               starts_bytes: Sequence[int], byte_s: float, ideal_s: float,
-              channels: Iterator[int], switches: dict[int, tuple[int, float]] | None = None) -> MovePlan:
+              channels: Iterator[int], switches: dict[int, tuple[int, float]] | None = None,
+              delayed: dict[int, float] | None = None) -> MovePlan:
     """Lay the frames out at their start bytes, fill gaps with requests, predict arrivals.
 
     ``switches[i] = (final_speed, x_s)``: joint i starts at speeds[i] and a follow-up frame
     (same position, final_speed) lands x_s after its first frame's last byte.
+    ``delayed[i] = t_s``: joint i's frame is not in the burst but written at t_s.
     """
     switches = switches or {}
+    delayed = delayed or {}
     burst = bytearray()
     frames = []
     requests = []
     followups = []
     for i, start_b in zip(order, starts_bytes):
         g = goals[i]
-        while len(burst) + protocol.REQUEST_BYTES <= start_b:
-            ch = next(channels)
-            requests.append(ch)
-            burst += protocol.encode_request(ch)
-        start_b = len(burst)
         position = g.calibration.position_value(g.target_deg)
-        burst += protocol.encode_position(g.channel, position, speeds[i])
-        done = len(burst) * byte_s
+        frame = protocol.encode_position(g.channel, position, speeds[i])
+        if i in delayed:
+            start_s = delayed[i]
+            done = start_s + protocol.FRAME_BYTES * byte_s
+            followups.append((start_s, frame))
+        else:
+            while len(burst) + protocol.REQUEST_BYTES <= start_b:
+                ch = next(channels)
+                requests.append(ch)
+                burst += protocol.encode_request(ch)
+            start_s = len(burst) * byte_s
+            burst += frame
+            done = len(burst) * byte_s
         d = _delta(g)
         travel = None if d is None else d / g.calibration.speed_deg_s(speeds[i])
         final = switch = None
@@ -159,7 +168,7 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
             switch = done + x
             followups.append((switch - protocol.FRAME_BYTES * byte_s,
                               protocol.encode_position(g.channel, position, final)))
-        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_b * byte_s, done,
+        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_s, done,
                                    travel, d is not None and d >= MIN_MOVE_DEG, final, switch))
     arrivals = [f.arrival_s for f in frames if f.moving]
     known = all(f.travel_s is not None for f in frames)
@@ -295,6 +304,7 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
     latest = max(arrival.values())
     burst_s = (end_b + protocol.FRAME_BYTES * len(still)) * tau
     switches = {}
+    delayed: dict[int, float] = {}
     busy: list[tuple[float, float]] = []
     for i, s, b in chosen:
         late = latest - arrival[i]
@@ -311,4 +321,14 @@ def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: I
             if slow is not None:
                 speeds[i] = slow[0]
                 switches[i] = (final, slow[1])
-    return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels, switches)
+            elif b * tau + rest > burst_s + frame_s:
+                # Even the slowest start cannot wait long enough (say 3° in 2 s, below Table 3's
+                # 2 °/s): hold the frame back until after the burst instead; its lateness then
+                # counts in full. (A small rest inside the burst is left as it is.)
+                t = b * tau + rest
+                while clash := next(((lo, hi) for lo, hi in busy if lo < t + frame_s and t < hi), None):
+                    t = clash[1]   # after a follow-up already planned there
+                delayed[i] = t
+                busy.append((t, t + frame_s))
+    return _assemble('synchronised', goals, order, speeds, starts, tau, ideal, request_channels, switches,
+                     delayed)

@@ -31,9 +31,9 @@ def run_on_board(plan, start, baud):
     for t, frame in plan.followups:
         m.advance(t)
         m.feed(frame, t)
-    m.advance(10.0)
+    m.advance(100.0)
     final = {mv.channel: mv for mv in m.moves}   # the last move of each servo
-    assert all(m.servos[ch].angle_at(10.0) == pytest.approx(CAL.angle_deg(final[ch].position)) for ch in final)
+    assert all(m.servos[ch].angle_at(100.0) == pytest.approx(CAL.angle_deg(final[ch].position)) for ch in final)
     return {ch: mv.t_arrival for ch, mv in final.items()}, m
 
 
@@ -93,3 +93,43 @@ def test_velocity_faster_than_the_servo_is_capped_at_speed_63():
     g = [sync.JointGoal('joint_1', 1, CAL, 45.0, -45.0, 500.0)]
     p = sync.plan_synchronised(g, 9600, itertools.cycle([1]))
     assert p.frames[0].speed == 63 and p.ideal_s == pytest.approx(90 / 95)
+
+
+def test_joint_too_slow_to_wait_gets_a_held_back_frame():
+    # 3° in the 2.37 s that joint_4's 38° at 16 °/s takes needs 1.3 °/s, below Table 3's 2 °/s.
+    start, target = (0, 0, 0, 0), (-3, 19, -30, 38)
+    g = [sync.JointGoal(f'joint_{k + 1}', k + 1, CAL, target[k], start[k], v)
+         for k, v in enumerate((95, 59, 34, 16))]
+    plan = sync.plan_synchronised(g, 9600, itertools.cycle([1, 2, 3, 4]))
+    held = [f for f in plan.frames if f.name == 'joint_1'][0]
+    assert held.speed == 1 and held.start_s > 0.5
+    assert any(frame[0] == 0x41 for _, frame in plan.followups)
+    assert 0x41 not in plan.burst
+    arrivals, _ = run_on_board(plan, start, 9600)
+    assert max(arrivals.values()) - min(arrivals.values()) < 1e-6
+    assert max(arrivals.values()) <= 1.03 * plan.ideal_s
+
+
+@pytest.mark.parametrize('fillers', [0, sync.MAX_OFFSET_BYTES])
+@pytest.mark.parametrize('baud', [9600, 115200])
+def test_random_moves_plan_matches_board_and_never_loses_to_the_paper(baud, fillers):
+    import random
+    rng = random.Random(baud + fillers)
+    for _ in range(60):
+        start = tuple(round(rng.uniform(-45, 45), 1) for _ in range(4))
+        target = tuple(round(rng.uniform(-45, 45), 1) for _ in range(4))
+        speeds = tuple(rng.uniform(0, 120) for _ in range(4))
+        g = [sync.JointGoal(f'joint_{k + 1}', k + 1, CAL, target[k], CAL.angle_deg(CAL.position_value(start[k])),
+                            speeds[k]) for k in range(4)]
+        ours = sync.plan_synchronised(g, baud, itertools.cycle([1, 2, 3, 4]), max_filler_bytes=fillers)
+        paper = sync.plan_paper(g, baud)
+        arrivals, board = run_on_board(ours, [x.start_deg for x in g], baud)
+        moving = [f.channel for f in ours.frames if f.moving]
+        if moving:
+            spread = max(arrivals[c] for c in moving) - min(arrivals[c] for c in moving)
+            assert spread == pytest.approx(ours.spread_s, abs=1e-9), (start, target, speeds)
+            assert ours.spread_s <= paper.spread_s + 1e-3, (start, target, speeds)
+        assert board.errors() == {'garbage_bytes': 0, 'resyncs': 0, 'invalid': 0}
+        assert all(1 <= f.speed <= 63 for _, f in board.frames)
+        assert {f.channel: f.position for _, f in board.frames} == {
+            k + 1: CAL.position_value(target[k]) for k in range(4)}

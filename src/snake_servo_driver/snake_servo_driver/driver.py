@@ -28,6 +28,9 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3
 # Paper eq. 12: the linkage's toggle position; limits may only be tighter.
 MAX_LIMIT_DEG = math.degrees(contract.JOINT_LIMIT_RAD)
 SYNC_MODES = ('synchronised', 'paper')
+# Reports further than this from the previous plan mean the servo is not following it
+# (blocked, restarted, other hardware): plan the next move from the report instead.
+TRUST_PLAN_DEG = 2.0
 
 
 @dataclass
@@ -131,6 +134,8 @@ class ServoDriverCore:
         self.last_target_deg: dict[str, float] = {}
         self.last_target_t: float | None = None
         self.last_plan: sync.MovePlan | None = None
+        self._plan_t0 = 0.0
+        self._last_frames: dict[str, sync.PlannedFrame] = {}
         self.last_reject: str = ''
         self.last_reject_t: float | None = None
         self.measured: dict[str, Measurement] = {}
@@ -208,6 +213,7 @@ class ServoDriverCore:
             self.link_state = 'open'
             self.decoder.reset()
             self._outstanding.clear()
+            self._last_frames = {}   # the board may have restarted: plan from its reports
         try:
             self._read(now)
             self._expire(now)
@@ -323,17 +329,33 @@ class ServoDriverCore:
             self._outstanding.append((ch, done + wait + self.config.reply_timeout_s))
             self.counters.requests_sent += 1
 
+    def start_angle_deg(self, name: str, now: float) -> tuple[float | None, Callable[[float], float] | None]:
+        """Best estimate of where joint ``name`` is now (deg), and, while the previous plan
+        still moves it, where it will be t s later (for planning the next move).
+
+        A report is up to a poll round old, and the next target often comes while joints
+        still finish their last degrees; the previous plan says where they are. The plan is
+        trusted while the reports agree with it (within TRUST_PLAN_DEG at their time).
+        """
+        m = self.measured.get(name)
+        fresh = m is not None and now - m.t <= self.config.stale_after_s
+        frame = self._last_frames.get(name)
+        if frame is not None and frame.start_deg is not None:
+            t = now - self._plan_t0
+            if not fresh or abs(m.angle_deg - frame.angle_at(m.t - self._plan_t0)) <= TRUST_PLAN_DEG:
+                moving = frame.arrival_s is not None and frame.arrival_s > t
+                return frame.angle_at(t), (lambda dt: frame.angle_at(t + dt)) if moving else None
+        if fresh:
+            return m.angle_deg, None
+        return self.last_target_deg.get(name), None
+
     def goals(self, cmd: contract.JointCommand, now: float) -> list[sync.JointGoal]:
-        """The move from where each joint is (fresh report, else last target) to ``cmd``."""
+        """The move from where each joint is (start_angle_deg) to ``cmd``."""
         goals = []
         for name, ch, pos, vel in itertools.zip_longest(cmd.names, self.config.channels, cmd.positions, cmd.velocities):
-            m = self.measured.get(name)
-            if m is not None and now - m.t <= self.config.stale_after_s:
-                start = m.angle_deg
-            else:
-                start = self.last_target_deg.get(name)
+            start, start_at = self.start_angle_deg(name, now)
             goals.append(sync.JointGoal(name, ch, self.config.calibration[name], math.degrees(pos), start,
-                                        None if vel is None else math.degrees(vel)))
+                                        None if vel is None else math.degrees(vel), start_at))
         return goals
 
     def plan(self, cmd: contract.JointCommand, now: float) -> sync.MovePlan:
@@ -354,6 +376,8 @@ class ServoDriverCore:
         # A new move replaces the old one's follow-ups (its frames supersede them).
         self._followups = deque((start + t, frame) for t, frame in plan.followups)
         self.last_plan = plan
+        self._plan_t0 = start
+        self._last_frames = {f.name: f for f in plan.frames}
         self.last_target_deg = {n: math.degrees(p) for n, p in zip(cmd.names, cmd.positions)}
         self.last_target_t = now
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
-from typing import Iterator, Sequence
+from dataclasses import dataclass, replace
+from typing import Callable, Iterator, Sequence
 
 from snake_servo_driver import protocol
 from snake_servo_driver.calibration import JointCalibration
@@ -52,6 +52,8 @@ class JointGoal:
     target_deg: float
     start_deg: float | None = None
     speed_deg_s: float | None = None
+    # Where the joint will be t s after the burst starts, if it is still moving (deg).
+    start_at: Callable[[float], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -68,11 +70,29 @@ class PlannedFrame:
     moving: bool
     final_speed: int | None = None  # speed value of the follow-up frame, if any
     switch_s: float | None = None   # when the follow-up frame's last byte arrives
+    start_deg: float | None = None  # where the joint was when planned
+    target_deg: float = 0.0         # where its position value points (deg)
+    speed_deg_s: float = 0.0        # speed of the first frame
+    final_speed_deg_s: float = 0.0  # speed after the follow-up frame
 
     @property
     def arrival_s(self) -> float | None:
         """Predicted arrival time (None if the start angle was unknown)."""
         return None if self.travel_s is None else self.done_s + self.travel_s
+
+    def angle_at(self, t: float) -> float | None:
+        """Where the plan has the joint ``t`` s after the burst began (deg; None if unknown)."""
+        if self.start_deg is None:
+            return None
+        run = 0.0
+        if t > self.done_s:
+            if self.switch_s is not None and t > self.switch_s:
+                run = ((self.switch_s - self.done_s) * self.speed_deg_s
+                       + (t - self.switch_s) * self.final_speed_deg_s)
+            else:
+                run = (t - self.done_s) * self.speed_deg_s
+        d = self.target_deg - self.start_deg
+        return self.target_deg if run >= abs(d) else self.start_deg + math.copysign(run, d)
 
 
 @dataclass(frozen=True)
@@ -168,8 +188,11 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
             switch = done + x
             followups.append((switch - protocol.FRAME_BYTES * byte_s,
                               protocol.encode_position(g.channel, position, final)))
-        frames.append(PlannedFrame(g.name, g.channel, position, speeds[i], start_s, done,
-                                   travel, d is not None and d >= MIN_MOVE_DEG, final, switch))
+        cal = g.calibration
+        frames.append(PlannedFrame(
+            g.name, g.channel, position, speeds[i], start_s, done, travel,
+            d is not None and d >= MIN_MOVE_DEG, final, switch, g.start_deg, cal.angle_deg(position),
+            cal.speed_deg_s(speeds[i]), cal.speed_deg_s(final if final is not None else speeds[i])))
     arrivals = [f.arrival_s for f in frames if f.moving]
     known = all(f.travel_s is not None for f in frames)
     move_s = max((f.arrival_s for f in frames), default=0.0) if known else None
@@ -211,6 +234,27 @@ def plan_paper(goals: Sequence[JointGoal], baud: int) -> MovePlan:
 
 def plan_synchronised(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
                       max_stretch: float = 0.03, max_filler_bytes: int = DEFAULT_FILLER_BYTES) -> MovePlan:
+    """Speed values and frame timing so the moving joints arrive together (see the module doc).
+
+    A joint still moving (``start_at``) keeps moving until its frame lands, so the move is
+    planned twice: the second time from where each joint will be when its frame lands.
+    """
+    plan = _plan_once(goals, baud, request_channels, max_stretch, max_filler_bytes)
+    for _ in range(2):
+        if plan.mode != 'synchronised' or all(g.start_at is None for g in goals):
+            break
+        done = {f.name: f.done_s for f in plan.frames}
+        moved = [replace(g, start_deg=g.start_at(done[g.name])) if g.start_at is not None else g
+                 for g in goals]
+        again = _plan_once(moved, baud, request_channels, max_stretch, max_filler_bytes)
+        plan = again
+        if {f.name: f.done_s for f in again.frames} == done:
+            break   # each frame lands when the starts assumed
+    return plan
+
+
+def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator[int],
+               max_stretch: float, max_filler_bytes: int) -> MovePlan:
     """Speed values and frame start bytes so the moving joints arrive together, with the move
     time at most ``max_stretch`` over the ideal; falls back to the paper's way when a start
     angle is unknown. Gaps (at most ``max_filler_bytes``) are filled with position requests

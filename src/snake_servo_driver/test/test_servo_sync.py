@@ -133,3 +133,40 @@ def test_random_moves_plan_matches_board_and_never_loses_to_the_paper(baud, fill
         assert all(1 <= f.speed <= 63 for _, f in board.frames)
         assert {f.channel: f.position for _, f in board.frames} == {
             k + 1: CAL.position_value(target[k]) for k in range(4)}
+
+
+def test_next_move_planned_mid_move_from_the_previous_plan():
+    # The gait steps on once every joint is within 2°: the next move starts while joints
+    # still finish; PlannedFrame.angle_at says where they are, as the board model has them.
+    m = BoardModel(baud=9600)
+    a, b, c = TABLE_1[0], TABLE_1[1], TABLE_1[2]
+    for ch, x in enumerate(a, 1):
+        m.servo(ch).angle0_deg = x
+    first = sync.plan_synchronised(goals(a, b), 9600, itertools.cycle([1, 2, 3, 4]))
+    m.feed(first.burst, 0.0)
+    pending = list(first.followups)
+    t_next = first.move_s - 0.015        # 15 ms before the planned arrival
+    for t, frame in pending:
+        if t < t_next:
+            m.advance(t)
+            m.feed(frame, t)
+    m.advance(t_next)
+    by_name = {f.name: f for f in first.frames}
+    starts = [by_name[f'joint_{k}'].angle_at(t_next) for k in range(1, 5)]
+    assert starts == pytest.approx([m.servos[k].angle_at(t_next) for k in range(1, 5)], abs=1e-9)
+    assert any(abs(s - CAL.angle_deg(CAL.position_value(x))) > 0.3 for s, x in zip(starts, b))
+    d = [abs(y - x) for x, y in zip(starts, c)]
+    # They keep moving until their new frames land: the plan asks where they will be then.
+    g = [sync.JointGoal(f'joint_{k + 1}', k + 1, CAL, c[k], starts[k], 95 * d[k] / max(d),
+                        (lambda dt, f=by_name[f'joint_{k + 1}']: f.angle_at(t_next + dt))) for k in range(4)]
+    second = sync.plan_synchronised(g, 9600, itertools.cycle([1, 2, 3, 4]))
+    n = len(m.moves)
+    m.feed(second.burst, t_next)
+    for t, frame in second.followups:
+        m.advance(t_next + t)
+        m.feed(frame, t_next + t)
+    m.advance(100.0)
+    last = {mv.channel: mv for mv in m.moves[n:]}
+    arrivals = [last[k].t_arrival - t_next for k in range(1, 5)]
+    assert max(arrivals) - min(arrivals) == pytest.approx(second.spread_s, abs=1e-9)
+    assert second.spread_s < 1e-3

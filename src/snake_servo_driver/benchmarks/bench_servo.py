@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Servo driver benchmarks on board_sim (a script, not a test): latency and arrival spread.
 
-1. Latency: time from a joint_targets publish to the last byte of its frames arriving at
-   board_sim, as a ratio to the wire-time floor of the four frames (16 bytes x 10 / baud),
-   median and p99, at 9600 and 115200 baud, in both sync modes.
-2. Arrival spread: the Table 1 gait run closed-loop (next row once every joint is within
-   2° of its target); per move, the spread of the servos' arrival times at board_sim and the
+The Table 1 gait is run closed-loop (next row as soon as every joint is within 2° of its
+target, like the gait planner, so joints may still be finishing), per baud rate and sync
+configuration, and measured at board_sim:
+1. Latency: time from each joint_targets publish to the last byte of its frames (the first
+   frame per joint) arriving at board_sim, as a ratio to the wire-time floor of the four
+   frames (16 bytes x 10 / baud), median and p99.
+2. Arrival spread: per move, the spread of the servos' arrival times at board_sim and the
    move time over its ideal (max |Δθ| / 95 °/s), the paper's way versus synchronised.
 
 Run with the venv (scripts/env.sh sets PATH):
@@ -104,14 +106,9 @@ class Rig:
         self.sim.stop(signal.SIGINT)
 
 
-def bench_latency(rig: Rig, count: int) -> dict:
-    """Publish ``count`` gait rows paced apart; latency of each to its last frame byte at the board."""
-    pubs = []
-    for k in range(count):
-        a, b = TABLE_1[k % 6], TABLE_1[k % 6 + 1]
-        pubs.append((rig.publish(b, speeds_for(a, b)), b))
-        time.sleep(0.12)   # pacing, so each target is sent on its own (no coalescing)
-    time.sleep(0.3)
+def bench_latency(rig: Rig, pubs: list[tuple[float, tuple]]) -> dict:
+    """Latency of each published target (publish time, target deg) to the last byte of its
+    first frame per joint at the board."""
     frames = [e for e in read_events(rig.events) if e['kind'] == 'frame']
     floor = 16 * 10 / rig.baud
     lat = []
@@ -130,8 +127,9 @@ def bench_latency(rig: Rig, count: int) -> dict:
             'p99_ms': p99 * 1e3, 'median_ratio': statistics.median(lat) / floor, 'p99_ratio': p99 / floor}
 
 
-def bench_spread(rig: Rig, cycles: int) -> list[dict]:
-    """Run the gait closed-loop; per move the measured arrival spread and move time at the board."""
+def bench_spread(rig: Rig, cycles: int, settle_s: float) -> tuple[list[dict], list[tuple[float, tuple]]]:
+    """Run the gait closed-loop (next row once joint_states are within 2°, then settle_s);
+    per move the measured arrival spread and move time at the board, and the publishes."""
     tau = 10 / rig.baud
     rig.publish(TABLE_1[0], [MAX_SPEED] * 4)
     wait_until(lambda: rig.at(TABLE_1[0], 0.2), 60, 'row 1')
@@ -143,7 +141,7 @@ def bench_spread(rig: Rig, cycles: int) -> list[dict]:
             t = rig.publish(b, speeds_for(a, b))
             marks.append((t, k, a, b))
             wait_until(lambda: rig.at(b), 60, f'row {k + 2}')
-            time.sleep(0.05)
+            time.sleep(settle_s)
     time.sleep(0.6)
     moves = [e for e in read_events(rig.events) if e['kind'] == 'move']
     out = []
@@ -154,18 +152,24 @@ def bench_spread(rig: Rig, cycles: int) -> list[dict]:
             if t < m['t_command'] < t_next:
                 last[m['channel']] = m
         first_cmd = min(m['t_command'] for m in moves if t < m['t_command'] < t_next)
+        # A servo whose next frame came before it arrived never "arrived": leave that move out.
+        if any(m['channel'] == f['channel'] and f['t_command'] < m['t_command'] < f['t_arrival']
+               for f in last.values() for m in moves):
+            out.append({'move': k + 1, 'superseded': True})
+            continue
         arrivals = [last[ch]['t_arrival'] for ch in range(1, 5) if a[ch - 1] != b[ch - 1]]
         ideal = max(abs(y - x) for x, y in zip(a, b)) / MAX_SPEED
         start = first_cmd - 4 * tau   # the move's first frame began 4 bytes before it acted
-        out.append({'move': k + 1, 'spread_ms': (max(arrivals) - min(arrivals)) * 1e3,
+        out.append({'move': k + 1, 'superseded': False, 'spread_ms': (max(arrivals) - min(arrivals)) * 1e3,
                     'move_ratio': (max(arrivals) - start) / ideal})
-    return out
+    return out, [(t, b) for t, _, _, b in marks]
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--count', type=int, default=60, help='targets per latency run')
-    p.add_argument('--cycles', type=int, default=2, help='gait cycles per spread run')
+    p.add_argument('--cycles', type=int, default=10, help='gait cycles per configuration')
+    p.add_argument('--settle-s', type=float, default=0.0,
+                   help='wait after joint_states are within 2° before the next row (0 = as the gait planner)')
     p.add_argument('--markdown', help='write the results as markdown here')
     opts = p.parse_args(argv)
     if not shutil.which('board_sim') or not shutil.which('servo_driver'):
@@ -178,13 +182,16 @@ def main(argv=None) -> None:
             domain += 1
             rig = Rig(baud, mode.split()[0], int(mode.split()[1]), work, domain)
             try:
-                lat[baud, mode] = bench_latency(rig, opts.count)
-                spread[baud, mode] = bench_spread(rig, opts.cycles)
+                spread[baud, mode], pubs = bench_spread(rig, opts.cycles, opts.settle_s)
+                lat[baud, mode] = bench_latency(rig, pubs)
             finally:
                 rig.close()
             print(f'{baud} {mode}: latency {lat[baud, mode]}', flush=True)
             for r in spread[baud, mode]:
-                print(f'   move {r["move"]}: spread {r["spread_ms"]:.2f} ms, move time/ideal {r["move_ratio"]:.4f}')
+                if r['superseded']:
+                    print(f'   move {r["move"]}: superseded before arrival (left out)')
+                else:
+                    print(f'   move {r["move"]}: spread {r["spread_ms"]:.2f} ms, move time/ideal {r["move_ratio"]:.4f}')
     lines = ['## Latency: joint_targets publish -> last byte of its frames at board_sim', '',
              '| baud | sync mode, max filler bytes | targets | floor (16 B) ms | median ms | p99 ms | median / floor | p99 / floor |',
              '|---|---|---|---|---|---|---|---|']
@@ -198,11 +205,14 @@ def main(argv=None) -> None:
                       '| move | paper spread ms | ours spread ms | ours / paper | paper move time / ideal | ours move time / ideal |',
                       '|---|---|---|---|---|---|']
             for k in range(1, 7):
-                pp = [r for r in spread[baud, CONFIGS[0]] if r['move'] == k]
-                oo = [r for r in spread[baud, ours] if r['move'] == k]
+                pp = [r for r in spread[baud, CONFIGS[0]] if r['move'] == k and not r['superseded']]
+                oo = [r for r in spread[baud, ours] if r['move'] == k and not r['superseded']]
+                if not pp or not oo:
+                    lines.append(f'| {k} | | | | | | {len(pp)}, {len(oo)} |')
+                    continue
                 ps, os_ = max(r['spread_ms'] for r in pp), max(r['spread_ms'] for r in oo)
                 pm, om = max(r['move_ratio'] for r in pp), max(r['move_ratio'] for r in oo)
-                lines.append(f'| {k} | {ps:.2f} | {os_:.2f} | {os_ / ps:.3f} | {pm:.4f} | {om:.4f} |')
+                lines.append(f'| {k} | {ps:.2f} | {os_:.2f} | {os_ / ps:.3f} | {pm:.4f} | {om:.4f} | {len(pp)}, {len(oo)} |')
     text = '\n'.join(lines) + '\n'
     print(text)
     if opts.markdown:

@@ -344,7 +344,9 @@ class ServoDriverCore:
             t = now - self._plan_t0
             if not fresh or abs(m.angle_deg - frame.angle_at(m.t - self._plan_t0)) <= TRUST_PLAN_DEG:
                 moving = frame.arrival_s is not None and frame.arrival_s > t
-                return frame.angle_at(t), (lambda dt: frame.angle_at(t + dt)) if moving else None
+                # Follow-ups not landed by now are dropped when the next move is sent.
+                return (frame.angle_at(t),
+                        (lambda dt: frame.angle_at(t + dt, switch_cutoff=t)) if moving else None)
         if fresh:
             return m.angle_deg, None
         return self.last_target_deg.get(name), None

@@ -80,15 +80,18 @@ class PlannedFrame:
         """Predicted arrival time (None if the start angle was unknown)."""
         return None if self.travel_s is None else self.done_s + self.travel_s
 
-    def angle_at(self, t: float) -> float | None:
-        """Where the plan has the joint ``t`` s after the burst began (deg; None if unknown)."""
+    def angle_at(self, t: float, switch_cutoff: float = math.inf) -> float | None:
+        """Where the plan has the joint ``t`` s after the burst began (deg; None if unknown);
+        a follow-up landing after ``switch_cutoff`` is taken as never sent (a newer move
+        replaces pending follow-ups)."""
         if self.start_deg is None:
             return None
         run = 0.0
+        switch = self.switch_s if self.switch_s is not None and self.switch_s <= switch_cutoff else None
         if t > self.done_s:
-            if self.switch_s is not None and t > self.switch_s:
-                run = ((self.switch_s - self.done_s) * self.speed_deg_s
-                       + (t - self.switch_s) * self.final_speed_deg_s)
+            if switch is not None and t > switch:
+                run = ((switch - self.done_s) * self.speed_deg_s
+                       + (t - switch) * self.final_speed_deg_s)
             else:
                 run = (t - self.done_s) * self.speed_deg_s
         d = self.target_deg - self.start_deg

@@ -158,7 +158,8 @@ def test_next_move_planned_mid_move_from_the_previous_plan():
     d = [abs(y - x) for x, y in zip(starts, c)]
     # They keep moving until their new frames land: the plan asks where they will be then.
     g = [sync.JointGoal(f'joint_{k + 1}', k + 1, CAL, c[k], starts[k], 95 * d[k] / max(d),
-                        (lambda dt, f=by_name[f'joint_{k + 1}']: f.angle_at(t_next + dt))) for k in range(4)]
+                        (lambda dt, f=by_name[f'joint_{k + 1}']: f.angle_at(t_next + dt, switch_cutoff=t_next)))
+         for k in range(4)]
     second = sync.plan_synchronised(g, 9600, itertools.cycle([1, 2, 3, 4]))
     n = len(m.moves)
     m.feed(second.burst, t_next)

@@ -202,8 +202,9 @@ def main(argv=None) -> None:
         for ours in CONFIGS[1:]:
             lines += ['', f'## Arrival spread at board_sim, Table 1 gait, {baud} baud, ours = {ours}'
                       f' ({opts.cycles} cycles, worst per move)', '',
-                      '| move | paper spread ms | ours spread ms | ours / paper | paper move time / ideal | ours move time / ideal |',
-                      '|---|---|---|---|---|---|']
+                      '| move | paper spread ms | ours spread ms | ours / paper | paper move time / ideal'
+                      ' | ours move time / ideal | moves measured (paper, ours) |',
+                      '|---|---|---|---|---|---|---|']
             for k in range(1, 7):
                 pp = [r for r in spread[baud, CONFIGS[0]] if r['move'] == k and not r['superseded']]
                 oo = [r for r in spread[baud, ours] if r['move'] == k and not r['superseded']]

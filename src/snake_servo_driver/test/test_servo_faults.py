@@ -16,7 +16,8 @@ OK, ERROR, STALE = b'\x00', b'\x02', b'\x03'
 class Watch:
     """Latest /diagnostics status of servo_driver and joint_states count."""
 
-    def __init__(self, node) -> None:
+    def __init__(self, node, port: str) -> None:
+        self.port = port   # /diagnostics of this test's driver only (hardware_id = port)
         self.lock = threading.Lock()
         self.status = None
         self.states = 0
@@ -26,7 +27,7 @@ class Watch:
 
     def _diag(self, msg):
         for s in msg.status:
-            if 'servo_driver' in s.name:
+            if 'servo_driver' in s.name and s.hardware_id == self.port:
                 with self.lock:
                     self.status = (s.level, s.message, {kv.key: kv.value for kv in s.values})
 
@@ -51,7 +52,7 @@ def test_port_missing_dropped_board_restarted_and_mute(ros_probe, processes, tmp
     env, probe = ros_probe
     link = str(tmp_path / 'board-link')
     drv = processes.servo_driver(env, f'port:={link}', 'diagnostics_period_s:=0.1')
-    w = Watch(probe.node)
+    w = Watch(probe.node, link)
     _, message, _ = wait_until(lambda: w.level(ERROR), 60, 'ERROR while the port is missing')
     assert 'cannot open' in message and link in message
     # The board appears: the driver opens it and reports.
@@ -82,7 +83,7 @@ def test_garbage_and_truncated_replies(ros_probe, processes):
     sim, path = processes.board_sim(env, '--garbage-rate', '0.3', '--truncate-rate', '0.2',
                                     '--initial-deg', '-20', '--seed', '3')
     drv = processes.servo_driver(env, f'port:={path}', 'diagnostics_period_s:=0.1')
-    w = Watch(probe.node)
+    w = Watch(probe.node, path)
     _, _, values = wait_until(lambda: w.level(OK, resyncs=5, garbage_bytes=5, replies=40) or
                               w.level(b'\x01', resyncs=5, garbage_bytes=5, replies=40), 60,
                               'replies through the noise, counted')

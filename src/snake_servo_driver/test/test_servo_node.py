@@ -18,7 +18,8 @@ from snake_servo_driver.board_sim import read_events
 class Topics:
     """Collects joint_states, servo_commands and /diagnostics on the probe."""
 
-    def __init__(self, node) -> None:
+    def __init__(self, node, port: str) -> None:
+        self.port = port   # /diagnostics of this test's driver only (hardware_id = port)
         self.lock = threading.Lock()
         self.states: list[JointState] = []
         self.commands = bytearray()
@@ -39,7 +40,7 @@ class Topics:
 
     def _diag(self, msg):
         with self.lock:
-            self.diags += [s for s in msg.status if 'servo_driver' in s.name]
+            self.diags += [s for s in msg.status if 'servo_driver' in s.name and s.hardware_id == self.port]
 
     def latest_deg(self):
         with self.lock:
@@ -66,7 +67,7 @@ def test_target_to_joint_states_through_board_sim(ros_probe, processes, tmp_path
     sim, path = processes.board_sim(env, '--events', str(events))
     drv = processes.servo_driver(env, f'port:={path}')
     try:
-        t = Topics(probe.node)
+        t = Topics(probe.node, path)
         wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states from servo_driver')
         assert t.states[-1].name == list(contract.JOINT_NAMES)
         target = [-45.0, 45.0, -45.0, 45.0]
@@ -103,8 +104,9 @@ def test_board_sim_stops_cleanly_on_sigterm(processes):
 
 def test_unknown_port_reports_error_and_keeps_running(ros_probe, processes, tmp_path):
     env, probe = ros_probe
-    drv = processes.servo_driver(env, f'port:={tmp_path / "no-such-port"}')
-    t = Topics(probe.node)
+    port = str(tmp_path / 'no-such-port')
+    drv = processes.servo_driver(env, f'port:={port}')
+    t = Topics(probe.node, port)
     level, message, values = wait_until(t.diag_values, 60, 'diagnostics from servo_driver')
     assert level == b'\x02' and 'cannot open' in message and 'no-such-port' in message
     t.publish_deg(contract.JOINT_NAMES, [0, 0, 0, 0])
@@ -152,7 +154,7 @@ def test_flood_of_hostile_targets_never_puts_bad_bytes_on_the_wire(ros_probe, pr
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
     drv = processes.servo_driver(env, f'port:={path}', 'joint_limit_deg:=30.0', 'diagnostics_period_s:=0.1')
-    t = Topics(probe.node)
+    t = Topics(probe.node, path)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states from servo_driver')
     wait_until(lambda: t.pub.get_subscription_count() > 0, 30, 'the driver to subscribe')
     rng = random.Random(42)
@@ -211,7 +213,7 @@ def test_enable_service_and_parameters(ros_probe, processes, tmp_path):
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
     processes.servo_driver(env, f'port:={path}', 'joint_limit_deg:=40.0', 'diagnostics_period_s:=0.1')
-    t = Topics(probe.node)
+    t = Topics(probe.node, path)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states')
 
     def set_param(name, value):
@@ -254,7 +256,7 @@ def test_calibration_file_parameter(ros_probe, processes, tmp_path):
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
     processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}')
-    t = Topics(probe.node)
+    t = Topics(probe.node, path)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states')
     wait_until(lambda: (t.publish_deg(contract.JOINT_NAMES, [20.0] * 4),
                         len({e['channel'] for e in read_events(events) if e['kind'] == 'frame'}) == 4)[1],
@@ -274,7 +276,7 @@ def test_invalid_calibration_file_reports_and_writes_nothing(ros_probe, processe
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
     drv = processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}', 'diagnostics_period_s:=0.2')
-    t = Topics(probe.node)
+    t = Topics(probe.node, path)
     level, message, _ = wait_until(t.diag_values, 60, 'diagnostics')
     assert level == b'\x02' and 'speed[1]' in message and 'outside 1–63' in message
     t.publish_deg(contract.JOINT_NAMES, [10.0] * 4)

@@ -189,3 +189,33 @@ def test_world_motion_odom_and_markers(graph):
     assert len(grips) + len(by_ns['scale_tips'].points) == 6
     assert len(grips) >= 1
     assert len(by_ns['path'].points) >= 2
+
+
+def test_bad_runtime_parameters_are_rejected_with_a_reason(graph):
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    env, node, executor = graph
+    client = node.create_client(SetParameters, f'{NS}/kinematics/set_parameters')
+
+    def param(name: str, value: float) -> ParameterMsg:
+        return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                            double_value=value))
+
+    def call(*params: ParameterMsg):
+        future = client.call_async(SetParameters.Request(parameters=list(params)))
+        testing.wait_until(lambda: (executor.spin_once(timeout_sec=0.05), future.done())[1],
+                           30.0, 'set_parameters reply')
+        return future.result().results
+
+    with testing.NodeProcess(kinematics_argv(), env) as proc:
+        testing.wait_until(lambda: (executor.spin_once(timeout_sec=0.05), client.service_is_ready())[1],
+                           60.0, 'the set_parameters service')
+        bad = call(param('friction_forward', -1.0))
+        assert not bad[0].successful
+        assert bad[0].reason
+        zero_l = call(param('l', 0.0))
+        assert not zero_l[0].successful
+        good = call(param('friction_forward', 0.2), param('l', 0.08))
+        assert all(r.successful for r in good)
+        assert proc.alive()

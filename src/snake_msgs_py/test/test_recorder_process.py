@@ -1,0 +1,360 @@
+"""The recorder as a real process in an isolated graph: record, stop by signal, read the bag."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+import rclpy
+import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8MultiArray
+
+from snake_msgs_py import contract, messages, qos
+from snake_msgs_py.bag import BagReader
+from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+
+NAMESPACE = '/rec_test'
+N_STATES = 25
+N_COMMANDS = 5
+TIMEOUT_S = 60.0
+
+
+class Graph:
+    """The test's own rclpy context in the recorder's domain: publishers and a /diagnostics tap."""
+
+    def __init__(self, env: dict[str, str], workdir: Path) -> None:
+        # Only reports about bags under workdir count: another suite that happens to share
+        # the random domain could run a recorder of its own.
+        self.workdir = str(workdir)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('recorder_test', namespace=NAMESPACE, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.counts: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag,
+                                      qos.DIAGNOSTICS)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('recorder') and values.get('bag', '').startswith(
+                    self.workdir):
+                self.counts = values
+
+    def spin_a_little(self) -> None:
+        self.executor.spin_once(timeout_sec=0.05)
+
+    def recorded(self, topic: str) -> int:
+        self.spin_a_little()
+        return int(self.counts.get(topic, '0'))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def graph(monkeypatch: pytest.MonkeyPatch,
+          tmp_path: Path) -> Iterator[tuple[Graph, dict[str, str]]]:
+    env = isolated_env()
+    monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    g = Graph(env, tmp_path)
+    yield g, env
+    g.close()
+
+
+def _recorder(env: dict[str, str], bag: Path, tmp_path: Path, *extra: str) -> NodeProcess:
+    return NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder', '--ros-args',
+                        '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}', *extra],
+                       env, name='recorder', workdir=tmp_path)
+
+
+def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int,
+            *extra: str) -> tuple[Path, list]:
+    bag = tmp_path / 'bag'
+    # A burst of N_STATES: a keep-last history of 10 on the sending side would drop the
+    # oldest before delivery, so the test's publisher keeps them all.
+    burst = QoSProfile(depth=2 * N_STATES, reliability=qos.STATES.reliability,
+                       durability=qos.STATES.durability)
+    states = graph.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+    commands = graph.node.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS,
+                                           qos.COMMANDS)
+    sent = []
+    with _recorder(env, bag, tmp_path, *extra) as proc:
+        wait_until(lambda: (graph.spin_a_little() or states.get_subscription_count() > 0
+                            and commands.get_subscription_count() > 0) or not proc.alive(),
+                   TIMEOUT_S, 'the recorder to subscribe')
+        assert proc.alive(), proc.stderr()
+        for i in range(N_STATES):
+            msg = messages.joint_state(Time(sec=100 + i), contract.JOINT_NAMES,
+                                       [0.01 * i] * 4, [0.1] * 4)
+            states.publish(msg)
+            sent.append(msg)
+            if i < N_COMMANDS:
+                commands.publish(UInt8MultiArray(data=bytes([0x80, i])))
+        try:
+            wait_until(lambda: graph.recorded(f'{NAMESPACE}/joint_states') >= N_STATES
+                       and graph.recorded(f'{NAMESPACE}/servo_commands') >= N_COMMANDS,
+                       TIMEOUT_S, 'the recorder to report every message')
+        except TimeoutError as err:
+            raise AssertionError(f'{err}; last report {graph.counts}; recorder log:'
+                                 f' {proc.stderr()}') from err
+        code = proc.stop(sig)
+        assert code == 0, proc.stderr()
+        assert 'bag finished' in proc.stderr()
+    return bag, sent
+
+
+@pytest.mark.parametrize('sig,executor', [(signal.SIGINT, 'events'), (signal.SIGTERM, 'python')],
+                         ids=['SIGINT-events', 'SIGTERM-python'])
+def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int, executor: str) -> None:
+    g, env = graph
+    bag, sent = _record(g, env, tmp_path, sig, '-p', f'executor:={executor}')
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
+    assert counts[f'{NAMESPACE}/joint_states'] == N_STATES
+    assert counts[f'{NAMESPACE}/servo_commands'] == N_COMMANDS
+
+    # rosbags opens and lists (its own CDR decoder rejects Fast CDR's padding, SPEC §5).
+    with AnyReader([bag]) as reader:
+        listed = {c.topic: c.msgcount for c in reader.connections}
+        assert listed[f'{NAMESPACE}/joint_states'] == N_STATES
+        assert sum(1 for _ in reader.messages()) == info['message_count']
+
+    # The mcap reader with CRC checks; content decoded from the embedded schemas.
+    with open(bag / 'bag_0.mcap', 'rb') as stream:
+        reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        got = [m for _, _, _, m in reader.iter_decoded_messages(
+            topics=[f'{NAMESPACE}/joint_states'])]
+    assert [m.header.stamp.sec for m in got] == [m.header.stamp.sec for m in sent]
+    assert list(got[-1].position) == pytest.approx(list(sent[-1].position))
+    assert list(got[0].name) == list(contract.JOINT_NAMES)
+
+    ours = BagReader(bag)
+    states = ours.topics[f'{NAMESPACE}/joint_states']
+    assert states.offered_qos_profiles and states.offered_qos_profiles[0].reliability == 'reliable'
+    assert states.type_hash.startswith('RIHS01_')
+    stored = list(ours.messages([f'{NAMESPACE}/joint_states']))
+    if executor == 'python':  # the sender's source timestamp, before the receive time
+        assert all(0 < m.publish_time_ns < m.log_time_ns for m in stored)
+    else:  # the events executor gives no message info: publish_time = receive time
+        assert all(m.publish_time_ns == m.log_time_ns for m in stored)
+    assert [m.sequence for m in stored] == list(range(1, N_STATES + 1))
+
+
+def test_refuses_existing_bag(graph, tmp_path: Path) -> None:
+    _, env = graph
+    bag = tmp_path / 'taken'
+    bag.mkdir()
+    (bag / 'taken_0.mcap').write_bytes(b'precious')
+    proc = _recorder(env, bag, tmp_path)
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert 'already exists' in proc.stderr()
+    assert (bag / 'taken_0.mcap').read_bytes() == b'precious'
+
+
+def test_discovered_topics_and_matched_qos(graph, tmp_path: Path) -> None:
+    from rclpy.qos import ReliabilityPolicy
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    g, env = graph
+    bag = tmp_path / 'disc'
+    lossy = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+    extra = g.node.create_publisher(String, 'extra', lossy)
+    ignored = g.node.create_publisher(String, 'extra_ignored', lossy)
+    # A contract topic offered best-effort: a reliable subscription would never match it.
+    markers = g.node.create_publisher(MarkerArray, contract.MARKERS, lossy)
+    with _recorder(env, bag, tmp_path, '-p', f"include:=['{NAMESPACE}/extra.*']",
+                   '-p', "exclude:=['.*_ignored']", '-p', 'discovery_period_s:=0.2') as proc:
+        def delivered() -> bool:
+            # Best-effort gives no delivery guarantee: publish until the recorder has some.
+            extra.publish(String(data='hello'))
+            ignored.publish(String(data='nope'))
+            markers.publish(MarkerArray())
+            return (g.recorded(f'{NAMESPACE}/extra') >= 3
+                    and g.recorded(f'{NAMESPACE}/markers') >= 3) or not proc.alive()
+        wait_until(delivered, TIMEOUT_S, 'the recorder to record the discovered topics')
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    reader = BagReader(bag)
+    assert f'{NAMESPACE}/extra_ignored' not in reader.topics
+    topic = reader.topics[f'{NAMESPACE}/extra']
+    assert topic.type == 'std_msgs/msg/String' and topic.message_count >= 3
+    assert topic.offered_qos_profiles[0].reliability == 'best_effort'
+    assert reader.topics[f'{NAMESPACE}/markers'].offered_qos_profiles[0].reliability == (
+        'best_effort')
+    assert {m.data for _, m in reader.decoded([f'{NAMESPACE}/extra'])} == {'hello'}
+
+
+def _publish_states(g: Graph, count: int) -> None:
+    burst = QoSProfile(depth=2 * count, reliability=qos.STATES.reliability,
+                       durability=qos.STATES.durability)
+    states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+    wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0,
+               TIMEOUT_S, 'the recorder to subscribe')
+    for i in range(count):
+        states.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+
+
+def test_sigkill_leaves_everything_up_to_the_last_chunk(graph, tmp_path: Path) -> None:
+    g, env = graph
+    bag = tmp_path / 'killed'
+    with _recorder(env, bag, tmp_path, '-p', 'flush_period_s:=0.2') as proc:
+        _publish_states(g, N_STATES)
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+
+        def flushed() -> bool:
+            # The flush timer closes the open chunk within flush_period_s.
+            reader = BagReader(bag, allow_truncated=True)
+            topic = reader.topics.get(f'{NAMESPACE}/joint_states')
+            return topic is not None and topic.message_count >= N_STATES
+        wait_until(flushed, TIMEOUT_S, 'the messages to reach the file')
+        proc.stop(signal.SIGKILL)
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(Exception, match='truncated'):
+        BagReader(bag)
+    reader = BagReader(bag, allow_truncated=True)
+    states = [m for _, m in reader.decoded([f'{NAMESPACE}/joint_states'])]
+    assert [m.header.stamp.sec for m in states] == list(range(N_STATES))
+
+
+def test_unwritable_output_is_an_error_exit(graph, tmp_path: Path) -> None:
+    _, env = graph
+    (tmp_path / 'plain_file').write_text('not a directory')
+    proc = _recorder(env, tmp_path / 'plain_file' / 'bag', tmp_path)
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    err = proc.stderr()
+    assert 'recorder: error: cannot create' in err and 'plain_file' in err
+
+
+def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
+    # A file size limit makes write() fail (EFBIG; Python ignores SIGXFSZ) as a full disk would.
+    g, env = graph
+    bag = tmp_path / 'full'
+    limit = 12_000
+    wrapper = ('import os, resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE,'
+               f' ({limit}, {limit})); os.execv(sys.executable, [sys.executable] + sys.argv[1:])')
+    proc = NodeProcess([sys.executable, '-c', wrapper, '-m', 'snake_msgs_py.recorder',
+                        '--ros-args', '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}',
+                        '-p', 'chunk_size_kib:=1', '-p', 'compression:=none'],
+                       env, name='recorder', workdir=tmp_path)
+    try:
+        burst = QoSProfile(depth=500, reliability=qos.STATES.reliability,
+                           durability=qos.STATES.durability)
+        states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0
+                   or not proc.alive(), TIMEOUT_S, 'the recorder to subscribe')
+
+        def stopped() -> bool:
+            states.publish(messages.joint_state(Time(sec=1), contract.JOINT_NAMES, [0.0] * 4))
+            return not proc.alive()
+        wait_until(stopped, TIMEOUT_S, 'the recorder to stop on the write error')
+    finally:
+        code = proc.stop()
+    assert code == 1, proc.stderr()
+    assert 'recorder: error: cannot write' in proc.stderr()
+    assert 'File too large' in proc.stderr()
+    # Everything written before the failure is still readable.
+    reader = BagReader(bag, allow_truncated=True)
+    assert reader.topics[f'{NAMESPACE}/joint_states'].message_count > 0
+
+
+def test_topics_parameter_limits_the_recording(graph, tmp_path: Path) -> None:
+    g, env = graph
+    bag = tmp_path / 'only'
+    with _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                   '-p', 'discovery_period_s:=0.2') as proc:
+        burst = QoSProfile(depth=2 * N_STATES, reliability=qos.STATES.reliability,
+                           durability=qos.STATES.durability)
+        states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)
+        targets = g.node.create_publisher(JointState, contract.JOINT_TARGETS, qos.COMMANDS)
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0,
+                   TIMEOUT_S, 'the recorder to subscribe to joint_states')
+        for i in range(N_STATES):
+            states.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+            targets.publish(messages.joint_state(Time(sec=i), contract.JOINT_NAMES, [0.0] * 4))
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        assert targets.get_subscription_count() == 0
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    assert set(BagReader(bag).topics) == {f'{NAMESPACE}/joint_states'}
+
+
+def test_bad_parameter_leaves_no_bag_behind(graph, tmp_path: Path) -> None:
+    _, env = graph
+    bag = tmp_path / 'never'
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
+                     '-p', "include:=['(unclosed']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert 'include' in proc.stderr() and 'not a regular expression' in proc.stderr()
+    assert not bag.exists()
+    # An error after the bag was created removes the empty bag again.
+    proc = _recorder(env, bag, tmp_path, '-p', "topics:=['bad name!']")
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == 1
+    assert "'bad name!' is not a valid topic name" in proc.stderr()
+    assert not bag.exists()
+
+
+def test_repeated_signals_still_finish_the_bag(graph, tmp_path: Path) -> None:
+    # An impatient Ctrl-C Ctrl-C (or SIGINT then SIGTERM) must not cut the summary short.
+    g, env = graph
+    bag = tmp_path / 'impatient'
+    proc = _recorder(env, bag, tmp_path)
+    try:
+        _publish_states(g, N_STATES)
+        wait_until(lambda: g.recorded(f'{NAMESPACE}/joint_states') >= N_STATES,
+                   TIMEOUT_S, 'the recorder to report every message')
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM, signal.SIGINT):
+            proc.proc.send_signal(sig)
+    finally:
+        code = proc.stop(signal.SIGINT)
+    assert code == 0, proc.stderr()
+    assert (bag / 'metadata.yaml').exists()
+    assert BagReader(bag).topics[f'{NAMESPACE}/joint_states'].message_count == N_STATES
+
+
+def test_runtime_parameters_checked(graph, tmp_path: Path) -> None:
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    g, env = graph
+    with _recorder(env, tmp_path / 'params', tmp_path) as proc:
+        client = AsyncParameterClient(g.node, f'{NAMESPACE}/recorder')
+        wait_until(lambda: g.spin_a_little() or client.services_are_ready()
+                   or not proc.alive(), TIMEOUT_S, 'the recorder\'s parameter services')
+
+        def set_(param: Parameter):
+            future = client.set_parameters([param])
+            wait_until(lambda: g.spin_a_little() or future.done(), TIMEOUT_S,
+                       f'the answer to setting {param.name}')
+            return future.result().results[0]
+
+        bad = set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 600.0))
+        assert not bad.successful and 'flush_period_s' in bad.reason
+        assert set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 0.5)).successful
+        fixed = set_(Parameter('output', Parameter.Type.STRING, str(tmp_path / 'other')))
+        assert not fixed.successful  # read-only: the bag cannot move while recording
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()

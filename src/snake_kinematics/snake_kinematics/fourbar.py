@@ -85,6 +85,15 @@ class ChainedFourBar:
         """Close the chain for joint 1 at θ1 (rad): all joint angles and link poses (body frame)."""
         phi = pe.phi_of_theta(self.paper_theta(theta1), self.l, self.r, self.grounds[0],
                               self.phi_start)
+        return self.solve_crank(phi)
+
+    def solve_crank(self, phi: float) -> ChainSolution:
+        """Close the chain for link 1's crank angle φ (rad, paper frame): the paper's own direction, eqs. 10–11.
+
+        Eqs. 1–12 give every joint angle from φ; Table 1 looks computed this way, θ1 included
+        (row 3 is φ = −88° to within rounding, see RESULTS.md). Raises OutOfRangeError where
+        a four-bar does not close.
+        """
         thetas: list[float] = []
         states: list[pe.FourBarState] = []
         phis: list[float] = []

@@ -43,10 +43,40 @@ def test_rows_2_3_from_row_1_values():
 
 
 @pytest.mark.xfail(strict=True, reason='the exact symmetric-cross closure misses row 3 θ3 by '
-                   '0.67° (13.67 vs 13) and row 2 θ4 by 0.51°; see RESULTS.md')
+                   '0.67° (13.67 vs 13) and row 2 θ4 by 0.51°; no geometry consistent with eqs. 10-11 '
+                   'fixes it from θ1 (RESULTS.md: Table 1 was driven by φ, θ1 rounded)')
 def test_rows_2_3_within_half_degree():
     got = closure_rows(0, fourbar.RIGHT)
     assert np.abs(got - np.degrees(TABLE1[1:3])).max() <= 0.5
+
+
+def _closest_crank(chain: fourbar.ChainedFourBar, row_deg: np.ndarray) -> tuple[float, float]:
+    """The crank angle φ (deg, 0.01° grid over the stroke) whose closure is nearest ``row_deg`` (max norm)."""
+    best = (math.inf, math.nan)
+    for phi in np.arange(-89.99, -45.0, 0.01):
+        err = np.abs(np.degrees(chain.solve_crank(math.radians(phi)).theta) - row_deg).max()
+        best = min(best, (err, phi))
+    return best
+
+
+def test_every_row_lies_on_the_closure_within_half_degree_when_driven_by_the_crank():
+    # The paper drives φ ("inverse kinematics") and θ1 comes out of eq. 10 like the others,
+    # so Table 1's θ1 is itself rounded: some φ puts all four joints within 0.5°.
+    for start, side, rows in ((0, fourbar.RIGHT, (1, 2)), (3, fourbar.LEFT, (4, 5))):
+        chain = fourbar.ChainedFourBar(TABLE1[start], side, GEOM)
+        for row in rows:
+            err, phi = _closest_crank(chain, np.degrees(TABLE1[row]))
+            assert err <= 0.5, (row + 1, err, phi)
+            # ...and solving from that closure's own θ1 lands on the same φ.
+            sol = chain.solve_crank(math.radians(phi))
+            assert chain.solve(sol.theta[0]).phis[0] == pytest.approx(math.radians(phi), abs=1e-9)
+
+
+def test_row_3_is_the_crank_at_minus_88_degrees():
+    chain = fourbar.ChainedFourBar(TABLE1[0], fourbar.RIGHT, GEOM)
+    got = np.degrees(chain.solve_crank(math.radians(-88.0)).theta)
+    np.testing.assert_allclose(got, [34.800, -25.198, 13.299, 2.846], atol=0.01)
+    np.testing.assert_array_equal(np.round(got), _fixture.TABLE1_DEG[2])
 
 
 def test_rows_5_6_from_row_4_with_mirrored_grips_within_half_degree():

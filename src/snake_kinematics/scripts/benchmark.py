@@ -253,15 +253,31 @@ def main() -> None:
                  f'{100 * cb["solve_share"]:.0f}% of it.')
     print('\n'.join(lines[-4:]), flush=True)
     if not args.no_node:
-        configs = [('node defaults (world_step_rad 2°, body_poses/odom ≤ 200 Hz, markers ≤ 50 Hz)', ()),
-                   ('light: world_step_rad 3°, body_poses/odom ≤ 50 Hz, markers ≤ 10 Hz',
-                    (f'world_step_rad:={math.radians(3.0)}', 'max_output_rate_hz:=50.0',
-                     'max_markers_rate_hz:=10.0'))]
+        configs = [
+            ('baseline, as before: Python executor, every message processed in its callback '
+             '(world_step_rad 2°, outputs ≤ 200 / 50 Hz)',
+             ('executor:=python', 'process_rate_hz:=0.0', 'max_markers_rate_hz:=50.0')),
+            ('node defaults: events executor, polled input, newest processed at 100 Hz, '
+             'world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 10 Hz', ()),
+            ('defaults but the subscription callback keeps the newest (joint_states_input callback)',
+             ('joint_states_input:=callback',)),
+            ('defaults but processed at 200 Hz, outputs ≤ 200 / 50 Hz',
+             ('process_rate_hz:=200.0', 'max_output_rate_hz:=200.0', 'max_markers_rate_hz:=50.0')),
+            ('light: processed at 50 Hz, outputs ≤ 50 / 10 Hz, world_step_rad 2°',
+             ('process_rate_hz:=50.0', 'max_output_rate_hz:=50.0')),
+            ('light, world_step_rad 4° (≈1% off the 2° world motion per cycle)',
+             ('process_rate_hz:=50.0', 'max_output_rate_hz:=50.0', f'world_step_rad:={math.radians(4.0)}')),
+            ('floor: receive only (no solves: world_step_rad 20°; processed at 20 Hz, outputs ≤ 10 / 5 Hz)',
+             (f'world_step_rad:={math.radians(20.0)}', 'process_rate_hz:=20.0',
+              'max_output_rate_hz:=10.0', 'max_markers_rate_hz:=5.0')),
+        ]
         lines += ['', '## End to end: the node process fed 1 kHz joint_states', '',
                   'joint_states along the Table 1 gait at 95 °/s from a Python publisher in this '
                   'process; node CPU = utime + stime of the node process over the wall time (/proc). '
-                  'Every joint_states is processed (shape, world-motion trigger); outputs are '
-                  'rate-limited by the two max_*_rate_hz parameters.', '',
+                  'The baseline row processes every message; the others take the newest one at '
+                  'process_rate_hz (the world motion is solved in whole world_step_rad steps either '
+                  'way, tested to agree within 0.3% of a cycle\'s travel); outputs are rate-limited '
+                  'by the two max_*_rate_hz parameters.', '',
                   '| configuration | sent | achieved rate (Hz) | body_poses received | node CPU (% of a core) |',
                   '|---|---|---|---|---|']
         shares = []
@@ -271,13 +287,14 @@ def main() -> None:
             lines.append(f'| {name} | {e["sent"]} | {e["rate_hz"]:.0f} | {e["answered"]} | '
                          f'{100 * e["cpu_share"]:.1f} |')
             print(lines[-1], flush=True)
-        best = min(shares)
-        verdict = 'met' if best < 0.10 else 'NOT met'
+        verdict = 'met' if shares[1] < 0.10 else 'NOT met'
         lines += ['', f'Goal "keeps up with 1 kHz joint states using under 10% of a core": {verdict} '
-                  f'(best {100 * best:.1f}%). Of the default configuration\'s '
-                  f'{100 * shares[0]:.0f}%, the callback itself accounts for about '
-                  f'{cb["us_per_msg"] / 10:.0f}% (mostly the world-motion solves); the rest is '
-                  'rclpy\'s per-message receive and dispatch (default SingleThreadedExecutor).']
+                  f'with the defaults ({100 * shares[1]:.1f}%, baseline {100 * shares[0]:.1f}% in '
+                  f'this run, {shares[0] / shares[1]:.1f}× less); lightest configuration with 2° '
+                  f'steps {100 * shares[4]:.1f}%, with 4° steps {100 * shares[5]:.1f}%, receive '
+                  f'floor {100 * shares[6]:.1f}%. World-motion solves cost about '
+                  f'{cb["solves_per_s"] * cb["solve_ms"] / 10:.0f}% of a core at 2° steps '
+                  f'({cb["solves_per_s"]:.0f}/s × {cb["solve_ms"]:.2f} ms) whatever the message rate.']
     OUT.write_text('\n'.join(lines) + '\n')
     print(OUT)
 

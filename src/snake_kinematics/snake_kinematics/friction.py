@@ -38,8 +38,9 @@ PIN_CANDIDATES = 2
 PIN_SLIP = 0.05
 # The search over the rotation about a pinned tip: points per grid and zooms (each zoom
 # narrows the range to two grid spacings, so precision ≈ range·(2/(points−1))^zooms).
-GRID_POINTS = 33
-GRID_ZOOMS = 6
+# 129 × 4 matches the precision of 33 × 6 (to 1e-8 l over a cycle) in fewer numpy calls.
+GRID_POINTS = 129
+GRID_ZOOMS = 4
 # A scale tip grips when its slip in a step is below this fraction of the step's largest
 # deformation displacement.
 GRIP_FRACTION = 0.02
@@ -287,6 +288,29 @@ class WorldModel:
         if self.state is None:
             return body.link_poses(theta, self.geometry.l)
         return body.link_poses(theta, self.geometry.l, self.state.poses[0])
+
+    def track(self, theta: Sequence[float]) -> np.ndarray:
+        """Link poses (n+1, 3) for the measured shape θ (rad), solving world motion once θ has moved max_step_rad.
+
+        The node's rule for a stream of joint vectors: the first places the body, later ones
+        run the solve only when some joint has moved ``max_step_rad`` since the last solve
+        (the change walked in steps of about that size), else the shape is drawn with link 1
+        where the last solve left it. Fed every message or only the newest of a burst, the
+        body ends up in nearly the same place (tested), so a caller may coalesce.
+        """
+        if self.state is None:
+            self.reset(theta)
+            return self.preview(theta)
+        theta = self._check(theta)
+        pending = self.pending(theta)
+        if pending >= self.max_step_rad:
+            # Solve whole steps of exactly max_step_rad towards θ and leave the remainder
+            # pending: the solved steps then do not depend on how far apart the messages
+            # are, so processing only the newest of a burst changes nothing but rounding.
+            whole = math.floor(pending / self.max_step_rad) * self.max_step_rad
+            st = self.state
+            self.update(st.theta + (theta - st.theta) * (whole / pending))
+        return self.preview(theta)
 
     def pending(self, theta: Sequence[float]) -> float:
         """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""

@@ -1,15 +1,20 @@
 """The kinematics node: joint_states in; body_poses, odom, markers and /diagnostics out.
 
-A thin adapter over body.py (shape) and friction.py (world motion). Every valid
-joint_states message produces one body_poses, odom and markers message. The world-motion
-solve runs whenever the joints have moved by ``world_step_rad`` since the last solve (a big
-jump is walked in steps of that size); in between, the current shape is drawn with link 1
-where the last solve left it, so the cost does not grow with the joint_states rate.
+A thin adapter over body.py (shape) and friction.py (world motion). The joint_states
+subscription only keeps the newest message (raw bytes, not even deserialised); a timer at
+``process_rate_hz`` takes the newest one, validates it, advances the world motion
+(friction.WorldModel.track: a solve whenever the joints have moved ``world_step_rad``, a big
+jump walked in steps of that size) and publishes body_poses, odom and markers, rate-limited.
+So the cost per second is bounded by the timer and the joint motion, not by the joint_states
+rate. ``process_rate_hz`` = 0 processes every message in the subscription callback instead.
+By default the node spins on rclpy's C++ EventsExecutor (parameter ``executor``), whose
+per-message cost is a fraction of the Python executor's.
 """
 
 from __future__ import annotations
 
 import math
+import signal
 import time
 from typing import Sequence
 
@@ -17,8 +22,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -33,6 +40,16 @@ DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
 # Re-exported for callers of the stage-1 API.
 yaw_to_quaternion = ros_output.yaw_to_quaternion
 fill_pose = ros_output.fill_pose
+
+# The newest joint_states is processed at 100 Hz, the default body_poses rate: plenty for
+# RViz and the planner, and a tenth of the timer work of processing every 1 kHz message.
+DEFAULT_PROCESS_RATE_HZ = 100.0
+EXECUTORS = ('events', 'python')
+INPUTS = ('poll', 'callback')
+
+
+def _never_called(data: bytes) -> None:
+    """Callback of the polled subscription, whose node no executor spins."""
 
 _FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
 _POSITIVE_PARAMS = ('l', 'joint_limit_rad', 'world_step_rad') + _FRICTION_PARAMS
@@ -77,11 +94,22 @@ class KinematicsNode(Node):
         self.declare_parameter('path_length', 2000, ParameterDescriptor(
             description='Points kept of the body path drawn in markers', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=100000, step=1)]))
-        self.declare_parameter('max_output_rate_hz', 200.0, _float_param(
+        self.declare_parameter('max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
             'Most body_poses/odom messages per second (0 = one per joint_states); every '
             'joint_states is still processed, the newest state is published', 0.0, 1e5))
-        self.declare_parameter('max_markers_rate_hz', 50.0, _float_param(
+        self.declare_parameter('max_markers_rate_hz', 10.0, _float_param(
             'Most markers messages per second (0 = one per joint_states)', 0.0, 1e5))
+        self.declare_parameter('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
+            'Rate in Hz of the timer that processes the newest joint_states (messages in '
+            'between are superseded, which the world motion does not notice); 0 = process '
+            'every message in the subscription callback', 0.0, 1e4, read_only=True))
+        self.declare_parameter('joint_states_input', 'poll', ParameterDescriptor(
+            description='poll: the process timer takes the queued joint_states itself (no '
+                        'executor dispatch per message; needs process_rate_hz > 0); callback: '
+                        'an ordinary subscription callback keeps the newest', read_only=True))
+        self.declare_parameter('executor', 'events', ParameterDescriptor(
+            description="events: rclpy's C++ EventsExecutor (cheap per message); python: "
+                        "rclpy's SingleThreadedExecutor", read_only=True))
         self.declare_parameter('diagnostics_period_s', 1.0, _float_param(
             'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -107,6 +135,12 @@ class KinematicsNode(Node):
         self._markers_period_s = self._period('max_markers_rate_hz')
         self._pending = None
         self._pending_markers = None
+        self._latest: bytes | None = None
+        self._superseded = 0
+        self.executor_kind = self.get_parameter('executor').get_parameter_value().string_value
+        if self.executor_kind not in EXECUTORS:
+            raise KinematicsError(
+                f'parameter executor = {self.executor_kind!r}; expected one of {EXECUTORS}')
         self._flush_timer = self.create_timer(
             max(self._output_period_s, min(self._markers_period_s, 0.02), 1e-3), self._flush)
         self._flush_timer.cancel()
@@ -117,8 +151,33 @@ class KinematicsNode(Node):
         self._markers_pub = self.create_publisher(MarkerArray, contract.MARKERS,
                                                   qos.for_topic(contract.MARKERS))
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_state,
-                                 qos.for_topic(contract.JOINT_STATES))
+        process_rate_hz = self._float('process_rate_hz')
+        self._coalesce = process_rate_hz > 0.0
+        input_kind = self.get_parameter('joint_states_input').get_parameter_value().string_value
+        if input_kind not in INPUTS:
+            raise KinematicsError(
+                f'parameter joint_states_input = {input_kind!r}; expected one of {INPUTS}')
+        self._input_node: Node | None = None
+        self._input = None
+        if self._coalesce and input_kind == 'poll':
+            # The subscription lives on a helper node that no executor spins, so no executor
+            # takes and dispatches each message; the process timer drains its queue (depth of
+            # QoS STATES) and keeps the newest. The helper takes the already remapped,
+            # fully qualified topic name and no global arguments (a __node remap would
+            # otherwise give both nodes the same name).
+            self._input_node = Node(f'{self.get_name()}_joint_states_input', context=self.context,
+                                    use_global_arguments=False, enable_rosout=False,
+                                    start_parameter_services=False)
+            self._input = self._input_node.create_subscription(
+                JointState, self.resolve_topic_name(contract.JOINT_STATES), _never_called,
+                qos.for_topic(contract.JOINT_STATES), raw=True)
+            self.create_timer(1.0 / process_rate_hz, self._poll_newest)
+        else:
+            self.create_subscription(JointState, contract.JOINT_STATES,
+                                     self._keep_newest if self._coalesce else self._on_raw,
+                                     qos.for_topic(contract.JOINT_STATES), raw=True)
+            if self._coalesce:
+                self.create_timer(1.0 / process_rate_hz, self._process_newest)
         self.create_timer(self._float('diagnostics_period_s'), self._report)
         self.get_logger().info(
             f'kinematics: {len(self._joint_names)} joints, l = {self._model.geometry.l:.4f} m, '
@@ -187,8 +246,50 @@ class KinematicsNode(Node):
         return SetParametersResult(successful=True)
 
     # -- data -------------------------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _keep_newest(self, data: bytes) -> None:
         self._received += 1
+        if self._latest is not None:
+            self._superseded += 1
+        self._latest = data
+
+    def _poll_newest(self) -> None:
+        newest = None
+        sub = self._input
+        while True:
+            # What an executor does for a ready subscription (rclpy's wait_for_message too).
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            if newest is not None:
+                self._superseded += 1
+            newest = taken[0]
+            self._received += 1
+        if newest is not None:
+            self._process(deserialize_message(newest, JointState))
+
+    def destroy_node(self) -> None:
+        """Destroy the helper node of the polled input too."""
+        if self._input_node is not None:
+            self._input_node.destroy_node()
+            self._input_node = None
+        super().destroy_node()
+
+    def _process_newest(self) -> None:
+        data, self._latest = self._latest, None
+        if data is not None:
+            self._process(deserialize_message(data, JointState))
+
+    def _on_raw(self, data: bytes) -> None:
+        self._received += 1
+        self._process(deserialize_message(data, JointState))
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        """Process one joint_states message now (used without coalescing, and by benchmarks)."""
+        self._received += 1
+        self._process(msg)
+
+    def _process(self, msg: JointState) -> None:
         try:
             joints = messages.read_joint_state(msg, self._joint_names, limit_rad=self._limit)
         except ContractError as err:
@@ -200,14 +301,13 @@ class KinematicsNode(Node):
         model = self._model
         try:
             if model.state is None:
-                model.reset(joints.positions)
                 self._resets += 1
-            if model.pending(joints.positions) >= model.max_step_rad:
-                started = time.perf_counter()
-                model.update(joints.positions)
+            steps = 0 if model.state is None else model.state.steps
+            started = time.perf_counter()
+            poses = model.track(joints.positions)
+            if model.state.steps != steps:
                 self._solve_s += time.perf_counter() - started
                 self._solves += 1
-            poses = model.preview(joints.positions)
         except KinematicsError as err:
             self._reject(f'kinematics failed: {err}')
             return
@@ -294,7 +394,8 @@ class KinematicsNode(Node):
                              for i, s in zip(*state.gripping.nonzero()))
         status = diagnostics.status(
             f'{self.get_name()}: kinematics', level, text, hardware_id='snake_kinematics',
-            values={'received': self._received, 'published': self._published,
+            values={'received': self._received, 'superseded': self._superseded,
+                    'published': self._published,
                     'rejected': self._rejected, 'last_error': self._last_error,
                     'world_steps': 0 if state is None else state.steps,
                     'solves': self._solves,
@@ -304,9 +405,52 @@ class KinematicsNode(Node):
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 
 
+class _Spinner:
+    """Spins the node on the chosen executor until SIGINT/SIGTERM, then lets spin.run clean up.
+
+    rclpy's EventsExecutor.spin() does not return on shutdown (rclpy 7.1), so it is spun in
+    short spin_once slices; the signal handler only sets a flag (shutting rclpy down inside
+    a handler can break an executor mid-wait). Same pattern as snake_msgs_py's recorder.
+    """
+
+    def __init__(self, kind: str) -> None:
+        from rclpy.signals import uninstall_signal_handlers
+
+        if kind == 'events':
+            from rclpy.experimental import EventsExecutor
+            self._executor = EventsExecutor()
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            self._executor = SingleThreadedExecutor()
+        self.stop_requested = False
+        uninstall_signal_handlers()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self.stop_requested = True
+
+    def add_node(self, node: Node) -> None:
+        """Add the node to the executor."""
+        self._executor.add_node(node)
+
+    def spin(self) -> None:
+        """Spin until a signal or an rclpy shutdown, then leave via ExternalShutdownException."""
+        import rclpy
+        while not self.stop_requested and rclpy.ok():
+            self._executor.spin_once(timeout_sec=0.1)
+        raise ExternalShutdownException()
+
+
 def main(args: list[str] | None = None) -> None:
     """Run the kinematics node until Ctrl-C / SIGTERM."""
-    spin.run(KinematicsNode, args)
+    built: list[KinematicsNode] = []
+
+    def make() -> KinematicsNode:
+        built.append(KinematicsNode())
+        return built[0]
+
+    spin.run(make, args, executor=lambda: _Spinner(built[0].executor_kind))
 
 
 if __name__ == '__main__':

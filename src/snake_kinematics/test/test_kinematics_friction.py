@@ -144,3 +144,37 @@ def test_first_update_places_the_body_and_bad_vectors_are_rejected():
         model.update([0.0, math.nan, 0.0, 0.0])
     with pytest.raises(GeometryError):
         friction.Friction(forward=-1.0)
+
+
+def _gait_at(rate_hz: float, speed_deg_s: float = 95.0) -> np.ndarray:
+    """One Table 1 cycle sampled at rate_hz (rad), each row-to-row move a straight line at speed_deg_s."""
+    out = []
+    for a, b in zip(TABLE1[:-1], TABLE1[1:]):
+        n = max(1, round(np.degrees(np.abs(b - a).max()) / speed_deg_s * rate_hz))
+        out += [a + (b - a) * k / n for k in range(n)]
+    return np.array(out + [TABLE1[-1]])
+
+
+def test_tracking_only_the_newest_of_each_burst_agrees_with_every_message():
+    # The node processes the newest joint_states at 200 Hz while they arrive at 1 kHz.
+    samples = _gait_at(1000.0)
+    ends = []
+    for every in (1, 5):
+        model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(2.0))
+        for theta in samples[::every]:
+            model.track(theta)
+        model.track(samples[-1])
+        ends.append((model.state.poses[0].copy(), model.state.steps))
+    (per_message, steps_1), (coalesced, steps_5) = ends
+    assert steps_1 == steps_5 > 100          # the same whole 2° steps get solved
+    moved = np.hypot(*per_message[:2])
+    assert moved > 1.5 * GEOM.l              # a cycle moves the body about 2 l
+    # Only the corners of the joint path are cut (0.3% of the cycle's travel measured).
+    assert np.hypot(*(coalesced[:2] - per_message[:2])) < 0.005 * moved
+    assert abs(coalesced[2] - per_message[2]) < math.radians(0.05)
+    # ...whereas a coarser world step changes the result by more than that.
+    coarse = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(4.0))
+    for theta in samples:
+        coarse.track(theta)
+    coarse.track(samples[-1])
+    assert np.hypot(*(coarse.state.poses[0, :2] - per_message[:2])) > 0.005 * moved

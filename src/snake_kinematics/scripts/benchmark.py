@@ -256,7 +256,8 @@ def main() -> None:
         configs = [
             ('baseline, as before: Python executor, every message processed in its callback '
              '(world_step_rad 2°, outputs ≤ 200 / 50 Hz)',
-             ('executor:=python', 'process_rate_hz:=0.0', 'max_markers_rate_hz:=50.0')),
+             ('executor:=python', 'process_rate_hz:=0.0', 'max_output_rate_hz:=200.0',
+              'max_markers_rate_hz:=50.0')),
             ('node defaults: events executor, polled input, newest processed at 100 Hz, '
              'world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 10 Hz', ()),
             ('defaults but the subscription callback keeps the newest (joint_states_input callback)',

@@ -41,6 +41,9 @@ PIN_SLIP = 0.05
 # 129 × 4 matches the precision of 33 × 6 (to 1e-8 l over a cycle) in fewer numpy calls.
 GRID_POINTS = 129
 GRID_ZOOMS = 4
+# Up to this many contacts Newton runs in plain Python (faster than numpy's per-call
+# overhead for a few links); beyond it, vectorised.
+NEWTON_PY_MAX_CONTACTS = 40
 # A scale tip grips when its slip in a step is below this fraction of the step's largest
 # deformation displacement.
 GRIP_FRACTION = 0.02
@@ -119,6 +122,7 @@ class _StepProblem:
         self.mu_b = contacts.mu_backward
         self.mu_n = contacts.mu_lateral
         self.scaled = contacts.scaled
+        self._rows: tuple | None = None
 
     def slip(self, q: np.ndarray) -> np.ndarray:
         """Slip of every contact in its (u, n) frame (m), shape (..., m, 2), for motions q (..., 3)."""
@@ -162,8 +166,118 @@ class _StepProblem:
         q = self.pinned(idx, np.array([[0.5 * (lo + hi)]]))[0, 0]
         return q, float(self.cost(q))
 
+    def _lists(self) -> tuple:
+        if self._rows is None:
+            self._rows = tuple(zip(
+                self.base[:, 0].tolist(), self.base[:, 1].tolist(),
+                self.fx[:, 0].tolist(), self.fx[:, 1].tolist(),
+                self.fy[:, 0].tolist(), self.fy[:, 1].tolist(),
+                self.rel_f[:, 0].tolist(), self.rel_f[:, 1].tolist(),
+                self.perp_f[:, 0].tolist(), self.perp_f[:, 1].tolist(),
+                self.mu_f.tolist(), self.mu_b.tolist(), self.mu_n.tolist()))
+        return self._rows
+
+    def _cost_py(self, q0: float, q1: float, q2: float, eps2: float) -> float:
+        cq, sq = math.cos(q2), math.sin(q2)
+        total = 0.0
+        for b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn in self._lists():
+            vt = b0 + fx0 * q0 + fy0 * q1 + cq * r0 + sq * p0
+            vn = b1 + fx1 * q0 + fy1 * q1 + cq * r1 + sq * p1
+            zt = (mf if vt >= 0.0 else mb) * vt
+            zn = mn * vn
+            total += math.sqrt(zt * zt + zn * zn + eps2)
+        return total
+
+    def best_pinned_each(self, js: np.ndarray, psi_mid: float,
+                         half: float) -> tuple[np.ndarray, np.ndarray]:
+        """best_pinned for several contacts at once (one grid per contact): motions (k, 3), costs (k,)."""
+        k = len(js)
+        lo = np.full(k, psi_mid - half)
+        hi = np.full(k, psi_mid + half)
+        unit = np.linspace(0.0, 1.0, GRID_POINTS)
+        rows = np.arange(k)
+        for _ in range(GRID_ZOOMS):
+            psi = lo[:, None] + (hi - lo)[:, None] * unit
+            idx = np.argmin(self.cost(self.pinned(js, psi)), axis=1)
+            best = psi[rows, idx]
+            width = hi - lo
+            # At an edge the minimum lies beyond the range: widen around it instead of zooming.
+            reach = np.where((idx == 0) | (idx == GRID_POINTS - 1), width, width / (GRID_POINTS - 1))
+            lo, hi = best - reach, best + reach
+        q = self.pinned(js, (0.5 * (lo + hi))[:, None])[:, 0]
+        return q, self.cost(q)
+
     def newton(self, q: np.ndarray, eps2: float, iterations: int) -> np.ndarray:
-        """Damped Newton on the smoothed dissipation from q (the case where every contact slips)."""
+        """Damped Newton on the smoothed dissipation from q (the case where every contact slips).
+
+        Plain Python over the contacts: for a body of a few links the numpy version spends
+        its time in per-call overhead (``newton_numpy`` keeps it, for larger bodies and as
+        the reference; a test checks that both agree).
+        """
+        if len(self.mu_f) > NEWTON_PY_MAX_CONTACTS:
+            return self.newton_numpy(q, eps2, iterations)
+        sqrt, cos, sin = math.sqrt, math.cos, math.sin
+        q0, q1, q2 = (float(v) for v in q)
+        current = self._cost_py(q0, q1, q2, eps2)
+        rows = self._lists()
+        for _ in range(iterations):
+            cq, sq = cos(q2), sin(q2)
+            g0 = g1 = g2 = 0.0
+            h00 = h01 = h02 = h11 = h12 = h22 = 0.0
+            for b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn in rows:
+                vt = b0 + fx0 * q0 + fy0 * q1 + cq * r0 + sq * p0
+                vn = b1 + fx1 * q0 + fy1 * q1 + cq * r1 + sq * p1
+                mt = mf if vt >= 0.0 else mb
+                zt, zn = mt * vt, mn * vn
+                rho = sqrt(zt * zt + zn * zn + eps2)
+                d0, d1 = -sq * r0 + cq * p0, -sq * r1 + cq * p1
+                e0, e1 = -cq * r0 - sq * p0, -cq * r1 - sq * p1
+                jt0, jt1, jt2 = mt * fx0, mt * fy0, mt * d0
+                jn0, jn1, jn2 = mn * fx1, mn * fy1, mn * d1
+                at, an = zt / rho, zn / rho
+                c0, c1, c2 = at * jt0 + an * jn0, at * jt1 + an * jn1, at * jt2 + an * jn2
+                g0 += c0
+                g1 += c1
+                g2 += c2
+                w = 1.0 / rho
+                h00 += w * (jt0 * jt0 + jn0 * jn0 - c0 * c0)
+                h01 += w * (jt0 * jt1 + jn0 * jn1 - c0 * c1)
+                h02 += w * (jt0 * jt2 + jn0 * jn2 - c0 * c2)
+                h11 += w * (jt1 * jt1 + jn1 * jn1 - c1 * c1)
+                h12 += w * (jt1 * jt2 + jn1 * jn2 - c1 * c2)
+                h22 += w * (jt2 * jt2 + jn2 * jn2 - c2 * c2) + at * mt * e0 + an * mn * e1
+            # Solve H·step = −g by Cramer's rule (H symmetric 3×3).
+            m00 = h11 * h22 - h12 * h12
+            m01 = h02 * h12 - h01 * h22
+            m02 = h01 * h12 - h02 * h11
+            det = h00 * m00 + h01 * m01 + h02 * m02
+            if not math.isfinite(det) or det == 0.0:
+                break
+            m11 = h00 * h22 - h02 * h02
+            m12 = h01 * h02 - h00 * h12
+            m22 = h00 * h11 - h01 * h01
+            s0 = -(m00 * g0 + m01 * g1 + m02 * g2) / det
+            s1 = -(m01 * g0 + m11 * g1 + m12 * g2) / det
+            s2 = -(m02 * g0 + m12 * g1 + m22 * g2) / det
+            decrement = -(g0 * s0 + g1 * s1 + g2 * s2)
+            if not math.isfinite(decrement) or decrement <= 1e-30:
+                break
+            t = 1.0
+            while True:
+                c0, c1, c2 = q0 + t * s0, q1 + t * s1, q2 + t * s2
+                value = self._cost_py(c0, c1, c2, eps2)
+                if value <= current - 1e-4 * t * decrement:
+                    break
+                t *= 0.25
+                if t < 1e-4:
+                    return np.array([q0, q1, q2])
+            q0, q1, q2, current = c0, c1, c2, value
+            if decrement < 1e-10 * current:
+                break
+        return np.array([q0, q1, q2])
+
+    def newton_numpy(self, q: np.ndarray, eps2: float, iterations: int) -> np.ndarray:
+        """The same damped Newton, vectorised over the contacts with numpy."""
         q = np.array(q, dtype=float)
         current = float(self.cost(q, eps2))
         for _ in range(iterations):
@@ -233,12 +347,13 @@ def solve_rigid_motion(relative: np.ndarray, centre: np.ndarray, old: np.ndarray
     v = prob.slip(q)
     slip = np.where(prob.scaled, np.hypot(v[:, 0], v[:, 1]), np.inf)
     half = 2.0 * scale / length
-    for j in np.argsort(slip)[:PIN_CANDIDATES]:
-        if slip[j] > PIN_SLIP * scale:
-            break
-        cand, cost = prob.best_pinned(int(j), float(q[2]), half)
-        if cost < best_cost:
-            best_q, best_cost = cand, cost
+    order = np.argsort(slip)[:PIN_CANDIDATES]
+    js = order[slip[order] <= PIN_SLIP * scale]
+    if js.size:
+        cands, costs = prob.best_pinned_each(js, float(q[2]), half)
+        k = int(np.argmin(costs))
+        if costs[k] < best_cost:
+            best_q = cands[k]
     return best_q
 
 

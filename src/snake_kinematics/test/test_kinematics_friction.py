@@ -178,3 +178,18 @@ def test_tracking_only_the_newest_of_each_burst_agrees_with_every_message():
         coarse.track(theta)
     coarse.track(samples[-1])
     assert np.hypot(*(coarse.state.poses[0, :2] - per_message[:2])) > 0.005 * moved
+
+
+def test_plain_python_newton_agrees_with_the_numpy_one(monkeypatch):
+    def end_poses() -> np.ndarray:
+        model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(2.0))
+        model.reset(TABLE1[0])
+        for row in TABLE1[1:]:
+            model.update(row)
+        return model.state.poses
+
+    python = end_poses()
+    monkeypatch.setattr(friction, 'NEWTON_PY_MAX_CONTACTS', 0)      # numpy for every size
+    vectorised = end_poses()
+    assert np.hypot(*python[0, :2]) > 1.5 * L                         # the body did move
+    np.testing.assert_allclose(python, vectorised, atol=1e-8)        # m; 3e-10 measured

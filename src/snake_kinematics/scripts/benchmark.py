@@ -266,7 +266,7 @@ def main() -> None:
              ('process_rate_hz:=200.0', 'max_output_rate_hz:=200.0', 'max_markers_rate_hz:=50.0')),
             ('light: processed at 50 Hz, outputs ≤ 50 / 10 Hz, world_step_rad 2°',
              ('process_rate_hz:=50.0', 'max_output_rate_hz:=50.0')),
-            ('light, world_step_rad 4° (≈1% off the 2° world motion per cycle)',
+            ('light, world_step_rad 4° (world motion 1.8% off the 2° result per cycle)',
              ('process_rate_hz:=50.0', 'max_output_rate_hz:=50.0', f'world_step_rad:={math.radians(4.0)}')),
             ('floor: receive only (no solves: world_step_rad 20°; processed at 20 Hz, outputs ≤ 10 / 5 Hz)',
              (f'world_step_rad:={math.radians(20.0)}', 'process_rate_hz:=20.0',

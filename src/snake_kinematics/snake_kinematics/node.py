@@ -166,6 +166,7 @@ class KinematicsNode(Node):
             # fully qualified topic name and no global arguments (a __node remap would
             # otherwise give both nodes the same name).
             self._input_node = Node(f'{self.get_name()}_joint_states_input', context=self.context,
+                                    namespace=self.get_namespace(),
                                     use_global_arguments=False, enable_rosout=False,
                                     start_parameter_services=False)
             self._input = self._input_node.create_subscription(

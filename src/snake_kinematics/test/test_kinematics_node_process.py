@@ -82,6 +82,30 @@ def test_body_poses_from_joint_states(graph):
     assert msg.poses[2].position.x == pytest.approx(-2 * L - 2 * s * L)
 
 
+@pytest.mark.parametrize('inputs', [('joint_states_input:=poll',),
+                                    ('joint_states_input:=callback',),
+                                    ('process_rate_hz:=0.0', 'executor:=python')],
+                         ids=['poll', 'callback', 'every-message'])
+def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, inputs):
+    # The polled input lives on a helper node without the global arguments: it must still
+    # listen where the remapped name points, in the node's namespace.
+    env, node, executor = graph
+    received: list[PoseArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
+                             qos.for_topic(contract.BODY_POSES))
+    pub = node.create_publisher(JointState, f'{NS}/measured', qos.for_topic(contract.JOINT_STATES))
+    argv = kinematics_argv(*inputs) + ['-r', f'{contract.JOINT_STATES}:=measured']
+    with testing.NodeProcess(argv, env) as proc:
+        def got_poses():
+            pub.publish(joint_msg(node, [0.2, 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return received
+        testing.wait_until(got_poses, 60.0, 'body_poses from the remapped joint_states')
+    yaw2 = 2 * math.atan2(received[-1].poses[1].orientation.z, received[-1].poses[1].orientation.w)
+    assert yaw2 == pytest.approx(0.2)
+
+
 def test_invalid_joint_states_are_reported_and_ignored(graph):
     env, node, executor = graph
     received: list[PoseArray] = []

@@ -82,6 +82,30 @@ def test_body_poses_from_joint_states(graph):
     assert msg.poses[2].position.x == pytest.approx(-2 * L - 2 * s * L)
 
 
+@pytest.mark.parametrize('inputs', [('joint_states_input:=poll',),
+                                    ('joint_states_input:=callback',),
+                                    ('process_rate_hz:=0.0', 'executor:=python')],
+                         ids=['poll', 'callback', 'every-message'])
+def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, inputs):
+    # The polled input lives on a helper node without the global arguments: it must still
+    # listen where the remapped name points, in the node's namespace.
+    env, node, executor = graph
+    received: list[PoseArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
+                             qos.for_topic(contract.BODY_POSES))
+    pub = node.create_publisher(JointState, f'{NS}/measured', qos.for_topic(contract.JOINT_STATES))
+    argv = kinematics_argv(*inputs) + ['-r', f'{contract.JOINT_STATES}:=measured']
+    with testing.NodeProcess(argv, env) as proc:
+        def got_poses():
+            pub.publish(joint_msg(node, [0.2, 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return received
+        testing.wait_until(got_poses, 60.0, 'body_poses from the remapped joint_states')
+    yaw2 = 2 * math.atan2(received[-1].poses[1].orientation.z, received[-1].poses[1].orientation.w)
+    assert yaw2 == pytest.approx(0.2)
+
+
 def test_invalid_joint_states_are_reported_and_ignored(graph):
     env, node, executor = graph
     received: list[PoseArray] = []
@@ -189,3 +213,33 @@ def test_world_motion_odom_and_markers(graph):
     assert len(grips) + len(by_ns['scale_tips'].points) == 6
     assert len(grips) >= 1
     assert len(by_ns['path'].points) >= 2
+
+
+def test_bad_runtime_parameters_are_rejected_with_a_reason(graph):
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    env, node, executor = graph
+    client = node.create_client(SetParameters, f'{NS}/kinematics/set_parameters')
+
+    def param(name: str, value: float) -> ParameterMsg:
+        return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                            double_value=value))
+
+    def call(*params: ParameterMsg):
+        future = client.call_async(SetParameters.Request(parameters=list(params)))
+        testing.wait_until(lambda: (executor.spin_once(timeout_sec=0.05), future.done())[1],
+                           30.0, 'set_parameters reply')
+        return future.result().results
+
+    with testing.NodeProcess(kinematics_argv(), env) as proc:
+        testing.wait_until(lambda: (executor.spin_once(timeout_sec=0.05), client.service_is_ready())[1],
+                           60.0, 'the set_parameters service')
+        bad = call(param('friction_forward', -1.0))
+        assert not bad[0].successful
+        assert bad[0].reason
+        zero_l = call(param('l', 0.0))
+        assert not zero_l[0].successful
+        good = call(param('friction_forward', 0.2), param('l', 0.08))
+        assert all(r.successful for r in good)
+        assert proc.alive()

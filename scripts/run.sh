@@ -101,7 +101,10 @@ fi
 
 start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud"
 start kinematics kinematics "${ros[@]}"
-start gait_planner gait_planner "${ros[@]}" -p "cycles:=$cycles" -p exit_when_done:=true
+# min_subscribers 2: row 1 waits until the driver AND the recorder hear joint_targets, else
+# a recorder discovered late misses the first rows of the bag.
+start gait_planner gait_planner "${ros[@]}" -p "cycles:=$cycles" -p exit_when_done:=true \
+  -p min_subscribers:=2
 planner_pid=${pids[-1]}
 echo "  servo_driver, kinematics, gait_planner, recorder started"
 if [ "$cycles" = 0 ]; then

@@ -146,6 +146,7 @@ class GaitPlannerNode(Node):
         self._bad_states = 0
         self._last_error = ''
         self._last_phase: Phase | None = None
+        self._last_warning = ''
 
         self._pub = self.create_publisher(JointState, contract.JOINT_TARGETS,
                                           qos.for_topic(contract.JOINT_TARGETS))
@@ -198,6 +199,7 @@ class GaitPlannerNode(Node):
         except (SnakeGaitError, ContractError) as err:
             self._report_error(f'cannot step: {err}')
             return
+        self._log_warning_once(now)
         phase = self._planner.phase
         if phase is not self._last_phase:
             self._last_phase = phase
@@ -210,6 +212,16 @@ class GaitPlannerNode(Node):
             self._publish_diagnostics()
         if phase is Phase.DONE and self._exit_when_done:
             self._finish()
+
+    def _log_warning_once(self, now: float) -> None:
+        """Log a planner warning (e.g. "no joint_states yet") once, when it first appears."""
+        status = self._planner.status(now)
+        if status.level is not Level.WARN:
+            self._last_warning = ''
+            return
+        if status.message != self._last_warning:
+            self._last_warning = status.message
+            self.get_logger().warning(status.message)
 
     def _finish(self) -> None:
         """Log the summary and end the process cleanly (spin returns once the context is down)."""

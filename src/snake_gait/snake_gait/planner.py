@@ -327,6 +327,12 @@ class GaitPlanner:
         if self._phase is not Phase.RUNNING:
             return []
         move = self._move
+        if (move is None and self._config.stepping is Stepping.CLOSED_LOOP
+                and self.measured_pose(now_s) is None):
+            # Closed loop, the first row waits for a (fresh) measured pose: sent blind it
+            # would go at max speed and have to be sent again, synchronised, once feedback
+            # arrives (a bag would then hold row 1 twice).
+            return []
         if move is not None and not move.arrived:
             if self._republish:
                 self._republish = False

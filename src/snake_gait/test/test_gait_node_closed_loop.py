@@ -52,10 +52,8 @@ def test_closed_loop_cycle_follows_the_servo_and_exits_0(graph):
     assert code == 0, log
     assert 'Traceback' not in log and 'closed_loop stepping' in log
     assert 'gait done: 1 cycles, 7 rows' in log
-    got = rows_deg(servo.targets)
-    # Row 1 may be sent twice (again once feedback exists); the gait rows follow in order.
-    gait_rows = [r for i, r in enumerate(got) if i == 0 or r != got[i - 1]]
-    assert gait_rows == [tuple(float(v) for v in r) for r in KHAN_TABLE_1_DEG]
+    # Row 1 waits for the first joint_states, so every row goes out exactly once.
+    assert rows_deg(servo.targets) == [tuple(float(v) for v in r) for r in KHAN_TABLE_1_DEG]
     # The first move is synchronised from the measured pose (all zeros): 45° at 95 °/s each.
     assert [math.degrees(v) for v in servo.targets[0].velocity] == pytest.approx([95.0] * 4)
 
@@ -74,9 +72,11 @@ def test_without_joint_states_it_waits_with_a_warning_not_a_fault(graph):
         assert all(s['_level'] == WARN and s['state'] == 'running' for s in waits)
         states = [gait_graph.gait_status(m) for m in diags.items()]
         assert not any(s and s['state'] == 'faulted' for s in states)
-        assert rows_deg(targets.items()) == [tuple(float(v) for v in KHAN_TABLE_1_DEG[0])]
+        # Closed loop sends no row blind: row 1 waits for a measured pose.
+        assert targets.items() == []
     finally:
         assert proc.stop() == 0, proc.stderr()
+    assert proc.stderr().count('no joint_states yet') == 1, proc.stderr()
 
 
 def _targets():

@@ -76,14 +76,14 @@ def follow(planner, t, pose=None):
 
 def test_closed_loop_steps_on_feedback_not_on_time():
     planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
-    (first,) = planner.tick(0.0)
+    assert planner.tick(0.0) == []              # no pose yet: row 1 waits
     assert planner.status(0.0).level is Level.WARN
     assert planner.status(0.0).message == 'no joint_states yet'
     assert planner.tick(100.0) == []            # no feedback: wait, never fault
     assert planner.phase is Phase.RUNNING
-    rows = [first]
+    rows = []
     t = 100.0
-    pose = first.positions_deg
+    pose = (0.0, 0.0, 0.0, 0.0)
     while planner.phase is Phase.RUNNING:
         t += 0.05
         got = follow(planner, t, pose)
@@ -91,18 +91,35 @@ def test_closed_loop_steps_on_feedback_not_on_time():
             rows.append(x)
             pose = x.positions_deg
         assert len(rows) < 50
-    assert [x.row for x in rows if not x.from_measured or x.row != 1][-6:] == [2, 3, 4, 5, 6, 7]
-    assert planner.phase is Phase.DONE
+    assert [(x.cycle, x.row) for x in rows] == [(1, r) for r in range(1, 8)]
+    assert all(x.from_measured for x in rows)
+    assert planner.phase is Phase.DONE and planner.rows_published == 7
 
 
-def test_closed_loop_first_feedback_resends_row_1_synchronised():
+def test_closed_loop_first_row_waits_for_feedback_then_goes_once_synchronised():
     planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
-    (first,) = planner.tick(0.0)
-    planner.measure(0.5, (0.0, 0.0, 0.0, 0.0))
-    (again,) = planner.tick(0.5)
-    assert again.row == 1 and again.from_measured
-    assert again.move_time_s == pytest.approx(45.0 / 95.0)
+    for t in (0.0, 0.1, 5.0):
+        assert planner.tick(t) == []
+    planner.measure(5.0, (0.0, 0.0, 0.0, 0.0))
+    (first,) = planner.tick(5.0)
+    assert first.row == 1 and first.from_measured
+    assert first.move_time_s == pytest.approx(45.0 / 95.0)
+    assert first.speeds_deg_s == pytest.approx((95.0,) * 4)
+    # More feedback on the way to row 1 does not send it again.
+    for t, f in ((5.1, 0.2), (5.2, 0.4)):
+        planner.measure(t, tuple(f * v for v in KHAN_TABLE_1_DEG[0]))
+        assert planner.tick(t) == []
     assert planner.rows_published == 1
+
+
+def test_closed_loop_first_row_waits_while_feedback_is_stale():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1, feedback_max_age_s=0.5))
+    planner.measure(0.0, (0.0, 0.0, 0.0, 0.0))
+    assert planner.tick(2.0) == [] and planner.phase is Phase.RUNNING
+    assert 'stale' in planner.status(2.0).message
+    planner.measure(3.0, (1.0, 0.0, 0.0, 0.0))
+    (first,) = planner.tick(3.0)
+    assert first.row == 1 and first.move_time_s == pytest.approx(46.0 / 95.0)
 
 
 def test_closed_loop_within_tolerance_moves_on():

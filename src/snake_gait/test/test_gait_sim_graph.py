@@ -83,8 +83,7 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
     with graph.lock:
         rows = [tuple(round(math.degrees(p), 6) for p in m.position) for m in got]
         measured = list(states)
-    gait_rows = [r for i, r in enumerate(rows) if i == 0 or r != rows[i - 1]]
-    assert gait_rows == [tuple(map(float, r)) for r in KHAN_TABLE_1_DEG]
+    assert rows == [tuple(map(float, r)) for r in KHAN_TABLE_1_DEG]
     # The servos really got to the closing row: a measured pose within the tolerance (2°).
     final = KHAN_TABLE_1_DEG[-1]
     assert any(all(abs(math.degrees(p) - f) <= 2.0 for p, f in zip(m.position, final))

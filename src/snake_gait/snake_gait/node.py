@@ -361,6 +361,7 @@ class GaitPlannerNode(Node):
             'last_move_time_s': '' if s.last_move_time_s is None else s.last_move_time_s,
             'last_spread_ms': '' if s.last_spread_ms is None else s.last_spread_ms,
             'pending_gait': s.pending_gait or '', 'fault': s.fault or '',
+            'hold_reason': s.hold_reason or '',
             'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
         }
         status = diagnostics.status(f'{self.get_name()}: gait planner', level, message,

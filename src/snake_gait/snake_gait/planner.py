@@ -5,7 +5,8 @@ first the start pose (row 1), then each cycle's rows 2..n+1 (row n+1 is row 1 ag
 target carries the synchronised speeds of its move (Table 5 rule). It moves on either when
 the move's time has passed (timed, open loop) or when every measured joint is within a
 tolerance of its target (closed loop); a closed-loop move that overruns its timeout faults
-and holds instead of running on blind.
+and holds instead of running on blind. In closed loop, feedback that stops mid-gait (a
+driver that died) holds the gait too; it resumes only on start(), from the pose then measured.
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ class PlannerStatus:
     last_spread_ms: float | None
     pending_gait: str | None
     fault: str | None
+    hold_reason: str | None = None
 
 
 @dataclass
@@ -156,6 +158,8 @@ class GaitPlanner:
         self._last_spread_ms: float | None = None
         self._last_move_time_s: float | None = None
         self._republish = False
+        self._hold_reason: str | None = None
+        self._stale_seen_s: float | None = None
 
     # -- settings ---------------------------------------------------------------------
 
@@ -233,15 +237,17 @@ class GaitPlanner:
                    or now_s - self._measured_s > self._config.feedback_max_age_s)
         self._measured = values
         self._measured_s = now_s
+        self._stale_seen_s = None
         move = self._move
         if move is None:
             return
         if move.timeout_from_s is None or resumed:
             move.timeout_from_s = now_s
-        if resumed and self._config.stepping is Stepping.CLOSED_LOOP and not move.arrived:
-            # Feedback is back (or here for the first time): the target may have gone out
-            # while nobody listened (a driver starting or restarting), so send it again,
-            # synchronised from the pose now measured, and time the move from here.
+        if (resumed and self._config.stepping is Stepping.CLOSED_LOOP and not move.arrived
+                and move.start_deg is None and self._phase is Phase.RUNNING):
+            # A move sent blind (timed stepping, then switched to closed loop) goes out
+            # again synchronised from the first pose measured. A gap in feedback while
+            # running holds the gait instead (tick), so it does not resume by itself.
             self._republish = True
         self._track_arrival(move, now_s, values)
 
@@ -277,10 +283,26 @@ class GaitPlanner:
         """Run (resume a held or faulted gait, or run again after done)."""
         if self._phase is Phase.RUNNING and self._hold_after_seq is None:
             return False, 'already running'
+        refused = self._feedback_refusal(now_s)
+        if refused:
+            return False, refused
         if self._phase is Phase.DONE:
             self._cycles_done = 0
+        resend = self._move is not None and not self._move.arrived
         self._resume()
+        if resend:
+            return True, (f'running {self._gait.name}: row {self._move.target.row} again'
+                          ' from the measured pose')
         return True, f'running {self._gait.name}'
+
+    def _feedback_refusal(self, now_s: float) -> str:
+        """Closed loop: why the gait cannot resume now (feedback had come, then stopped), or ''."""
+        if (self._config.stepping is Stepping.CLOSED_LOOP and self._measured_s is not None
+                and self.measured_pose(now_s) is None):
+            return (f'joint_states stale (last {now_s - self._measured_s:.1f} s ago, limit'
+                    f' {self._config.feedback_max_age_s:g} s): cannot resume from the measured'
+                    ' pose until feedback returns')
+        return ''
 
     def stop(self, now_s: float) -> tuple[bool, str, Target | None]:
         """Hold where it is; returns a hold target at the measured pose if a move was under way."""
@@ -307,6 +329,9 @@ class GaitPlanner:
             if self._hold_after_seq is not None:
                 return False, 'a step is still under way'
             return False, 'running; call gait/stop first'
+        refused = self._feedback_refusal(now_s)
+        if refused:
+            return False, refused
         if self._phase is Phase.DONE:
             self._cycles_done = 0
         self._resume()
@@ -317,6 +342,8 @@ class GaitPlanner:
         self._phase = Phase.RUNNING
         self._hold_after_seq = None
         self._fault = None
+        self._hold_reason = None
+        self._stale_seen_s = None
         if self._move is not None and not self._move.arrived:
             self._republish = True
 
@@ -332,6 +359,8 @@ class GaitPlanner:
             # Closed loop, the first row waits for a (fresh) measured pose: sent blind it
             # would go at max speed and have to be sent again, synchronised, once feedback
             # arrives (a bag would then hold row 1 twice).
+            return []
+        if move is not None and not move.arrived and self._feedback_lost(move, now_s):
             return []
         if move is not None and not move.arrived:
             if self._republish:
@@ -351,6 +380,27 @@ class GaitPlanner:
             return []
         return [self._publish(now_s, *nxt)]
 
+    def _feedback_lost(self, move: _Move, now_s: float) -> bool:
+        """Closed loop: True (and holds) once feedback that had come stays stale mid-move."""
+        cfg = self._config
+        if (cfg.stepping is not Stepping.CLOSED_LOOP or self._measured_s is None
+                or now_s - self._measured_s <= cfg.feedback_max_age_s):
+            return False
+        if self._stale_seen_s is None or now_s <= self._stale_seen_s:
+            # Stale on two ticks in a row: after a stall of this process the first tick may
+            # run before the joint_states queued meanwhile are read; that is no lost driver.
+            self._stale_seen_s = now_s
+            return False
+        target = move.target
+        self._hold_reason = (
+            f'feedback lost: no joint_states for more than {cfg.feedback_max_age_s:g} s during'
+            f' row {target.row} (cycle {target.cycle}); gait/start resumes from the measured'
+            ' pose')
+        self._phase = Phase.HELD
+        self._hold_after_seq = None
+        self._republish = False
+        return True
+
     def _check_arrival(self, move: _Move, now_s: float) -> bool:
         """True (and marks the move arrived) once the move is complete; may fault."""
         cfg = self._config
@@ -364,8 +414,8 @@ class GaitPlanner:
                 abs(p - t) <= cfg.tolerance_deg
                 for p, t in zip(pose, move.target.positions_deg))
             if not within:
-                # Without fresh feedback the planner is blind: it waits (status says why)
-                # rather than faulting; the timeout restarts when feedback comes back.
+                # Without fresh feedback the planner is blind: it never faults on the
+                # timeout (feedback that stops mid-move holds instead, _feedback_lost).
                 fresh_now = (self._measured_s is not None
                              and now_s - self._measured_s <= cfg.feedback_max_age_s)
                 if (fresh_now and move.timeout_from_s is not None
@@ -481,6 +531,8 @@ class GaitPlanner:
         closed = self._config.stepping is Stepping.CLOSED_LOOP
         if self._phase is Phase.FAULTED:
             level, message = Level.ERROR, f'faulted: {self._fault}'
+        elif self._phase is Phase.HELD and self._hold_reason is not None:
+            level, message = Level.WARN, f'held: {self._hold_reason}'
         elif closed and self._measured is None and self._phase is Phase.RUNNING:
             level, message = Level.WARN, 'no joint_states yet'
         elif (closed and self._phase is Phase.RUNNING and self._measured_s is not None
@@ -493,4 +545,4 @@ class GaitPlanner:
             stepping=self._config.stepping, max_speed_deg_s=self._config.max_speed_deg_s,
             last_move_time_s=self._last_move_time_s, last_spread_ms=self._last_spread_ms,
             pending_gait=self._pending_gait.name if self._pending_gait else None,
-            fault=self._fault)
+            fault=self._fault, hold_reason=self._hold_reason)

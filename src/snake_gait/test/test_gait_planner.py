@@ -165,6 +165,7 @@ def test_closed_loop_timeout_faults_and_holds():
     status = planner.status(1.0)
     assert status.level is Level.ERROR and 'row 2' in status.message
     assert planner.tick(5.0) == []   # held
+    planner.measure(5.0, KHAN_TABLE_1_DEG[0])
     ok, _ = planner.start(5.0)       # retry: the same row again
     assert ok
     (again,) = planner.tick(5.0)
@@ -290,30 +291,97 @@ def test_arrival_spread_from_feedback():
     assert spread == pytest.approx(20.0, abs=0.01)
 
 
-def test_feedback_gap_waits_then_resends_from_the_measured_pose():
+def _row2_under_way(feedback_max_age_s=0.5):
     cfg = PlannerConfig(cycles=1, timeout_factor=2.0, min_timeout_s=0.1,
-                        feedback_max_age_s=0.5)
+                        feedback_max_age_s=feedback_max_age_s)
     planner = GaitPlanner(khan_gait(), cfg)
     planner.measure(0.0, KHAN_TABLE_1_DEG[0])
     planner.tick(0.0)
     (row2,) = follow(planner, 0.01, KHAN_TABLE_1_DEG[0])
-    # The driver dies: no joint_states for 10 s. Blind, the planner waits; it does not fault.
-    for t in (0.5, 1.0, 5.0, 10.0):
+    assert row2.row == 2
+    return planner
+
+
+def test_feedback_loss_holds_reports_and_start_resends_from_the_measured_pose():
+    planner = _row2_under_way()
+    planner.measure(0.2, (-30.0, 35.0, -40.0, 42.0))
+    # The driver dies: joint_states stop. Fresh until 0.7 s, then stale on two ticks: held.
+    assert planner.tick(0.6) == [] and planner.phase is Phase.RUNNING
+    assert planner.tick(0.71) == [] and planner.phase is Phase.RUNNING
+    assert planner.tick(0.72) == [] and planner.phase is Phase.HELD
+    status = planner.status(0.72)
+    assert status.level is Level.WARN
+    assert 'feedback lost' in status.message and 'row 2' in status.message
+    assert 'gait/start' in status.message and status.hold_reason
+    for t in (1.0, 5.0, 10.0):
         assert planner.tick(t) == []
-    assert planner.phase is Phase.RUNNING
-    status = planner.status(10.0)
-    assert status.level is Level.WARN and 'stale' in status.message
-    # A restarted driver reports where the joints are; the row goes out again from there.
+    assert planner.phase is Phase.HELD       # held, not faulted
+    # Feedback returns (a restarted driver): still held, nothing is sent by itself.
     here = (-10.0, 25.0, -33.0, 40.0)
     planner.measure(10.0, here)
-    (again,) = planner.tick(10.0)
-    assert again.row == 2 and again.from_measured
+    assert planner.tick(10.0) == [] and planner.phase is Phase.HELD
+    planner.measure(10.1, here)
+    assert planner.tick(10.1) == []
+    assert 'feedback lost' in planner.status(10.1).message
+    ok, message = planner.start(10.1)
+    assert ok and 'row 2 again' in message
+    (again,) = planner.tick(10.1)
+    assert again.row == 2 and again.from_measured and not again.hold
+    # Synchronised from where the joints are: 7° on joint_1 is the largest move left.
     assert again.move_time_s == pytest.approx(7.0 / 95.0)
-    assert planner.rows_published == 2
-    # Feedback is back but the joints do not move: now the timeout runs and faults.
-    planner.measure(10.3, here)
-    planner.tick(10.3)
+    for g, m, v in zip(again.positions_deg, here, again.speeds_deg_s):
+        assert abs(g - m) / v == pytest.approx(again.move_time_s) if v else g == m
+    assert planner.rows_published == 2 and planner.phase is Phase.RUNNING
+    assert planner.status(10.1).level is Level.OK and planner.status(10.1).hold_reason is None
+    # The move goes on from there: arrival moves on to row 3.
+    (row3,) = follow(planner, 10.2, KHAN_TABLE_1_DEG[1])
+    assert row3.row == 3
+
+
+def test_start_is_refused_while_feedback_is_still_lost():
+    planner = _row2_under_way()
+    planner.tick(1.0)
+    planner.tick(1.01)
+    assert planner.phase is Phase.HELD
+    ok, message = planner.start(2.0)
+    assert not ok and 'stale' in message and planner.phase is Phase.HELD
+    ok, message = planner.step(2.0)
+    assert not ok and 'stale' in message
+    assert planner.tick(2.0) == []
+    planner.measure(3.0, KHAN_TABLE_1_DEG[0])
+    ok, _ = planner.start(3.0)
+    assert ok and planner.tick(3.0)[0].row == 2
+
+
+def test_a_stall_of_the_planner_itself_is_not_a_feedback_loss():
+    planner = _row2_under_way()
+    # This process stalls 5 s; its first tick sees old feedback, then the queued message.
+    assert planner.tick(5.0) == [] and planner.phase is Phase.RUNNING
+    planner.measure(5.0, KHAN_TABLE_1_DEG[1])
+    (row3,) = planner.tick(5.0)
+    assert row3.row == 3 and planner.phase is Phase.RUNNING
+
+
+def test_feedback_loss_before_the_first_row_waits_and_after_a_fault_stays_faulted():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(feedback_max_age_s=0.5))
+    planner.measure(0.0, (0.0,) * 4)
+    for t in (1.0, 1.01, 2.0):
+        assert planner.tick(t) == []
+    assert planner.phase is Phase.RUNNING     # nothing under way: nothing to hold
+    planner = _row2_under_way(feedback_max_age_s=1.0)
+    planner.measure(0.9, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.01 + 2 * 0.4422 + 0.02)
     assert planner.phase is Phase.FAULTED
+    for t in (2.0, 2.01, 3.0):
+        planner.tick(t)
+    assert planner.phase is Phase.FAULTED and planner.status(3.0).level is Level.ERROR
+
+
+def test_timed_stepping_ignores_feedback_loss():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1, feedback_max_age_s=0.1))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    out = run_timed(planner)
+    assert len(out) == 7 and planner.phase is Phase.DONE
 
 
 def test_timed_margin_lengthens_every_timed_move():

@@ -362,6 +362,7 @@ class GaitPlannerNode(Node):
             'last_spread_ms': '' if s.last_spread_ms is None else s.last_spread_ms,
             'pending_gait': s.pending_gait or '', 'fault': s.fault or '',
             'hold_reason': s.hold_reason or '',
+            'feedback_age_s': '' if s.feedback_age_s is None else round(s.feedback_age_s, 3),
             'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
         }
         status = diagnostics.status(f'{self.get_name()}: gait planner', level, message,

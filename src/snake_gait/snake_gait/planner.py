@@ -120,6 +120,7 @@ class PlannerStatus:
     pending_gait: str | None
     fault: str | None
     hold_reason: str | None = None
+    feedback_age_s: float | None = None
 
 
 @dataclass
@@ -545,4 +546,5 @@ class GaitPlanner:
             stepping=self._config.stepping, max_speed_deg_s=self._config.max_speed_deg_s,
             last_move_time_s=self._last_move_time_s, last_spread_ms=self._last_spread_ms,
             pending_gait=self._pending_gait.name if self._pending_gait else None,
-            fault=self._fault, hold_reason=self._hold_reason)
+            fault=self._fault, hold_reason=self._hold_reason,
+            feedback_age_s=None if self._measured_s is None else now_s - self._measured_s)

@@ -389,3 +389,16 @@ def test_timed_margin_lengthens_every_timed_move():
     out = run_timed(planner, dt=0.001)
     for (t0, a), (t1, _) in zip(out[1:], out[2:]):
         assert t1 - t0 == pytest.approx(a.move_time_s + 0.05, abs=0.0015)
+
+
+def test_a_blind_timed_move_goes_out_again_synchronised_after_a_switch_to_closed_loop():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    (blind,) = planner.tick(0.0)
+    assert blind.move_time_s is None and not blind.from_measured
+    planner.configure(0.1, stepping=Stepping.CLOSED_LOOP)
+    planner.measure(0.2, (0.0, 0.0, 0.0, 0.0))
+    (again,) = planner.tick(0.2)
+    assert again.row == 1 and again.from_measured
+    assert again.move_time_s == pytest.approx(45.0 / 95.0)
+    planner.measure(0.3, (-10.0, 10.0, -10.0, 10.0))
+    assert planner.tick(0.3) == [] and planner.rows_published == 1

@@ -94,6 +94,9 @@
   ros__parameters:
     # Period of the /diagnostics report in s [read-only]
     diagnostics_period_s: 1.0
+    # events: rclpy's C++ EventsExecutor (cheap per message); python: rclpy's
+    # SingleThreadedExecutor [read-only]
+    executor: events
     # Friction coefficient of a scale tip sliding backwards
     friction_backward: 1.0
     # Isotropic friction coefficient of the tips of the plain links 2, 4, ...
@@ -107,19 +110,27 @@
     # Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a margin
     # for measurement); beyond it a message is rejected
     joint_limit_rad: 0.8726646259971648
+    # poll: the process timer takes the queued joint_states itself (no executor dispatch per
+    # message; needs process_rate_hz > 0); callback: an ordinary subscription callback keeps
+    # the newest [read-only]
+    joint_states_input: poll
     # Link half-length l in m: half the centre member and the transverse half-length of each
     # cross (r = sqrt(2)*l)
     l: 0.05
     # Most markers messages per second (0 = one per joint_states)
-    max_markers_rate_hz: 50.0
+    max_markers_rate_hz: 10.0
     # Most body_poses/odom messages per second (0 = one per joint_states); every
     # joint_states is still processed, the newest state is published
-    max_output_rate_hz: 200.0
+    max_output_rate_hz: 100.0
     # Most world-motion steps for one joint_states message (a larger jump is walked in
     # fewer, larger steps)
     max_steps_per_message: 100
     # Points kept of the body path drawn in markers [read-only]
     path_length: 2000
+    # Rate in Hz of the timer that processes the newest joint_states (messages in between
+    # are superseded, which the world motion does not notice); 0 = process every message in
+    # the subscription callback [read-only]
+    process_rate_hz: 100.0
     # Joint change in rad that triggers a world-motion step (and the step size a big jump is
     # walked in)
     world_step_rad: 0.03490658503988659

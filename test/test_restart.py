@@ -43,7 +43,7 @@ class Recorded:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name.startswith('gait_planner') and 'gait planner' in status.name:
+            if status.name.endswith('gait_planner: gait planner'):
                 level = status.level
                 level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
                 values = {kv.key: kv.value for kv in status.values}

@@ -365,7 +365,7 @@ class GaitPlannerNode(Node):
             'feedback_age_s': '' if s.feedback_age_s is None else round(s.feedback_age_s, 3),
             'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
         }
-        status = diagnostics.status(f'{self.get_name()}: gait planner', level, message,
+        status = diagnostics.status(f'{self.get_fully_qualified_name()}: gait planner', level, message,
                                     hardware_id='snake_gait', values=values)
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 

@@ -394,7 +394,7 @@ class KinematicsNode(Node):
             grips = ' '.join(f'link_{i + 1}:{body.SIDE_NAMES[s]}'
                              for i, s in zip(*state.gripping.nonzero()))
         status = diagnostics.status(
-            f'{self.get_name()}: kinematics', level, text, hardware_id='snake_kinematics',
+            f'{self.get_fully_qualified_name()}: kinematics', level, text, hardware_id='snake_kinematics',
             values={'received': self._received, 'superseded': self._superseded,
                     'published': self._published,
                     'rejected': self._rejected, 'last_error': self._last_error,

@@ -352,7 +352,7 @@ class Recorder(Node):
             level = diagnostics.WARN
             message += f'; not recordable (no message definition): {", ".join(skipped)}'
         self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
-            diagnostics.status(f'{self.get_name()}: {DIAGNOSTIC_NAME}', level, message,
+            diagnostics.status(f'{self.get_fully_qualified_name()}: {DIAGNOSTIC_NAME}', level, message,
                                values=values)]))
 
     # -- shutdown -----------------------------------------------------------------------

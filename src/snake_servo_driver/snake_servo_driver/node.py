@@ -162,7 +162,7 @@ class ServoDriverNode(Node):
                     self.get_clock().now().to_msg(), self._names, positions))
 
     def _on_diagnostics(self) -> None:
-        name = f'{self.get_name()}: SC16A servo board'
+        name = f'{self.get_fully_qualified_name()}: SC16A servo board'
         if self.core is None:
             st = diagnostics.status(name, diagnostics.ERROR, self._config_error, self._port)
         else:

@@ -67,3 +67,15 @@ def test_measured_states_reach_the_last_row(one_cycle_run):
     states = decoded(bag, f'{NS}/joint_states')
     last = [math.degrees(p) for p in states[-1].position]
     assert last == pytest.approx(TABLE_1_DEG[-1], abs=2.0)
+
+
+def test_each_measured_state_refreshes_every_joint(one_cycle_run):
+    # A message per poll round, not per reply: while the joints move they all change from
+    # one joint_states to the next (per-reply messages would move one joint at a time).
+    _proc, bag = one_cycle_run
+    states = [list(m.position) for m in decoded(bag, f'{NS}/joint_states')]
+    changed = [sum(abs(a - b) > 1e-9 for a, b in zip(s0, s1)) for s0, s1 in zip(states, states[1:])]
+    moving = [n for n in changed if n > 0]
+    assert len(moving) > 20, f'only {len(moving)} joint_states changed during the gait'
+    several = sum(n >= 2 for n in moving) / len(moving)
+    assert several > 0.5, f'only {several:.0%} of joint_states moved more than one joint'

@@ -416,6 +416,12 @@ class ServoDriverCore:
             return None
         return min(m.t for m in self.measured.values())
 
+    def newest_report_t(self) -> float | None:
+        """Time of the most recent position report across the joints (None before any)."""
+        if not self.measured:
+            return None
+        return max(m.t for m in self.measured.values())
+
     def status(self, now: float) -> tuple[int, str]:
         """Overall diagnostic level and message."""
         if not self.link.is_open:

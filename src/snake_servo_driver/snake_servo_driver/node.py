@@ -152,12 +152,14 @@ class ServoDriverNode(Node):
                 self.get_logger().error(f'port {self._port}: {core.link_state}')
         elif not core.link.is_open:
             self.get_logger().error(f'port {self._port}: {core.link_state}', throttle_duration_sec=5.0)
-        # One joint_states per poll round: once every joint has reported since the last one.
+        # One joint_states per poll round: once every joint has reported again since the
+        # last message. Publishing after each reply would move one joint at a time, a
+        # staircase that the kinematics' directional-friction model turns into false travel.
         oldest = core.oldest_report_t()
         if oldest is not None and oldest > self._last_state_t:
             positions = core.positions_rad(time.monotonic())
             if positions is not None:
-                self._last_state_t = oldest
+                self._last_state_t = core.newest_report_t()
                 self._states.publish(messages.joint_state(
                     self.get_clock().now().to_msg(), self._names, positions))
 

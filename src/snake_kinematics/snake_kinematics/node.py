@@ -14,7 +14,6 @@ per-message cost is a fraction of the Python executor's.
 from __future__ import annotations
 
 import math
-import signal
 import time
 from typing import Sequence
 
@@ -22,7 +21,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -406,52 +404,9 @@ class KinematicsNode(Node):
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 
 
-class _Spinner:
-    """Spins the node on the chosen executor until SIGINT/SIGTERM, then lets spin.run clean up.
-
-    rclpy's EventsExecutor.spin() does not return on shutdown (rclpy 7.1), so it is spun in
-    short spin_once slices; the signal handler only sets a flag (shutting rclpy down inside
-    a handler can break an executor mid-wait). Same pattern as snake_msgs_py's recorder.
-    """
-
-    def __init__(self, kind: str) -> None:
-        from rclpy.signals import uninstall_signal_handlers
-
-        if kind == 'events':
-            from rclpy.experimental import EventsExecutor
-            self._executor = EventsExecutor()
-        else:
-            from rclpy.executors import SingleThreadedExecutor
-            self._executor = SingleThreadedExecutor()
-        self.stop_requested = False
-        uninstall_signal_handlers()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum: int, frame: object) -> None:
-        self.stop_requested = True
-
-    def add_node(self, node: Node) -> None:
-        """Add the node to the executor."""
-        self._executor.add_node(node)
-
-    def spin(self) -> None:
-        """Spin until a signal or an rclpy shutdown, then leave via ExternalShutdownException."""
-        import rclpy
-        while not self.stop_requested and rclpy.ok():
-            self._executor.spin_once(timeout_sec=0.1)
-        raise ExternalShutdownException()
-
-
 def main(args: list[str] | None = None) -> None:
     """Run the kinematics node until Ctrl-C / SIGTERM."""
-    built: list[KinematicsNode] = []
-
-    def make() -> KinematicsNode:
-        built.append(KinematicsNode())
-        return built[0]
-
-    spin.run(make, args, executor=lambda: _Spinner(built[0].executor_kind))
+    spin.run(KinematicsNode, args, executor_kind=lambda node: node.executor_kind)
 
 
 if __name__ == '__main__':

@@ -24,7 +24,6 @@ from typing import Any, Iterator, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -409,63 +408,10 @@ def _signals_ignored() -> Iterator[None]:
                 signal.signal(sig, handler)
 
 
-class _Spinner:
-    """Spins the recorder until a SIGINT/SIGTERM arrives, then leaves spin() so the bag is
-    finished; any later signal is ignored until then.
-
-    rclpy's own handlers, once triggered, give the signals back to their previous owners
-    (SIGTERM: the default action, which kills the process at once), so with them a second
-    signal could end the process before the bag's summary is written. The handler here only
-    sets a flag: shutting rclpy down from inside a signal handler can break the executor
-    in the middle of building its wait set.
-    """
-
-    def __init__(self, kind: str) -> None:
-        from rclpy.signals import uninstall_signal_handlers
-
-        if kind == 'events':
-            # rclpy's C++ executor; its spin() does not return on shutdown in rclpy 7.1,
-            # spin_once does.
-            from rclpy.experimental import EventsExecutor
-            self._executor = EventsExecutor()
-        else:
-            from rclpy.executors import SingleThreadedExecutor
-            self._executor = SingleThreadedExecutor()
-        self.stop_requested = False
-        uninstall_signal_handlers()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum: int, frame: object) -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-        self.stop_requested = True
-
-    def add_node(self, node: Node) -> None:
-        """Add the node to the executor."""
-        self._executor.add_node(node)
-
-    def spin(self) -> None:
-        """Run callbacks until a signal or shutdown; raises ExternalShutdownException then."""
-        import rclpy
-        while not self.stop_requested and rclpy.ok():
-            self._executor.spin_once(timeout_sec=0.1)
-        raise ExternalShutdownException()
-
-
 def main(args: list[str] | None = None) -> None:
     """Entry point: spin the recorder; exit code 1 with a one-line error if the bag fails."""
-    built: list[Recorder] = []
-
-    def make() -> Recorder:
-        built.append(Recorder())
-        return built[0]
-
-    def executor() -> _Spinner:
-        return _Spinner(built[0].executor_kind)
-
     try:
-        spin.run(make, args, executor=executor)
+        spin.run(Recorder, args, executor_kind=lambda node: node.executor_kind)
     except BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr, flush=True)
         sys.exit(1)

@@ -74,7 +74,8 @@ stop_all() {
   pids=()
 }
 trap stop_all EXIT
-trap 'echo; echo "run.sh: interrupted, stopping the graph ..." >&2; exit 130' INT TERM
+interrupted=
+trap 'interrupted=1' INT TERM
 
 ros=(--ros-args -r "__ns:=$ns")
 
@@ -116,16 +117,33 @@ fi
 # A cycle takes about 3 s at full speed; allow generous start-up on a loaded machine.
 limit=$(( cycles == 0 ? 0 : 60 + 15 * cycles ))
 failed=
-while alive "$planner_pid"; do
+while alive "$planner_pid" && [ -z "$interrupted" ]; do
   for i in "${!pids[@]}"; do
-    if ! alive "${pids[$i]}"; then failed=${names[$i]}; break 2; fi
+    if ! alive "${pids[$i]}"; then
+      # Ctrl-C reaches every process of the terminal at once: a node that just died may
+      # have died of it, which the trap records once this shell gets its turn.
+      sleep 0.5 || true
+      [ -n "$interrupted" ] || failed=${names[$i]}
+      break 2
+    fi
   done
   if [ "$limit" -gt 0 ] && [ $SECONDS -ge "$limit" ]; then failed="gait_planner (no finish within ${limit} s)"; break; fi
-  sleep 0.2
+  sleep 0.2 || true  # a Ctrl-C kills the sleep too; the trap has recorded it
 done
 planner_rc=0
-if [ -z "$failed" ]; then wait "$planner_pid" || planner_rc=$?; fi
+if [ -z "$failed" ] && [ -z "$interrupted" ]; then wait "$planner_pid" || planner_rc=$?; fi
 stop_all
+
+if [ -n "$interrupted" ]; then
+  echo
+  echo "Interrupted: the graph is stopped and the bag finalised."
+  if [ -f "$bag/metadata.yaml" ]; then
+    snake_bag info "$bag" || true
+    echo "Bag:  $bag"
+  fi
+  echo "Logs: $logdir"
+  exit 130
+fi
 
 done_line=$(grep -ho 'gait done: .*' "$logdir/gait_planner.log" | tail -n 1 || true)
 echo

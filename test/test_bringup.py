@@ -79,3 +79,32 @@ def test_each_measured_state_refreshes_every_joint(one_cycle_run):
     assert len(moving) > 20, f'only {len(moving)} joint_states changed during the gait'
     several = sum(n >= 2 for n in moving) / len(moving)
     assert several > 0.5, f'only {several:.0%} of joint_states moved more than one joint'
+
+
+def test_ctrl_c_stops_every_process_and_finalises_the_bag(tmp_path):
+    import os
+    import signal
+
+    from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+    repo = Path(__file__).resolve().parents[1]
+    bag = tmp_path / 'interrupted'
+    run = NodeProcess(['bash', str(repo / 'scripts' / 'run.sh'), '--cycles', '0', '--bag', str(bag)],
+                      isolated_env(), name='run_sh', workdir=tmp_path)
+    try:
+        wait_until(lambda: 'until Ctrl-C' in run.stdout() or not run.alive(), 120, 'the graph to start')
+        mcap = bag / f'{bag.name}_0.mcap'
+        # The recorder closes a chunk at least every second: wait until some are on disk.
+        wait_until(lambda: mcap.exists() and mcap.stat().st_size > 20_000 or not run.alive(), 120,
+                   'recorded data')
+        assert run.alive(), run.stdout() + run.stderr()
+        os.killpg(run.proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        code = run.proc.wait(60)
+    finally:
+        run.stop()
+    out = run.stdout() + run.stderr()
+    assert code == 130, out
+    assert 'Interrupted: the graph is stopped and the bag finalised.' in out
+    with pytest.raises(ProcessLookupError):
+        os.killpg(run.proc.pid, 0)  # no node left behind
+    counts = topic_counts_rosbags(bag)
+    assert counts[f'{NS}/joint_targets'][1] > 0 and counts[f'{NS}/joint_states'][1] > 0

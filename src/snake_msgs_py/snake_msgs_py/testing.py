@@ -120,9 +120,13 @@ class GraphProbe:
     """
 
     def __init__(self, env: Mapping[str, str], name: str = 'graph_probe') -> None:
-        self._env = env
+        import threading
+
+        self.env = dict(env)
         self._name = name
         self._saved: dict[str, str | None] = {}
+        # For tests whose callbacks (on the spin thread) fill lists the test reads.
+        self.lock = threading.Lock()
 
     def __enter__(self) -> 'GraphProbe':
         import threading
@@ -132,9 +136,9 @@ class GraphProbe:
 
         for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):
             self._saved[key] = os.environ.get(key)
-            os.environ[key] = self._env[key]
+            os.environ[key] = self.env[key]
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=int(self.env['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node(self._name, context=self.context)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
@@ -159,6 +163,10 @@ class GraphProbe:
         received: list = []
         self.node.create_subscription(msg_type, topic, received.append, qos_profile)
         return received
+
+    def close(self) -> None:
+        """Stop spinning, destroy the node and restore the environment."""
+        self.__exit__(None, None, None)
 
     def __exit__(self, *exc: object) -> None:
         import rclpy

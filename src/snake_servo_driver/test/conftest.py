@@ -4,6 +4,7 @@ import threading
 
 import pytest
 
+from snake_msgs_py.testing import GraphProbe
 from snake_servo_driver.board_model import BoardModel
 from snake_servo_driver.board_sim import PtyBoard
 
@@ -47,33 +48,12 @@ def make_board():
         b.stop()
 
 
-class RosProbe:
+class RosProbe(GraphProbe):
     """A test-side rclpy node spun in a thread, on the isolated graph of ``env``."""
 
     def __init__(self, env: dict) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        self.env = env
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = rclpy.create_node('servo_test_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-        try:
-            self.executor.spin()
-        except ExternalShutdownException:
-            pass
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
-        self.thread.join(5)
+        super().__init__(env, 'servo_test_probe')
+        self.__enter__()
 
 
 @pytest.fixture

@@ -65,6 +65,15 @@ def wait_until(predicate: Callable[[], object], timeout_s: float, what: str,
         time.sleep(interval_s)
 
 
+def _default_sigint() -> None:
+    """In the child: SIGINT back to its default, as a terminal's shell starts a program.
+
+    A test run launched in the background inherits SIGINT ignored, and a shell that starts
+    with it ignored cannot trap it, so Ctrl-C behaviour could not be tested there.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class NodeProcess:
     """One executable of the stack run as its own process, output captured to files."""
 
@@ -78,7 +87,7 @@ class NodeProcess:
         self._err = open(self.stderr_path, 'wb')
         self.proc = subprocess.Popen(list(argv), env=dict(env), stdout=self._out,
                                      stderr=self._err, stdin=subprocess.DEVNULL,
-                                     start_new_session=True)
+                                     start_new_session=True, preexec_fn=_default_sigint)
 
     def stdout(self) -> str:
         """Everything the process printed on stdout so far."""

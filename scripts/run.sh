@@ -160,7 +160,7 @@ echo
 snake_bag info "$bag"
 if [ "$report" = 1 ]; then
   echo
-  snake_bag report "$bag"
+  echo "Report: $(snake_bag report "$bag")   (figures and the run's numbers)"
 fi
 cat <<TXT
 

@@ -77,7 +77,10 @@ def test_graph_split_over_two_hosts_records_the_same_bag(two_hosts, tmp_path):
         port = graph.start_board_sim(prefix=on_b)
         graph.start('servo_driver', f'port:={port}', prefix=on_b)
         graph.start('kinematics', prefix=on_a)
-        planner = graph.start('gait_planner', 'cycles:=1', 'exit_when_done:=true', prefix=on_a)
+        # Discovery across the link takes longer than on one host: the first row waits for
+        # both joint_targets subscribers (servo_driver on B, recorder on A), as run.sh does.
+        planner = graph.start('gait_planner', 'cycles:=1', 'exit_when_done:=true',
+                              'min_subscribers:=2', prefix=on_a)
         wait_until(lambda: not planner.alive(), 180, 'the gait to finish across hosts')
         assert planner.stop() == 0, graph.logs()
         codes = graph.stop_all()

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -36,11 +36,16 @@ NEWTON_ITERATIONS = 6
 # only those slipping less than PIN_SLIP of the step) are held exactly in place in turn.
 PIN_CANDIDATES = 2
 PIN_SLIP = 0.05
-# The search over the rotation about a pinned tip: points per grid and zooms (each zoom
-# narrows the range to two grid spacings, so precision ≈ range·(2/(points−1))^zooms).
-# 129 × 4 matches the precision of 33 × 6 (to 1e-8 l over a cycle) in fewer numpy calls.
-GRID_POINTS = 129
-GRID_ZOOMS = 4
+# Newton in the rotation about a pinned tip: at most this many iterations, done when the
+# update is below the tolerance (rad). A step's rotation is ~1e-2 rad; 4–6 iterations.
+PIN_ITERATIONS = 30
+PIN_TOLERANCE_RAD = 1e-13
+# A pinned tip whose friction load is at most this (1 = the edge of its friction set) is the
+# step's optimum; the slack only absorbs rounding.
+PIN_LOAD_MAX = 1.0 + 1e-9
+# Smoothing of the other contacts' dissipation about a pinned tip, relative to the step
+# (only keeps a second tip that also sticks from dividing by zero).
+PIN_SMOOTHING = 1e-9
 # Up to this many contacts Newton runs in plain Python (faster than numpy's per-call
 # overhead for a few links); beyond it, vectorised.
 NEWTON_PY_MAX_CONTACTS = 40
@@ -140,31 +145,76 @@ class _StepProblem:
         zn = self.mu_n * vn
         return np.sqrt(zt * zt + zn * zn + eps2).sum(axis=-1)
 
-    def pinned(self, j: np.ndarray, psi: np.ndarray) -> np.ndarray:
-        """Motions that keep contacts ``j`` (k,) exactly in place, for rotations ψ (k, g): (k, g, 3)."""
-        r = self.relative[j][:, None, :]
-        c, s = np.cos(psi), np.sin(psi)
-        target = (self.old[j] - self.centre)[:, None, :]
-        return np.stack([target[..., 0] - (c * r[..., 0] - s * r[..., 1]),
-                         target[..., 1] - (s * r[..., 0] + c * r[..., 1]), psi], axis=-1)
+    def pin(self, j: int, psi: float, eps2: float) -> tuple[np.ndarray, float]:
+        """Contact j held in place: the best rotation ψ (rad) about it, and how loaded that leaves j.
 
-    def best_pinned(self, j: int, psi_mid: float, half: float) -> tuple[np.ndarray, float]:
-        """Contact j held in place: the best rotation about it, by zooming vectorised grids."""
-        lo, hi = psi_mid - half, psi_mid + half
-        idx = np.array([j])
-        for _ in range(GRID_ZOOMS):
-            psi = np.linspace(lo, hi, GRID_POINTS)
-            costs = self.cost(self.pinned(idx, psi[None, :]))[0]
-            k = int(np.argmin(costs))
-            spacing = (hi - lo) / (GRID_POINTS - 1)
-            if k in (0, GRID_POINTS - 1):
-                # The minimum lies beyond the range: widen around the edge instead of zooming.
-                width = hi - lo
-                lo, hi = psi[k] - width, psi[k] + width
-            else:
-                lo, hi = psi[k] - spacing, psi[k] + spacing
-        q = self.pinned(idx, np.array([[0.5 * (lo + hi)]]))[0, 0]
-        return q, float(self.cost(q))
+        Newton in ψ on the others' (smoothed) dissipation, from ``psi``. Returns the motion q
+        and the load on j's friction: the force j must take to balance the others at q, as a
+        fraction of the most its friction can give in that direction. A load ≤ 1 proves q is
+        the step's optimum (the dissipation is convex and j's share of it is the support
+        function of its friction set), so no further search is needed.
+        """
+        rx, ry = (float(v) for v in self.relative[j])
+        tx, ty = (float(v) for v in self.old[j] - self.centre)
+        # Rotating about the pinned point, each other contact's slip is A + cos ψ·B + sin ψ·C
+        # (per component t, n). Plain Python: for a few links numpy's per-call cost dominates.
+        rows = []
+        for i, (b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn) in enumerate(self._lists()):
+            if i != j:
+                rows.append((b0 + fx0 * tx + fy0 * ty, b1 + fx1 * tx + fy1 * ty,
+                             r0 - fx0 * rx - fy0 * ry, r1 - fx1 * rx - fy1 * ry,
+                             p0 + fx0 * ry - fy0 * rx, p1 + fx1 * ry - fy1 * rx,
+                             fx0, fx1, fy0, fy1, mf, mb, mn))
+        sqrt = math.sqrt
+
+        def evaluate(angle: float) -> tuple[float, float, float, float, float]:
+            """Cost, its first and second derivative in ψ, and the others' pull (x, y)."""
+            cq, sq = math.cos(angle), math.sin(angle)
+            value = first = second = g0 = g1 = 0.0
+            for a0, a1, b0, b1, c0, c1, fx0, fx1, fy0, fy1, mf, mb, mn in rows:
+                vt = a0 + cq * b0 + sq * c0
+                vn = a1 + cq * b1 + sq * c1
+                mt = mf if vt >= 0.0 else mb
+                zt, zn = mt * vt, mn * vn
+                rho = sqrt(zt * zt + zn * zn + eps2)
+                dzt = mt * (cq * c0 - sq * b0)
+                dzn = mn * (cq * c1 - sq * b1)
+                dot = zt * dzt + zn * dzn
+                # v'' = −(v − A), so z·z'' = −μ·z·(v − A) per component.
+                zz = -(zt * mt * (vt - a0) + zn * mn * (vn - a1))
+                value += rho
+                first += dot / rho
+                second += (dzt * dzt + dzn * dzn + zz - dot * dot / (rho * rho)) / rho
+                at, an = zt / rho, zn / rho
+                g0 += at * mt * fx0 + an * mn * fx1
+                g1 += at * mt * fy0 + an * mn * fy1
+            return value, first, second, g0, g1
+
+        current = evaluate(psi)
+        step = 0.0
+        for _ in range(PIN_ITERATIONS):
+            value, first, second = current[:3]
+            step = -first / second if second > 0.0 else -math.copysign(1e-3, first)
+            while True:
+                trial = evaluate(psi + step)
+                if trial[0] <= value or abs(step) < PIN_TOLERANCE_RAD:
+                    break
+                step *= 0.25
+            if trial[0] > value:
+                break
+            psi += step
+            current = trial
+            if abs(step) < PIN_TOLERANCE_RAD:
+                break
+        g0, g1 = current[3], current[4]
+        # The force j must take to balance the others, in j's (u, n) frame.
+        force_t = -(self.fx[j, 0] * g0 + self.fy[j, 0] * g1)
+        force_n = -(self.fx[j, 1] * g0 + self.fy[j, 1] * g1)
+        limit_t = self.mu_f[j] if force_t >= 0.0 else self.mu_b[j]
+        load = math.hypot(force_t / limit_t, force_n / self.mu_n[j])
+        cq, sq = math.cos(psi), math.sin(psi)
+        q = np.array([tx - (cq * rx - sq * ry), ty - (sq * rx + cq * ry), psi])
+        return q, float(load)
 
     def _lists(self) -> tuple:
         if self._rows is None:
@@ -177,6 +227,21 @@ class _StepProblem:
                 self.mu_f.tolist(), self.mu_b.tolist(), self.mu_n.tolist()))
         return self._rows
 
+    def exact_cost(self, q: np.ndarray) -> float:
+        """Total friction dissipation of one motion q (m per unit normal load), unsmoothed."""
+        if len(self.mu_f) > NEWTON_PY_MAX_CONTACTS:
+            return float(self.cost(q))
+        return self._cost_py(float(q[0]), float(q[1]), float(q[2]), 0.0)
+
+    def tip_slips(self, q: np.ndarray) -> list[float]:
+        """Slip (m) of every contact for motion q; inf for the plain links' contacts."""
+        cq, sq = math.cos(q[2]), math.sin(q[2])
+        q0, q1 = float(q[0]), float(q[1])
+        return [math.hypot(b0 + fx0 * q0 + fy0 * q1 + cq * r0 + sq * p0,
+                           b1 + fx1 * q0 + fy1 * q1 + cq * r1 + sq * p1) if scaled else math.inf
+                for (b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, *_), scaled
+                in zip(self._lists(), self.scaled.tolist())]
+
     def _cost_py(self, q0: float, q1: float, q2: float, eps2: float) -> float:
         cq, sq = math.cos(q2), math.sin(q2)
         total = 0.0
@@ -188,24 +253,6 @@ class _StepProblem:
             total += math.sqrt(zt * zt + zn * zn + eps2)
         return total
 
-    def best_pinned_each(self, js: np.ndarray, psi_mid: float,
-                         half: float) -> tuple[np.ndarray, np.ndarray]:
-        """best_pinned for several contacts at once (one grid per contact): motions (k, 3), costs (k,)."""
-        k = len(js)
-        lo = np.full(k, psi_mid - half)
-        hi = np.full(k, psi_mid + half)
-        unit = np.linspace(0.0, 1.0, GRID_POINTS)
-        rows = np.arange(k)
-        for _ in range(GRID_ZOOMS):
-            psi = lo[:, None] + (hi - lo)[:, None] * unit
-            idx = np.argmin(self.cost(self.pinned(js, psi)), axis=1)
-            best = psi[rows, idx]
-            width = hi - lo
-            # At an edge the minimum lies beyond the range: widen around it instead of zooming.
-            reach = np.where((idx == 0) | (idx == GRID_POINTS - 1), width, width / (GRID_POINTS - 1))
-            lo, hi = best - reach, best + reach
-        q = self.pinned(js, (0.5 * (lo + hi))[:, None])[:, 0]
-        return q, self.cost(q)
 
     def newton(self, q: np.ndarray, eps2: float, iterations: int) -> np.ndarray:
         """Damped Newton on the smoothed dissipation from q (the case where every contact slips).
@@ -320,41 +367,59 @@ class _StepProblem:
         return q
 
 
+class RigidMotion(NamedTuple):
+    """One step's solution: the motion q = (tx m, ty m, ψ rad) and the scale tip held in place, if any."""
+
+    q: np.ndarray
+    pinned: int | None
+
+
 def solve_rigid_motion(relative: np.ndarray, centre: np.ndarray, old: np.ndarray,
-                       axes: np.ndarray, contacts: _Contacts, scale: float, length: float,
-                       guess: np.ndarray | None = None) -> np.ndarray:
+                       axes: np.ndarray, contacts: _Contacts, scale: float,
+                       guess: RigidMotion | None = None) -> RigidMotion:
     """The rigid motion q = (tx, ty, ψ) that minimises the friction dissipation of one step.
 
     After the step a contact is at centre + t + R(ψ)·relative_i (m); ``old`` (m, 2) are the
     contacts before it and ``axes`` (m, 2) each contact's link axis u after it. ``scale`` is
-    the step's largest deformation displacement (m) and ``length`` a body dimension (m) that
-    sets the range of rotations searched.
+    the step's largest deformation displacement (m); ``guess`` the previous step's solution.
 
     Coulomb dissipation is convex but not smooth where a contact sticks, and the minimum often
-    has a tip sticking. So: Newton on a smoothed cost (smoothing tightened in two stages)
-    finds the all-slipping optimum or gets close to a sticking one; then the scale tips that
-    slip least there are each held exactly in place and the rotation about them optimised (a
-    one-dimensional convex search); the cheapest candidate wins. The slip is exact in ψ, so
-    no small-angle error accumulates over many steps.
+    has a tip sticking. So: when the previous step pinned a tip, that tip is tried first
+    (Newton in the rotation about it) and kept if its friction can hold it, which proves the
+    optimum. Otherwise Newton on a smoothed cost (smoothing tightened in two stages) finds the
+    all-slipping optimum or gets close to a sticking one; then the scale tips that slip least
+    there are each tried pinned the same way, and failing a proof the cheapest candidate wins.
+    The slip is exact in ψ, so no small-angle error accumulates over many steps.
     """
     prob = _StepProblem(relative, centre, old, axes, contacts)
-    q = np.zeros(3) if guess is None else np.asarray(guess, dtype=float)
-    if float(prob.cost(np.zeros(3))) < float(prob.cost(q)):
-        q = np.zeros(3)
+    pin_eps2 = (PIN_SMOOTHING * scale) ** 2
+    zero = np.zeros(3)
+    starts = [(prob.exact_cost(zero), zero)]
+    best, best_cost, tried = None, math.inf, -1
+    if guess is not None:
+        if guess.pinned is not None:
+            tried = guess.pinned
+            pinned_q, load = prob.pin(tried, float(guess.q[2]), pin_eps2)
+            if load <= PIN_LOAD_MAX:
+                return RigidMotion(pinned_q, tried)
+            best, best_cost = RigidMotion(pinned_q, tried), prob.exact_cost(pinned_q)
+        starts.append((prob.exact_cost(guess.q), np.asarray(guess.q, dtype=float)))
+    _, q = min(starts, key=lambda item: item[0])
     for rel_eps in SMOOTHING_STAGES:
         q = prob.newton(q, (rel_eps * scale) ** 2, NEWTON_ITERATIONS)
-    best_q, best_cost = q, float(prob.cost(q))
-    v = prob.slip(q)
-    slip = np.where(prob.scaled, np.hypot(v[:, 0], v[:, 1]), np.inf)
-    half = 2.0 * scale / length
-    order = np.argsort(slip)[:PIN_CANDIDATES]
-    js = order[slip[order] <= PIN_SLIP * scale]
-    if js.size:
-        cands, costs = prob.best_pinned_each(js, float(q[2]), half)
-        k = int(np.argmin(costs))
-        if costs[k] < best_cost:
-            best_q = cands[k]
-    return best_q
+    cost = prob.exact_cost(q)
+    if cost < best_cost:
+        best, best_cost = RigidMotion(q, None), cost
+    slip = prob.tip_slips(q)
+    for j in sorted((i for i in range(len(slip)) if i != tried and slip[i] <= PIN_SLIP * scale),
+                    key=slip.__getitem__)[:PIN_CANDIDATES]:
+        pinned_q, load = prob.pin(j, float(q[2]), pin_eps2)
+        if load <= PIN_LOAD_MAX:
+            return RigidMotion(pinned_q, j)
+        cost = prob.exact_cost(pinned_q)
+        if cost < best_cost:
+            best, best_cost = RigidMotion(pinned_q, j), cost
+    return best
 
 
 class WorldModel:
@@ -375,16 +440,20 @@ class WorldModel:
         self.path_length = path_length
         self._contacts = _Contacts(joint_count + 1, friction)
         self.state: WorldState | None = None
-        self._last_q: np.ndarray | None = None
+        self._last: RigidMotion | None = None
+        # The solved shape with link 1 at the origin (θ, contacts), reused by the next step.
+        self._local_cache: tuple[np.ndarray, np.ndarray] | None = None
 
     def set_friction(self, friction: Friction) -> None:
         """Change the friction coefficients from the next step on."""
         self.friction = friction
         self._contacts = _Contacts(self.joint_count + 1, friction)
 
-    def _local_tips(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _local(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Link poses, contacts (m, 2) and contact headings for θ with link 1 at the origin."""
         poses = body.link_poses(theta, self.geometry.l)
-        return body.scale_tips(poses, self.geometry.half_width).reshape(-1, 2), np.repeat(poses[:, 2], 2)
+        tips = body.scale_tips(poses, self.geometry.half_width).reshape(-1, 2)
+        return poses, tips, np.repeat(poses[:, 2], 2)
 
     def reset(self, theta: Sequence[float], pose: Sequence[float] = (0.0, 0.0, 0.0)) -> WorldState:
         """Place the body with shape θ (rad) and link 1 at ``pose`` (x m, y m, yaw rad); nothing grips yet."""
@@ -394,7 +463,8 @@ class WorldModel:
                                 tips=body.scale_tips(poses, self.geometry.half_width),
                                 gripping=np.zeros((self.joint_count + 1, 2), dtype=bool))
         self.state.path.append(poses[:, :2].mean(axis=0).copy())
-        self._last_q = None
+        self._last = None
+        self._local_cache = None
         return self.state
 
     def preview(self, theta: Sequence[float]) -> np.ndarray:
@@ -461,33 +531,40 @@ class WorldModel:
 
     def _step(self, theta_new: np.ndarray) -> None:
         st = self.state
-        yaw = st.poses[0, 2]
+        x0, y0, yaw = (float(v) for v in st.poses[0])
         rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-        old_local, _ = self._local_tips(st.theta)
-        new_local, headings = self._local_tips(theta_new)
-        origin = st.poses[0, :2]
+        cache = self._local_cache
+        if cache is not None and np.array_equal(cache[0], st.theta):
+            old_local = cache[1]
+        else:
+            old_local = self._local(st.theta)[1]
+        local_poses, new_local, headings = self._local(theta_new)
+        self._local_cache = (theta_new.copy(), new_local)
+        origin = np.array([x0, y0])
         old_world = old_local @ rot.T + origin
         new_world = new_local @ rot.T + origin       # link 1 held still
         centre = new_world.mean(axis=0)
         shift = new_world - old_world
         scale = float(np.max(np.linalg.norm(shift, axis=1)))
-        world_headings = headings + yaw
-        axes = np.stack([np.cos(world_headings), np.sin(world_headings)], axis=-1)
         if scale <= 0.0:
             st.theta = theta_new
             return
-        q = solve_rigid_motion(new_world - centre, centre, old_world, axes,
-                               self._contacts, scale, self.geometry.l, self._last_q)
-        self._last_q = q
+        world_headings = headings + yaw
+        axes = np.stack([np.cos(world_headings), np.sin(world_headings)], axis=-1)
+        motion = solve_rigid_motion(new_world - centre, centre, old_world, axes,
+                                    self._contacts, scale, self._last)
+        self._last = motion
+        q = motion.q
+        # The whole shape moves rigidly by q about the centre: poses and tips in one transform.
         c, s = math.cos(q[2]), math.sin(q[2])
         turn = np.array([[c, -s], [s, c]])
-        x1 = centre + q[:2] + turn @ (origin - centre)
-        pose = (x1[0], x1[1], float(body.wrap_angle(yaw + q[2])))
-        poses = body.link_poses(theta_new, self.geometry.l, pose)
-        tips = body.scale_tips(poses, self.geometry.half_width)
-        slip = np.linalg.norm(tips.reshape(-1, 2) - old_world, axis=1)
+        link1 = centre + q[:2] + turn @ (origin - centre)
+        pose = (float(link1[0]), float(link1[1]), float(body.wrap_angle(yaw + q[2])))
+        poses = body.compose(pose, local_poses)
+        moved = (new_world - centre) @ turn.T + centre + q[:2]
+        slip = np.linalg.norm(moved - old_world, axis=1)
         grip = (slip < GRIP_FRACTION * scale) & self._contacts.scaled
-        st.poses, st.tips, st.theta = poses, tips, theta_new
+        st.poses, st.tips, st.theta = poses, moved.reshape(-1, 2, 2), theta_new
         st.gripping = grip.reshape(-1, 2)
         st.steps += 1
         centroid = poses[:, :2].mean(axis=0)

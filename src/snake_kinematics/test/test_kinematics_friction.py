@@ -115,7 +115,7 @@ def test_each_step_minimises_the_dissipation():
         axes = np.repeat(np.stack([np.cos(poses1[:, 2]), np.sin(poses1[:, 2])], -1), 2, axis=0)
         centre = new.mean(axis=0)
         scale = float(np.max(np.linalg.norm(new - old, axis=1)))
-        q = friction.solve_rigid_motion(new - centre, centre, old, axes, contacts, scale, L)
+        q = friction.solve_rigid_motion(new - centre, centre, old, axes, contacts, scale).q
         prob = friction._StepProblem(new - centre, centre, old, axes, contacts)
         best = float(prob.cost(q))
         trials = q + rng.normal(size=(400, 3)) * np.array([scale, scale, scale / L]) * 0.05

@@ -35,13 +35,11 @@ from snake_kinematics.errors import KinematicsError
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
 # accept them up to this margin, reject anything further as a bad message.
 DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
-# Re-exported for callers of the stage-1 API.
-yaw_to_quaternion = ros_output.yaw_to_quaternion
-fill_pose = ros_output.fill_pose
-
 # The newest joint_states is processed at 100 Hz, the default body_poses rate: plenty for
 # RViz and the planner, and a tenth of the timer work of processing every 1 kHz message.
 DEFAULT_PROCESS_RATE_HZ = 100.0
+# How soon after joint_states pause the held-back outputs are checked again (s).
+FLUSH_PERIOD_S = 0.02
 EXECUTORS = ('events', 'python')
 INPUTS = ('poll', 'callback')
 
@@ -51,6 +49,16 @@ def _never_called(data: bytes) -> None:
 
 _FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
 _POSITIVE_PARAMS = ('l', 'joint_limit_rad', 'world_step_rad') + _FRICTION_PARAMS
+
+
+def _next_slot(slot_s: float, now_s: float, period_s: float) -> float:
+    """The earliest time (s) of the next output of a rate limit that just let one out at now_s.
+
+    Slots advance by a whole period from the last one, so a process timer whose ticks jitter
+    around the same period is not cut to every other tick; no two outputs come closer than
+    half a period, and over any run there is at most one more than the period allows.
+    """
+    return max(slot_s + period_s, now_s + 0.5 * period_s)
 
 
 def _float_param(description: str, low: float, high: float, read_only: bool = False) -> ParameterDescriptor:
@@ -135,12 +143,14 @@ class KinematicsNode(Node):
         self._pending_markers = None
         self._latest: bytes | None = None
         self._superseded = 0
+        self._last_sequence: int | None = None
         self.executor_kind = self.get_parameter('executor').get_parameter_value().string_value
         if self.executor_kind not in EXECUTORS:
             raise KinematicsError(
                 f'parameter executor = {self.executor_kind!r}; expected one of {EXECUTORS}')
-        self._flush_timer = self.create_timer(
-            max(self._output_period_s, min(self._markers_period_s, 0.02), 1e-3), self._flush)
+        # Publishes what the rate limits held back once joint_states pause (it is reset on
+        # every message, so it does not fire while they stream).
+        self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush)
         self._flush_timer.cancel()
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
@@ -159,17 +169,19 @@ class KinematicsNode(Node):
         self._input = None
         if self._coalesce and input_kind == 'poll':
             # The subscription lives on a helper node that no executor spins, so no executor
-            # takes and dispatches each message; the process timer drains its queue (depth of
-            # QoS STATES) and keeps the newest. The helper takes the already remapped,
-            # fully qualified topic name and no global arguments (a __node remap would
-            # otherwise give both nodes the same name).
+            # takes and dispatches each message; the process timer takes the newest. Its
+            # reader keeps one sample (QOS_STATES_NEWEST), so the middleware drops the older
+            # ones as they arrive and a poll is one take; how many were dropped comes from
+            # the publication sequence numbers. The helper takes the already remapped, fully
+            # qualified topic name and no global arguments (a __node remap would otherwise
+            # give both nodes the same name).
             self._input_node = Node(f'{self.get_name()}_joint_states_input', context=self.context,
                                     namespace=self.get_namespace(),
                                     use_global_arguments=False, enable_rosout=False,
                                     start_parameter_services=False)
             self._input = self._input_node.create_subscription(
                 JointState, self.resolve_topic_name(contract.JOINT_STATES), _never_called,
-                qos.for_topic(contract.JOINT_STATES), raw=True)
+                qos.STATES_NEWEST, raw=True)
             self.create_timer(1.0 / process_rate_hz, self._poll_newest)
         else:
             self.create_subscription(JointState, contract.JOINT_STATES,
@@ -252,20 +264,24 @@ class KinematicsNode(Node):
         self._latest = data
 
     def _poll_newest(self) -> None:
-        newest = None
         sub = self._input
-        while True:
-            # What an executor does for a ready subscription (rclpy's wait_for_message too).
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                break
-            if newest is not None:
-                self._superseded += 1
-            newest = taken[0]
-            self._received += 1
-        if newest is not None:
-            self._process(deserialize_message(newest, JointState))
+        # What an executor does for a ready subscription (rclpy's wait_for_message too).
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:
+            return
+        data, info = taken
+        self._received += 1
+        sequence = info.get('publication_sequence_number')
+        if isinstance(sequence, int):
+            if self._last_sequence is not None and sequence > self._last_sequence:
+                # Samples the one-deep reader overwrote since the last take (one publisher;
+                # a restarted or second publisher restarts the count).
+                skipped = sequence - self._last_sequence - 1
+                self._received += skipped
+                self._superseded += skipped
+            self._last_sequence = sequence
+        self._process(deserialize_message(data, JointState))
 
     def destroy_node(self) -> None:
         """Destroy the helper node of the polled input too."""
@@ -319,36 +335,36 @@ class KinematicsNode(Node):
         self.get_logger().warn(f'ignoring joint_states: {reason}', throttle_duration_sec=1.0)
 
     def _publish(self, stamp, poses) -> None:
-        now_s = stamp.sec + 1e-9 * stamp.nanosec
-        if now_s < self._last_time_s_or(now_s):
-            # Time went backwards (a replay restarted): restart the rate gates.
-            self._next_output_s = self._next_markers_s = -math.inf
-        if now_s < self._next_output_s:
-            # Gated: the newest state goes out when the flush timer fires, so the last
-            # joint_states of a burst is never left unpublished.
-            self._pending = (stamp, poses)
-            if self._flush_timer.is_canceled():
-                self._flush_timer.reset()
-            return
-        self._pending = None
-        self._next_output_s = now_s + self._output_period_s
-        self._emit(stamp, poses, now_s, markers_due=now_s >= self._next_markers_s)
+        # The rate limits run on the steady clock (a throttle, whatever the stamps say); the
+        # newest state is always what goes out, and the last one of a stream is never lost.
+        self._pending = self._pending_markers = (stamp, poses)
+        self._emit_due(time.monotonic())
+        if self._pending is not None or self._pending_markers is not None:
+            self._flush_timer.reset()
 
     def _flush(self) -> None:
-        self._flush_timer.cancel()
-        if self._pending is not None:
+        self._emit_due(time.monotonic())
+        if self._pending is None and self._pending_markers is None:
+            self._flush_timer.cancel()
+
+    def _emit_due(self, now_s: float) -> None:
+        if self._pending is not None and now_s >= self._next_output_s:
             stamp, poses = self._pending
             self._pending = None
-            now_s = stamp.sec + 1e-9 * stamp.nanosec
-            self._next_output_s = now_s + self._output_period_s
-            self._emit(stamp, poses, now_s, markers_due=True)
-        elif self._pending_markers is not None:
+            self._next_output_s = _next_slot(self._next_output_s, now_s, self._output_period_s)
+            self._emit(stamp, poses)
+        if self._pending_markers is not None and now_s >= self._next_markers_s:
             stamp, poses = self._pending_markers
-            self._emit_markers(stamp, poses, stamp.sec + 1e-9 * stamp.nanosec)
+            self._pending_markers = None
+            self._next_markers_s = _next_slot(self._next_markers_s, now_s, self._markers_period_s)
+            state = self._model.state
+            self._markers_pub.publish(ros_output.markers(
+                stamp, contract.ODOM_FRAME, poses, self._model.geometry, state.gripping, state.path))
 
-    def _emit(self, stamp, poses, now_s: float, markers_due: bool) -> None:
+    def _emit(self, stamp, poses) -> None:
         frame = contract.ODOM_FRAME
         self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
+        now_s = stamp.sec + 1e-9 * stamp.nanosec
         pose = (float(poses[0, 0]), float(poses[0, 1]), float(poses[0, 2]))
         velocity = (0.0, 0.0, 0.0)
         if self._last_pose is not None and self._last_time_s is not None and now_s > self._last_time_s:
@@ -360,22 +376,6 @@ class KinematicsNode(Node):
         self._last_pose, self._last_time_s = pose, now_s
         self._odom_pub.publish(ros_output.odometry(stamp, frame, self._link_frames[0], pose, velocity))
         self._published += 1
-        if markers_due:
-            self._emit_markers(stamp, poses, now_s)
-        else:
-            self._pending_markers = (stamp, poses)
-            if self._flush_timer.is_canceled():
-                self._flush_timer.reset()
-
-    def _emit_markers(self, stamp, poses, now_s: float) -> None:
-        self._pending_markers = None
-        self._next_markers_s = now_s + self._markers_period_s
-        state = self._model.state
-        self._markers_pub.publish(ros_output.markers(
-            stamp, contract.ODOM_FRAME, poses, self._model.geometry, state.gripping, state.path))
-
-    def _last_time_s_or(self, default: float) -> float:
-        return default if self._last_time_s is None else self._last_time_s
 
     def _report(self) -> None:
         if self._rejected_since_report:

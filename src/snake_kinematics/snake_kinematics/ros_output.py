@@ -1,4 +1,8 @@
-"""ROS messages of the kinematics node built from numpy arrays (message types only, no rclpy)."""
+"""ROS messages of the kinematics node built from numpy arrays (message types only, no rclpy).
+
+body_poses and odom go out at up to 100 Hz, so they are built as serialized CDR (snake_msgs_py.cdr),
+which rclpy publishes as is; markers, at 10 Hz, are ordinary message objects.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +11,12 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point, Pose, PoseArray
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_kinematics import body
+from snake_msgs_py import cdr
 
 # Marker heights (m): everything lies in the ground plane, drawn a little above it.
 _Z = 0.0
@@ -23,38 +27,22 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
 
 
-def fill_pose(pose: Pose, x: float, y: float, yaw: float) -> Pose:
-    """Write a planar pose (m, m, rad) into a geometry_msgs/Pose."""
-    pose.position.x = float(x)
-    pose.position.y = float(y)
-    pose.position.z = 0.0
-    qx, qy, qz, qw = yaw_to_quaternion(float(yaw))
-    pose.orientation.x, pose.orientation.y = qx, qy
-    pose.orientation.z, pose.orientation.w = qz, qw
-    return pose
-
-
-def pose_array(stamp: Time, frame_id: str, poses: np.ndarray) -> PoseArray:
-    """PoseArray of planar poses (n, 3) = (x m, y m, yaw rad)."""
-    out = PoseArray()
-    out.header.stamp = stamp
-    out.header.frame_id = frame_id
-    out.poses = [fill_pose(Pose(), x, y, yaw) for x, y, yaw in poses]
-    return out
+def pose_array(stamp: Time, frame_id: str, poses: np.ndarray) -> bytes:
+    """Serialized PoseArray (CDR, for publishing as is) of planar poses (n, 3) = (x m, y m, yaw rad)."""
+    half = 0.5 * np.asarray(poses[:, 2], dtype=float)
+    rows = [(x, y, 0.0, 0.0, 0.0, qz, qw) for x, y, qz, qw
+            in zip(poses[:, 0].tolist(), poses[:, 1].tolist(), np.sin(half).tolist(), np.cos(half).tolist())]
+    return cdr.pose_array(stamp.sec, stamp.nanosec, frame_id, rows)
 
 
 def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[float],
-             velocity: Sequence[float]) -> Odometry:
-    """Odometry of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame."""
-    out = Odometry()
-    out.header.stamp = stamp
-    out.header.frame_id = frame_id
-    out.child_frame_id = child_frame_id
-    fill_pose(out.pose.pose, *pose)
-    out.twist.twist.linear.x = float(velocity[0])
-    out.twist.twist.linear.y = float(velocity[1])
-    out.twist.twist.angular.z = float(velocity[2])
-    return out
+             velocity: Sequence[float]) -> bytes:
+    """Serialized Odometry (CDR) of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame."""
+    x, y, yaw = (float(v) for v in pose)
+    _, _, qz, qw = yaw_to_quaternion(yaw)
+    vx, vy, wz = (float(v) for v in velocity)
+    return cdr.odometry(stamp.sec, stamp.nanosec, frame_id, child_frame_id,
+                        (x, y, 0.0, 0.0, 0.0, qz, qw), (vx, vy, 0.0, 0.0, 0.0, wz))
 
 
 def _point(x: float, y: float) -> Point:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import shutil
 import sys
+import time
 
 import pytest
 import rclpy
@@ -104,6 +105,53 @@ def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, in
         testing.wait_until(got_poses, 60.0, 'body_poses from the remapped joint_states')
     yaw2 = 2 * math.atan2(received[-1].poses[1].orientation.z, received[-1].poses[1].orientation.w)
     assert yaw2 == pytest.approx(0.2)
+
+
+def kinematics_values(reports: list[DiagnosticArray]) -> list[dict[str, str]]:
+    """The key/value pairs of every kinematics status received, oldest first."""
+    return [{kv.key: kv.value for kv in st.values}
+            for arr in reports for st in arr.status if st.hardware_id == 'snake_kinematics']
+
+
+def test_polled_input_counts_every_message_it_skips(graph):
+    # The polled reader keeps only the newest sample; a burst far faster than the poll must
+    # still be counted in full (publication sequence numbers), the skipped ones as superseded.
+    env, node, executor = graph
+    reports: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append, qos.DIAGNOSTICS)
+    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                qos.for_topic(contract.JOINT_STATES))
+    burst = 300
+    argv = kinematics_argv('process_rate_hz:=20.0', 'diagnostics_period_s:=0.2')
+    with testing.NodeProcess(argv, env) as proc:
+        def first_counted():
+            pub.publish(joint_msg(node, [0.0, 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            values = kinematics_values(reports)
+            return values and int(values[-1]['received']) > 0 and values[-1]
+        testing.wait_until(first_counted, 60.0, 'the first joint_states counted')
+
+        def report_after_quiet():
+            executor.spin_once(timeout_sec=0.05)
+            return kinematics_values(reports)
+        # Two reports (≥ 0.2 s) after the last publish: everything sent so far has been taken.
+        for _ in range(2):
+            reports.clear()
+            start = int(testing.wait_until(report_after_quiet, 10.0, 'a quiet report')[-1]['received'])
+        reports.clear()
+        for k in range(burst):
+            pub.publish(joint_msg(node, [0.001 * k, 0.0, 0.0, 0.0]))
+
+        def counted():
+            executor.spin_once(timeout_sec=0.05)
+            values = kinematics_values(reports)
+            return values and int(values[-1]['received']) - start >= burst and values[-1]
+        last = testing.wait_until(counted, 30.0, f'diagnostics counting {burst} more joint_states')
+    assert int(last['received']) - start == burst
+    # At 20 Hz the node processed a few of them and skipped the rest.
+    assert 0 < int(last['superseded']) < burst
+    assert int(last['received']) - int(last['superseded']) <= 0.5 * burst
 
 
 def test_invalid_joint_states_are_reported_and_ignored(graph):
@@ -213,6 +261,52 @@ def test_world_motion_odom_and_markers(graph):
     assert len(grips) + len(by_ns['scale_tips'].points) == 6
     assert len(grips) >= 1
     assert len(by_ns['path'].points) >= 2
+
+
+def test_outputs_keep_their_rate_limits_and_the_last_state_goes_out(graph):
+    env, node, executor = graph
+    poses: list[PoseArray] = []
+    marker_arrays: list[MarkerArray] = []
+    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', poses.append,
+                             qos.for_topic(contract.BODY_POSES))
+    node.create_subscription(MarkerArray, f'{NS}/{contract.MARKERS}', marker_arrays.append,
+                             qos.for_topic(contract.MARKERS))
+    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                qos.for_topic(contract.JOINT_STATES))
+    # Markers at most 4 Hz, body_poses at most 20 Hz, joint_states as fast as we can send.
+    argv = kinematics_argv('max_markers_rate_hz:=4.0', 'max_output_rate_hz:=20.0')
+    with testing.NodeProcess(argv, env) as proc:
+        def started():
+            pub.publish(joint_msg(node, [0.0, 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.05)
+            assert proc.alive(), proc.stderr()
+            return poses and marker_arrays
+        testing.wait_until(started, 60.0, 'the first body_poses and markers')
+        poses.clear()
+        marker_arrays.clear()
+        began = time.monotonic()
+        k = 0
+        while time.monotonic() - began < 1.5:
+            k += 1
+            pub.publish(joint_msg(node, [0.2 * math.sin(0.01 * k), 0.0, 0.0, 0.0]))
+            executor.spin_once(timeout_sec=0.001)
+        last_sent = 0.2 * math.sin(0.01 * k)
+
+        def last_state_out():
+            executor.spin_once(timeout_sec=0.05)
+            if not (poses and marker_arrays):
+                return False
+            yaw = [2 * math.atan2(p.orientation.z, p.orientation.w) for p in poses[-1].poses[:2]]
+            return (marker_arrays[-1].markers[0].header.stamp == poses[-1].header.stamp
+                    and abs(yaw[1] - yaw[0] - last_sent) < 1e-9)
+        testing.wait_until(last_state_out, 30.0, 'body_poses and markers of the last joint_states')
+        elapsed = time.monotonic() - began
+    assert k > 200, 'the stream was not faster than the limits'
+    # Upper bounds only (a slow machine sends fewer): the rate gates held (their slots allow
+    # one message more than the period over a run, and the flush of the last state).
+    assert len(marker_arrays) <= 4.0 * elapsed + 2
+    assert len(poses) <= 20.0 * elapsed + 2
+    assert len(poses) >= 3
 
 
 def test_bad_runtime_parameters_are_rejected_with_a_reason(graph):

@@ -20,6 +20,7 @@ def profile(spec: contract.QosSpec) -> QoSProfile:
 
 COMMANDS = profile(contract.QOS_COMMANDS)
 STATES = profile(contract.QOS_STATES)
+STATES_NEWEST = profile(contract.QOS_STATES_NEWEST)
 OUTPUTS = profile(contract.QOS_OUTPUTS)
 DIAGNOSTICS = profile(contract.QOS_DIAGNOSTICS)
 

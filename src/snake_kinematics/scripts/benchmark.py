@@ -100,7 +100,7 @@ def solve_time_ms() -> tuple[float, int]:
 
 
 def per_message_us() -> float:
-    """Node work per joint_states without transport: validate, preview shape, build three messages (µs)."""
+    """Node work per joint_states without transport: validate, preview shape, build the three outputs (µs)."""
     from builtin_interfaces.msg import Time
 
     from snake_msgs_py import contract, messages
@@ -161,6 +161,7 @@ def end_to_end(seconds: float, rate_hz: float = 1000.0, params: tuple[str, ...] 
     from geometry_msgs.msg import PoseArray
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
 
     from snake_msgs_py import contract, messages, qos, testing
 
@@ -178,8 +179,11 @@ def end_to_end(seconds: float, rate_hz: float = 1000.0, params: tuple[str, ...] 
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     answers: list[int] = []
+    markers: list[int] = []
     node.create_subscription(PoseArray, f'/bench/{contract.BODY_POSES}', lambda m: answers.append(1),
                              qos.for_topic(contract.BODY_POSES))
+    node.create_subscription(MarkerArray, f'/bench/{contract.MARKERS}', lambda m: markers.append(1),
+                             qos.for_topic(contract.MARKERS))
     pub = node.create_publisher(JointState, f'/bench/{contract.JOINT_STATES}',
                                 qos.for_topic(contract.JOINT_STATES))
     proc = testing.NodeProcess(argv, env)
@@ -191,6 +195,7 @@ def end_to_end(seconds: float, rate_hz: float = 1000.0, params: tuple[str, ...] 
             return answers
         testing.wait_until(ready, 60.0, 'the kinematics node to answer')
         answers.clear()
+        markers.clear()
         cpu0, wall0 = cpu_seconds(proc.proc.pid), time.monotonic()
         sent, period = 0, 1.0 / rate_hz
         next_t = time.monotonic()
@@ -214,8 +219,8 @@ def end_to_end(seconds: float, rate_hz: float = 1000.0, params: tuple[str, ...] 
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return {'sent': sent, 'answered': len(answers), 'wall_s': wall, 'rate_hz': sent / wall,
-            'cpu_share': cpu / wall}
+    return {'sent': sent, 'answered': len(answers), 'markers': len(markers), 'wall_s': wall,
+            'rate_hz': sent / wall, 'cpu_share': cpu / wall}
 
 
 def main() -> None:
@@ -258,8 +263,8 @@ def main() -> None:
              '(world_step_rad 2°, outputs ≤ 200 / 50 Hz)',
              ('executor:=python', 'process_rate_hz:=0.0', 'max_output_rate_hz:=200.0',
               'max_markers_rate_hz:=50.0')),
-            ('node defaults: events executor, polled input, newest processed at 100 Hz, '
-             'world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 10 Hz', ()),
+            ('node defaults: events executor, polled one-deep input, newest processed at 100 Hz, '
+             'world_step_rad 2°, body_poses/odom ≤ 100 Hz (serialized CDR), markers ≤ 10 Hz', ()),
             ('defaults but the subscription callback keeps the newest (joint_states_input callback)',
              ('joint_states_input:=callback',)),
             ('defaults but processed at 200 Hz, outputs ≤ 200 / 50 Hz',
@@ -279,14 +284,15 @@ def main() -> None:
                   'process_rate_hz (the world motion is solved in whole world_step_rad steps either '
                   'way, tested to agree within 0.3% of a cycle\'s travel); outputs are rate-limited '
                   'by the two max_*_rate_hz parameters.', '',
-                  '| configuration | sent | achieved rate (Hz) | body_poses received | node CPU (% of a core) |',
-                  '|---|---|---|---|---|']
+                  '| configuration | sent | achieved rate (Hz) | body_poses received | markers received '
+                  '| node CPU (% of a core) |',
+                  '|---|---|---|---|---|---|']
         shares = []
         for name, params in configs:
             e = end_to_end(args.seconds, params=params)
             shares.append(e['cpu_share'])
             lines.append(f'| {name} | {e["sent"]} | {e["rate_hz"]:.0f} | {e["answered"]} | '
-                         f'{100 * e["cpu_share"]:.1f} |')
+                         f'{e["markers"]} | {100 * e["cpu_share"]:.1f} |')
             print(lines[-1], flush=True)
         verdict = 'met' if shares[1] < 0.10 else 'NOT met'
         lines += ['', f'Goal "keeps up with 1 kHz joint states using under 10% of a core": {verdict} '

@@ -118,7 +118,7 @@
     # cross (r = sqrt(2)*l)
     l: 0.05
     # Most markers messages per second (0 = one per joint_states)
-    max_markers_rate_hz: 10.0
+    max_markers_rate_hz: 30.0
     # Most body_poses/odom messages per second (0 = one per joint_states); every
     # joint_states is still processed, the newest state is published
     max_output_rate_hz: 100.0

@@ -74,14 +74,18 @@ class Friction:
 
 @dataclass
 class WorldState:
-    """Where the body is: θ (rad), link poses in odom (n+1, 3), scale tips (n+1, 2, 2), which tips grip."""
+    """Where the body is: θ (rad), link poses in odom (n+1, 3), scale tips (n+1, 2, 2), which tips grip.
+
+    ``path`` (k, 2) holds the centroid (x, y) in m every PATH_SPACING·l of travel, oldest
+    first, at most path_length points.
+    """
 
     theta: np.ndarray
     poses: np.ndarray
     tips: np.ndarray
     gripping: np.ndarray
     steps: int = 0
-    path: list = field(default_factory=list)
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def scaled_links(link_count: int) -> np.ndarray:
@@ -430,6 +434,8 @@ class WorldModel:
                  max_steps_per_update: int = 400, path_length: int = 2000) -> None:
         if joint_count < 1:
             raise GeometryError(f'joint_count = {joint_count}; expected at least 1')
+        if path_length < 2:
+            raise GeometryError(f'path_length = {path_length}; expected at least 2 points')
         if not (math.isfinite(max_step_rad) and max_step_rad > 0.0):
             raise GeometryError(f'max_step_rad = {max_step_rad!r}; expected a finite angle > 0 rad')
         self.joint_count = joint_count
@@ -462,7 +468,7 @@ class WorldModel:
         self.state = WorldState(theta=theta, poses=poses,
                                 tips=body.scale_tips(poses, self.geometry.half_width),
                                 gripping=np.zeros((self.joint_count + 1, 2), dtype=bool))
-        self.state.path.append(poses[:, :2].mean(axis=0).copy())
+        self.state.path = poses[:, :2].mean(axis=0)[None, :]
         self._last = None
         self._local_cache = None
         return self.state
@@ -569,7 +575,8 @@ class WorldModel:
         st.steps += 1
         centroid = poses[:, :2].mean(axis=0)
         # The path keeps a point per PATH_SPACING·l of travel, so it covers a long run.
-        if np.hypot(*(centroid - st.path[-1])) >= PATH_SPACING * self.geometry.l:
-            st.path.append(centroid)
-        if len(st.path) > self.path_length:
-            del st.path[: len(st.path) - self.path_length]
+        last = st.path[-1]
+        if math.hypot(centroid[0] - last[0], centroid[1] - last[1]) >= PATH_SPACING * self.geometry.l:
+            # A point per PATH_SPACING·l is a few a second: copying the array then is cheap,
+            # and readers get one contiguous (k, 2) array.
+            st.path = np.vstack([st.path[1 - self.path_length:], centroid[None, :]])

@@ -38,6 +38,9 @@ DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
 # The newest joint_states is processed at 100 Hz, the default body_poses rate: plenty for
 # RViz and the planner, and a tenth of the timer work of processing every 1 kHz message.
 DEFAULT_PROCESS_RATE_HZ = 100.0
+# Markers follow the servo driver's default 30 Hz joint_states one for one; at 1 kHz input
+# they cost about 0.5% of a core at this rate (BENCHMARKS.md).
+DEFAULT_MARKERS_RATE_HZ = 30.0
 # How soon after joint_states pause the held-back outputs are checked again (s).
 FLUSH_PERIOD_S = 0.02
 EXECUTORS = ('events', 'python')
@@ -103,7 +106,7 @@ class KinematicsNode(Node):
         self.declare_parameter('max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
             'Most body_poses/odom messages per second (0 = one per joint_states); every '
             'joint_states is still processed, the newest state is published', 0.0, 1e5))
-        self.declare_parameter('max_markers_rate_hz', 10.0, _float_param(
+        self.declare_parameter('max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, _float_param(
             'Most markers messages per second (0 = one per joint_states)', 0.0, 1e5))
         self.declare_parameter('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
             'Rate in Hz of the timer that processes the newest joint_states (messages in '

@@ -1,7 +1,8 @@
 """ROS messages of the kinematics node built from numpy arrays (message types only, no rclpy).
 
-body_poses and odom go out at up to 100 Hz, so they are built as serialized CDR (snake_msgs_py.cdr),
-which rclpy publishes as is; markers, at 10 Hz, are ordinary message objects.
+All three are built as serialized CDR (snake_msgs_py.cdr), which rclpy publishes as is:
+building message objects cost more than the rest of the node's output path, and the markers'
+path grows to thousands of points over a long run.
 """
 
 from __future__ import annotations
@@ -10,10 +11,8 @@ import math
 from typing import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
+from builtin_interfaces.msg import Time
+from visualization_msgs.msg import Marker
 
 from snake_kinematics import body
 from snake_msgs_py import cdr
@@ -45,50 +44,36 @@ def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[flo
                         (x, y, 0.0, 0.0, 0.0, qz, qw), (vx, vy, 0.0, 0.0, 0.0, wz))
 
 
-def _point(x: float, y: float) -> Point:
-    return Point(x=float(x), y=float(y), z=_Z)
-
-
-def _marker(stamp: Time, frame_id: str, ns: str, kind: int, scale: float,
-            color: tuple[float, float, float, float]) -> Marker:
-    m = Marker()
-    m.header.stamp = stamp
-    m.header.frame_id = frame_id
-    m.ns = ns
-    m.id = 0
-    m.type = kind
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
-    m.scale.x = m.scale.y = m.scale.z = float(scale)
-    m.color = ColorRGBA(r=color[0], g=color[1], b=color[2], a=color[3])
-    m.lifetime = Duration(sec=0, nanosec=0)
-    return m
+def _xyz(points_xy: np.ndarray) -> np.ndarray:
+    """Points (..., 2) in m as an array (k, 3) in the ground plane."""
+    xy = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    out = np.empty((xy.shape[0], 3))
+    out[:, :2] = xy
+    out[:, 2] = _Z
+    return out
 
 
 def markers(stamp: Time, frame_id: str, poses: np.ndarray, geometry: body.CrossGeometry,
-            gripping: np.ndarray, path: Sequence[np.ndarray]) -> MarkerArray:
-    """Crosses (line list), scale tips, gripping tips (highlighted) and the body's path."""
+            gripping: np.ndarray, path: np.ndarray) -> bytes:
+    """Serialized MarkerArray: crosses (line list), scale tips, gripping tips (highlighted), the body's path (k, 2)."""
     l = geometry.l
-    ends = body.member_ends(poses, l)
-    tips = body.scale_tips(poses, geometry.half_width)
-    crosses = _marker(stamp, frame_id, 'crosses', Marker.LINE_LIST, 0.1 * l, (0.2, 0.4, 0.9, 1.0))
-    for i in range(poses.shape[0]):
-        crosses.points += [_point(*ends[i, 0]), _point(*ends[i, 1]),
-                           _point(*tips[i, 0]), _point(*tips[i, 1])]
+    ends = body.member_ends(poses, l)                          # (n+1, 2, 2)
+    tips = body.scale_tips(poses, geometry.half_width)         # (n+1, 2, 2)
+    # Per link: the centre member (front, rear), then the transverse member (left, right).
+    crosses = _xyz(np.concatenate([ends, tips], axis=1))
     scaled = (np.arange(poses.shape[0]) % 2) == 0
-    tip_marker = _marker(stamp, frame_id, 'scale_tips', Marker.SPHERE_LIST, 0.25 * l,
-                         (0.6, 0.6, 0.6, 1.0))
-    grip_marker = _marker(stamp, frame_id, 'gripping_tips', Marker.SPHERE_LIST, 0.4 * l,
-                          (0.9, 0.1, 0.1, 1.0))
-    for i in np.flatnonzero(scaled):
-        for side in (body.LEFT, body.RIGHT):
-            target = grip_marker if gripping[i, side] else tip_marker
-            target.points.append(_point(*tips[i, side]))
-    path_marker = _marker(stamp, frame_id, 'path', Marker.LINE_STRIP, 0.05 * l, (0.1, 0.7, 0.2, 1.0))
-    path_marker.points = [_point(p[0], p[1]) for p in path]
-    # A LINE_STRIP needs two points; an empty SPHERE_LIST is fine.
-    if len(path_marker.points) < 2:
-        path_marker.action = Marker.DELETE
-    out = MarkerArray()
-    out.markers = [crosses, tip_marker, grip_marker, path_marker]
-    return out
+    grip = gripping.astype(bool) & scaled[:, None]
+    plain = ~gripping.astype(bool) & scaled[:, None]
+    path_xy = np.asarray(path, dtype=float).reshape(-1, 2)
+    specs = [
+        cdr.PointsMarker('crosses', Marker.LINE_LIST, 0.1 * l, (0.2, 0.4, 0.9, 1.0), crosses),
+        cdr.PointsMarker('scale_tips', Marker.SPHERE_LIST, 0.25 * l, (0.6, 0.6, 0.6, 1.0),
+                         _xyz(tips[plain])),
+        cdr.PointsMarker('gripping_tips', Marker.SPHERE_LIST, 0.4 * l, (0.9, 0.1, 0.1, 1.0),
+                         _xyz(tips[grip])),
+        # A LINE_STRIP needs two points; an empty SPHERE_LIST is fine.
+        cdr.PointsMarker('path', Marker.LINE_STRIP, 0.05 * l, (0.1, 0.7, 0.2, 1.0),
+                         _xyz(path_xy),
+                         action=Marker.ADD if path_xy.shape[0] >= 2 else Marker.DELETE),
+    ]
+    return cdr.marker_array(stamp.sec, stamp.nanosec, frame_id, specs)

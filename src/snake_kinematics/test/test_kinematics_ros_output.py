@@ -38,3 +38,34 @@ def test_odometry_decodes_to_pose_and_twist():
     t = msg.twist.twist
     assert (t.linear.x, t.linear.y, t.linear.z, t.angular.z) == (0.01, -0.002, 0.0, 0.3)
     assert list(msg.pose.covariance) == [0.0] * 36
+
+
+def test_markers_decode_to_crosses_tips_grips_and_path():
+    from visualization_msgs.msg import Marker, MarkerArray
+    geometry = body.CrossGeometry(0.05)
+    poses = body.link_poses(np.radians([-45.0, 45.0, -45.0, 45.0]), geometry.l, (0.1, 0.2, 0.3))
+    gripping = np.zeros((5, 2), dtype=bool)
+    gripping[0, body.RIGHT] = gripping[2, body.RIGHT] = True
+    gripping[1, body.LEFT] = True          # a plain link: never drawn as a scale tip
+    path = np.array([[0.0, 0.0], [0.01, 0.0], [0.02, 0.001]])
+    data = ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping, path)
+    msg = deserialize_message(data, MarkerArray)
+    by_ns = {m.ns: m for m in msg.markers}
+    assert list(by_ns) == ['crosses', 'scale_tips', 'gripping_tips', 'path']
+    for m in msg.markers:
+        assert (m.header.frame_id, m.header.stamp.sec, m.pose.orientation.w) == ('odom', 5, 1.0)
+    crosses = by_ns['crosses']
+    assert crosses.type == Marker.LINE_LIST and len(crosses.points) == 5 * 4
+    ends = body.member_ends(poses, geometry.l)
+    tips = body.scale_tips(poses, geometry.half_width)
+    link3 = [(p.x, p.y) for p in crosses.points[8:12]]
+    assert link3 == [tuple(ends[2, 0]), tuple(ends[2, 1]), tuple(tips[2, 0]), tuple(tips[2, 1])]
+    grips = [(p.x, p.y) for p in by_ns['gripping_tips'].points]
+    assert grips == [tuple(tips[0, body.RIGHT]), tuple(tips[2, body.RIGHT])]
+    assert len(by_ns['scale_tips'].points) == 6 - 2
+    assert [(p.x, p.y) for p in by_ns['path'].points] == [tuple(p) for p in path]
+    assert by_ns['path'].action == Marker.ADD
+    # A path of one point cannot be drawn as a strip: the path marker is deleted instead.
+    one = deserialize_message(ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping,
+                                                 path[:1]), MarkerArray)
+    assert one.markers[3].action == Marker.DELETE

@@ -11,7 +11,10 @@ No rclpy here.
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from typing import Sequence
+
+import numpy as np
 
 from snake_msgs_py.errors import ContractError
 
@@ -54,9 +57,21 @@ class CdrWriter:
         self.uint32(len(data))
         self._put(data, 1)
 
-    def float64s(self, values: Sequence[float]) -> None:
-        """Consecutive float64 fields or a fixed-size float64 array (no length)."""
-        self._put(struct.pack(f'<{len(values)}d', *values), 8)
+    def boolean(self, value: bool) -> None:
+        """A bool (one byte)."""
+        self._put(b'\x01' if value else b'\x00', 1)
+
+    def float32s(self, values: Sequence[float]) -> None:
+        """Consecutive float32 fields (no length)."""
+        self._put(struct.pack(f'<{len(values)}f', *values), 4)
+
+    def float64s(self, values: Sequence[float] | np.ndarray) -> None:
+        """Consecutive float64 fields or a fixed-size float64 array (no length); arrays are flattened."""
+        if isinstance(values, np.ndarray):
+            data = np.ascontiguousarray(values, dtype='<f8').tobytes()
+        else:
+            data = struct.pack(f'<{len(values)}d', *values)
+        self._put(data, 8)
 
     def getvalue(self) -> bytes:
         """The serialized message, encapsulation header included."""
@@ -98,4 +113,61 @@ def odometry(sec: int, nanosec: int, frame_id: str, child_frame_id: str,
     _header(w, sec, nanosec, frame_id)
     w.string(child_frame_id)
     w.float64s([*pose, *pose_covariance, *twist, *twist_covariance])
+    return w.getvalue()
+
+
+@dataclass(frozen=True)
+class PointsMarker:
+    """A visualization_msgs/msg/Marker drawn from its points alone (lists, strips, spheres).
+
+    Identity pose, one scale for x, y and z (m), RGBA colour, lifetime 0 (forever); ``xyz``
+    holds the points in m, flat (x0, y0, z0, x1, ...) or as an array of shape (k, 3). Every
+    other field is empty.
+    """
+
+    ns: str
+    type: int
+    scale: float
+    color: tuple[float, float, float, float]
+    xyz: Sequence[float] | np.ndarray
+    action: int = 0
+    id: int = 0
+
+
+def _empty_header(w: CdrWriter) -> None:
+    _header(w, 0, 0, '')
+
+
+def marker_array(sec: int, nanosec: int, frame_id: str, markers: Sequence[PointsMarker]) -> bytes:
+    """visualization_msgs/msg/MarkerArray of points-only markers, all stamped and framed alike."""
+    w = CdrWriter()
+    w.uint32(len(markers))
+    for m in markers:
+        coords = m.xyz.size if isinstance(m.xyz, np.ndarray) else len(m.xyz)
+        if coords % 3:
+            raise ContractError(f'marker {m.ns!r}: {coords} coordinates; expected x, y, z per point')
+        _header(w, sec, nanosec, frame_id)
+        w.string(m.ns)
+        w.int32(m.id)
+        w.int32(m.type)
+        w.int32(m.action)
+        w.float64s((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, m.scale, m.scale, m.scale))  # pose, scale
+        w.float32s(m.color)
+        w.int32(0)                  # lifetime
+        w.uint32(0)
+        w.boolean(False)            # frame_locked
+        w.uint32(coords // 3)       # points
+        if coords:
+            w.float64s(m.xyz)
+        w.uint32(0)                 # colors
+        w.string('')                # texture_resource
+        _empty_header(w)            # texture: header, format, data
+        w.string('')
+        w.uint32(0)
+        w.uint32(0)                 # uv_coordinates
+        w.string('')                # text
+        w.string('')                # mesh_resource
+        w.string('')                # mesh_file: filename, data
+        w.uint32(0)
+        w.boolean(False)            # mesh_use_embedded_materials
     return w.getvalue()

@@ -19,9 +19,13 @@ FRAMES = ['', 'o', 'od', 'odo', 'odom', 'world', 'snake1', 'map_link', 'snake/li
 
 
 def assert_same_message(ours: bytes, ref) -> None:
-    """ours decodes to ref and has the length of rclpy's serialization of it."""
-    assert len(ours) == len(serialize_message(ref))
-    assert deserialize_message(ours, type(ref)) == ref
+    """ours has the length of rclpy's serialization of ref and decodes to what that decodes to.
+
+    (Decoded, not ref itself: float32 fields come back rounded from the Python floats.)
+    """
+    theirs = serialize_message(ref)
+    assert len(ours) == len(theirs)
+    assert deserialize_message(ours, type(ref)) == deserialize_message(theirs, type(ref))
 
 
 def _pose(k: int) -> tuple[float, ...]:
@@ -98,3 +102,52 @@ def test_padding_is_zero_so_equal_messages_give_equal_bytes():
 def test_bad_fields_raise_a_contract_error_naming_them(call, match):
     with pytest.raises(ContractError, match=match):
         call()
+
+
+def _reference_markers(sec, nanosec, frame, specs):
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+    out = MarkerArray()
+    for spec in specs:
+        m = Marker()
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+        m.header.frame_id = frame
+        m.ns, m.id, m.type, m.action = spec.ns, spec.id, spec.type, spec.action
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = spec.scale
+        m.color = ColorRGBA(r=spec.color[0], g=spec.color[1], b=spec.color[2], a=spec.color[3])
+        m.lifetime = Duration()
+        m.points = [Point(x=spec.xyz[i], y=spec.xyz[i + 1], z=spec.xyz[i + 2])
+                    for i in range(0, len(spec.xyz), 3)]
+        out.markers.append(m)
+    return out
+
+
+@pytest.mark.parametrize('frame', FRAMES)
+def test_marker_array_matches_rclpy(frame):
+    specs = [
+        cdr.PointsMarker('crosses', 5, 0.005, (0.2, 0.4, 0.9, 1.0),
+                         [0.01 * i for i in range(3 * 20)]),
+        cdr.PointsMarker('scale_tips', 7, 0.0125, (0.6, 0.6, 0.6, 1.0), [1.5, -2.0, 0.0], id=3),
+        cdr.PointsMarker('gripping_tips', 7, 0.02, (0.9, 0.1, 0.1, 1.0), []),
+        cdr.PointsMarker('p', 4, 0.0025, (0.1, 0.7, 0.2, 0.5), [], action=2),
+    ]
+    for count in (0, 1, 4):
+        ref = _reference_markers(3, 4, frame, specs[:count])
+        assert_same_message(cdr.marker_array(3, 4, frame, specs[:count]), ref)
+
+
+def test_a_marker_with_a_partial_point_is_refused():
+    with pytest.raises(ContractError, match='expected x, y, z per point'):
+        cdr.marker_array(0, 0, 'odom', [cdr.PointsMarker('m', 4, 0.1, (1, 1, 1, 1), [0.0, 1.0])])
+
+
+def test_marker_points_as_an_array_encode_like_the_flat_list():
+    import numpy as np
+    xyz = [0.5 * i for i in range(3 * 7)]
+    flat = cdr.marker_array(1, 2, 'odom', [cdr.PointsMarker('m', 4, 0.1, (1, 1, 1, 1), xyz)])
+    array = cdr.marker_array(1, 2, 'odom', [cdr.PointsMarker('m', 4, 0.1, (1, 1, 1, 1),
+                                                             np.array(xyz).reshape(7, 3))])
+    assert flat == array

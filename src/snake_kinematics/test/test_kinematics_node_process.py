@@ -50,17 +50,37 @@ def graph(monkeypatch):
         rclpy.try_shutdown(context=context)
 
 
+def listen(node, msg_type, topic: str) -> list:
+    """Every message of a contract topic in NS, in arrival order (the list fills as the probe spins)."""
+    out: list = []
+    node.create_subscription(msg_type, f'{NS}/{topic}', out.append, qos.for_topic(topic))
+    return out
+
+
+def states_publisher(node):
+    """A publisher of joint_states in NS."""
+    return node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
+                                 qos.for_topic(contract.JOINT_STATES))
+
+
+def feed_until(node, executor, proc, pub, positions, condition, what: str, timeout_s: float = 60.0):
+    """Publish joint_states at ``positions`` and spin until ``condition()`` holds (node alive); its value."""
+    def step():
+        pub.publish(joint_msg(node, positions))
+        executor.spin_once(timeout_sec=0.05)
+        assert proc.alive(), proc.stderr()
+        return condition()
+    return testing.wait_until(step, timeout_s, what)
+
+
 def joint_msg(node, positions, names=contract.JOINT_NAMES) -> JointState:
     return messages.joint_state(node.get_clock().now().to_msg(), names, positions)
 
 
 def test_body_poses_from_joint_states(graph):
     env, node, executor = graph
-    received: list[PoseArray] = []
-    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
-                             qos.for_topic(contract.BODY_POSES))
-    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
-                                qos.for_topic(contract.JOINT_STATES))
+    received = listen(node, PoseArray, contract.BODY_POSES)
+    pub = states_publisher(node)
     theta = contract.deg_to_rad([-45, 45, -45, 45])
     with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
         def got_poses():
@@ -91,9 +111,7 @@ def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, in
     # The polled input lives on a helper node without the global arguments: it must still
     # listen where the remapped name points, in the node's namespace.
     env, node, executor = graph
-    received: list[PoseArray] = []
-    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
-                             qos.for_topic(contract.BODY_POSES))
+    received = listen(node, PoseArray, contract.BODY_POSES)
     pub = node.create_publisher(JointState, f'{NS}/measured', qos.for_topic(contract.JOINT_STATES))
     argv = kinematics_argv(*inputs) + ['-r', f'{contract.JOINT_STATES}:=measured']
     with testing.NodeProcess(argv, env) as proc:
@@ -119,18 +137,14 @@ def test_polled_input_counts_every_message_it_skips(graph):
     env, node, executor = graph
     reports: list[DiagnosticArray] = []
     node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append, qos.DIAGNOSTICS)
-    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
-                                qos.for_topic(contract.JOINT_STATES))
+    pub = states_publisher(node)
     burst = 300
     argv = kinematics_argv('process_rate_hz:=20.0', 'diagnostics_period_s:=0.2')
     with testing.NodeProcess(argv, env) as proc:
         def first_counted():
-            pub.publish(joint_msg(node, [0.0, 0.0, 0.0, 0.0]))
-            executor.spin_once(timeout_sec=0.05)
-            assert proc.alive(), proc.stderr()
             values = kinematics_values(reports)
-            return values and int(values[-1]['received']) > 0 and values[-1]
-        testing.wait_until(first_counted, 60.0, 'the first joint_states counted')
+            return values and int(values[-1]['received']) > 0
+        feed_until(node, executor, proc, pub, [0.0] * 4, first_counted, 'the first joint_states counted')
 
         def report_after_quiet():
             executor.spin_once(timeout_sec=0.05)
@@ -156,14 +170,11 @@ def test_polled_input_counts_every_message_it_skips(graph):
 
 def test_invalid_joint_states_are_reported_and_ignored(graph):
     env, node, executor = graph
-    received: list[PoseArray] = []
     reports: list[DiagnosticArray] = []
-    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', received.append,
-                             qos.for_topic(contract.BODY_POSES))
+    received = listen(node, PoseArray, contract.BODY_POSES)
     node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append,
                              qos.DIAGNOSTICS)
-    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
-                                qos.for_topic(contract.JOINT_STATES))
+    pub = states_publisher(node)
     bad = [
         joint_msg(node, [0.0, math.nan, 0.0, 0.0]),
         joint_msg(node, [0.0, 0.0, 0.0], names=contract.JOINT_NAMES[:3]),
@@ -202,17 +213,10 @@ def test_invalid_joint_states_are_reported_and_ignored(graph):
 
 def test_world_motion_odom_and_markers(graph):
     env, node, executor = graph
-    poses: list[PoseArray] = []
-    odoms: list[Odometry] = []
-    marker_arrays: list[MarkerArray] = []
-    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', poses.append,
-                             qos.for_topic(contract.BODY_POSES))
-    node.create_subscription(Odometry, f'{NS}/{contract.ODOM}', odoms.append,
-                             qos.for_topic(contract.ODOM))
-    node.create_subscription(MarkerArray, f'{NS}/{contract.MARKERS}', marker_arrays.append,
-                             qos.for_topic(contract.MARKERS))
-    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
-                                qos.for_topic(contract.JOINT_STATES))
+    poses = listen(node, PoseArray, contract.BODY_POSES)
+    odoms = listen(node, Odometry, contract.ODOM)
+    marker_arrays = listen(node, MarkerArray, contract.MARKERS)
+    pub = states_publisher(node)
     row1 = contract.deg_to_rad([-45, 45, -45, 45])
     row2 = contract.deg_to_rad([-3, 19, -30, 38])
     with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
@@ -265,23 +269,14 @@ def test_world_motion_odom_and_markers(graph):
 
 def test_outputs_keep_their_rate_limits_and_the_last_state_goes_out(graph):
     env, node, executor = graph
-    poses: list[PoseArray] = []
-    marker_arrays: list[MarkerArray] = []
-    node.create_subscription(PoseArray, f'{NS}/{contract.BODY_POSES}', poses.append,
-                             qos.for_topic(contract.BODY_POSES))
-    node.create_subscription(MarkerArray, f'{NS}/{contract.MARKERS}', marker_arrays.append,
-                             qos.for_topic(contract.MARKERS))
-    pub = node.create_publisher(JointState, f'{NS}/{contract.JOINT_STATES}',
-                                qos.for_topic(contract.JOINT_STATES))
+    poses = listen(node, PoseArray, contract.BODY_POSES)
+    marker_arrays = listen(node, MarkerArray, contract.MARKERS)
+    pub = states_publisher(node)
     # Markers at most 4 Hz, body_poses at most 20 Hz, joint_states as fast as we can send.
     argv = kinematics_argv('max_markers_rate_hz:=4.0', 'max_output_rate_hz:=20.0')
     with testing.NodeProcess(argv, env) as proc:
-        def started():
-            pub.publish(joint_msg(node, [0.0, 0.0, 0.0, 0.0]))
-            executor.spin_once(timeout_sec=0.05)
-            assert proc.alive(), proc.stderr()
-            return poses and marker_arrays
-        testing.wait_until(started, 60.0, 'the first body_poses and markers')
+        feed_until(node, executor, proc, pub, [0.0] * 4, lambda: poses and marker_arrays,
+                   'the first body_poses and markers')
         poses.clear()
         marker_arrays.clear()
         began = time.monotonic()

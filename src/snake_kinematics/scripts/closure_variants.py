@@ -4,12 +4,14 @@
 A generic closure independent of fourbar.py: link i has half-length L[i] and transverse
 half-width W[i]; links 1, 3, 5 grip with one tip each (offset o along the link axis); given
 θ1, Newton on link 1's pose and θ2..θ4 keeps the three grips where row 1 (or row 4) put them.
-Prints one markdown row per variant, degrees; lengths in units of l.
+Prints one markdown row per variant, degrees; lengths in units of l. With --grid, searches
+a grid of geometries instead (about 4 min) and prints the ten best.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -77,8 +79,37 @@ def row(name: str, lengths, widths, offset: float = 0.0) -> str:
             f'| {np.abs(b - TABLE1[4:6]).max():.2f} |')
 
 
+def grid_search(points: int = 9, offsets: int = 5) -> list[tuple[float, float, float, float, float]]:
+    """Worst error over rows 2, 3, 5, 6 (deg) for every geometry of a grid, best first.
+
+    Cross half-width w and half-length a of the scaled links 1, 3, 5, half-length k of the
+    connectors 2, 4 (0.85–1.15 l, w 0.9–1.1 l) and the tips' offset along the axis (±0.1 l).
+    Rows: (worst error, w, k, a, offset); a chain that does not close scores inf.
+    """
+    out = []
+    for w in np.linspace(0.9, 1.1, points):
+        for k in np.linspace(0.85, 1.15, points):
+            for a in np.linspace(0.85, 1.15, points):
+                for o in np.linspace(-0.1, 0.1, offsets):
+                    lengths, widths = [a, k, a, k, a], [w] * 5
+                    with np.errstate(all='ignore'):
+                        try:
+                            first = drive(TABLE1[0], TABLE1[1:3, 0], lengths, widths, (RIGHT,) * 3, o, 40)
+                            second = drive(TABLE1[3], TABLE1[4:6, 0], lengths, widths, (LEFT,) * 3, o, 40)
+                            err = max(np.abs(first - TABLE1[1:3]).max(), np.abs(second - TABLE1[4:6]).max())
+                        except np.linalg.LinAlgError:
+                            err = math.inf
+                    out.append((float(err) if np.isfinite(err) else math.inf, w, k, a, o))
+    return sorted(out)
+
+
 def main() -> None:
-    """Print the variants of RESULTS.md's table."""
+    """Print the variants of RESULTS.md's table (with --grid: the best of the geometry grid)."""
+    if '--grid' in sys.argv[1:]:
+        for err, w, k, a, o in grid_search()[:10]:
+            print(f'worst {err:.3f}°: w = {w:.3f} l, connector {k:.3f} l, scaled links {a:.3f} l, '
+                  f'tip offset {o:+.3f} l')
+        return
     print(row('model: w = l, connector = l', [1] * 5, [1] * 5))
     for k in (0.95, 1.05, 1.1):
         print(row(f'connector {k} l', [1, k, 1, k, 1], [1] * 5))

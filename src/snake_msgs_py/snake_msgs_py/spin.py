@@ -1,9 +1,10 @@
 """The one way every node of the stack is run (ros2/demos talker pattern, Jazzy).
 
 rclpy's own signal handlers shut the context down inside the handler, which can break an
-executor in the middle of building its wait set, and once triggered they hand the signals
-back to their previous owners (SIGTERM: the default action, which kills the process before
-a bag's summary is written). So the spinner installs handlers that only set a flag, and
+executor in the middle of building its wait set (or a node in the middle of its
+constructor), and once triggered they hand the signals back to their previous owners
+(SIGTERM: the default action, which kills the process before a bag's summary is written).
+So right after rclpy.init, handlers that only set a flag replace them, and the spinner
 spins in short slices until the flag is set or rclpy is shut down (rclpy 7.1's
 EventsExecutor.spin() does not return on shutdown; spin_once does).
 """
@@ -22,20 +23,18 @@ EXECUTOR_KINDS = ('python', 'events')
 SLICE_S = 0.1
 
 
-class Spinner:
-    """Spins nodes on a single-threaded or events executor until SIGINT/SIGTERM."""
+class StopSignals:
+    """SIGINT/SIGTERM only set ``requested`` (rclpy's handlers removed); later ones are ignored.
 
-    def __init__(self, kind: str = 'python') -> None:
+    Installed right after rclpy.init, before the node is built: a signal while a node's
+    constructor runs then waits for it instead of shutting the context down under it (an
+    executor built on a dead context leaves a traceback from its __del__).
+    """
+
+    def __init__(self) -> None:
         from rclpy.signals import uninstall_signal_handlers
 
-        if kind == 'events':
-            from rclpy.experimental import EventsExecutor
-            self._executor = EventsExecutor()
-        elif kind == 'python':
-            self._executor = SingleThreadedExecutor()
-        else:
-            raise ValueError(f'executor kind {kind!r}; expected one of {EXECUTOR_KINDS}')
-        self.stop_requested = False
+        self.requested = False
         uninstall_signal_handlers()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
@@ -44,7 +43,26 @@ class Spinner:
         # Later signals are ignored: the node is already finishing (e.g. writing a bag).
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        self.stop_requested = True
+        self.requested = True
+
+
+class Spinner:
+    """Spins nodes on a single-threaded or events executor until SIGINT/SIGTERM."""
+
+    def __init__(self, kind: str = 'python', stop: StopSignals | None = None) -> None:
+        if kind == 'events':
+            from rclpy.experimental import EventsExecutor
+            self._executor = EventsExecutor()
+        elif kind == 'python':
+            self._executor = SingleThreadedExecutor()
+        else:
+            raise ValueError(f'executor kind {kind!r}; expected one of {EXECUTOR_KINDS}')
+        self._stop = stop if stop is not None else StopSignals()
+
+    @property
+    def stop_requested(self) -> bool:
+        """Whether SIGINT or SIGTERM has arrived."""
+        return self._stop.requested
 
     def add_node(self, node: Node) -> None:
         """Add a node to the executor."""
@@ -52,7 +70,7 @@ class Spinner:
 
     def spin(self) -> None:
         """Run callbacks until a signal or an rclpy shutdown; leaves via ExternalShutdownException."""
-        while not self.stop_requested and rclpy.ok():
+        while not self._stop.requested and rclpy.ok():
             self._executor.spin_once(timeout_sec=SLICE_S)
         raise ExternalShutdownException()
 
@@ -63,22 +81,20 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
 
     ``executor_kind(node)`` picks 'python' (rclpy's SingleThreadedExecutor, the default)
     or 'events' once the node exists, so it can come from one of the node's parameters.
+    A signal while the node is being built stops it as soon as it exists, without spinning.
     """
     rclpy.init(args=args)
+    stop = StopSignals()
     node = None
     try:
         node = make_node()
-        spinner = Spinner(executor_kind(node) if executor_kind is not None else 'python')
+        if stop.requested:
+            raise ExternalShutdownException()
+        spinner = Spinner(executor_kind(node) if executor_kind is not None else 'python', stop)
         spinner.add_node(node)
         spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        # A SIGINT/SIGTERM while the node is still being built shuts the context down under
-        # its constructor, and rclpy raises from the invalid context: that is the requested
-        # stop, not a crash. Anything else is a real error.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,0 +1,56 @@
+"""spin.run: the one node runner. A stop request while the node is being built is honoured
+cleanly, as one arriving while it spins (each case in its own process: signals)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+from snake_msgs_py.testing import isolated_env
+
+NODE = textwrap.dedent('''
+    import os, signal, sys
+    from rclpy.node import Node
+    from snake_msgs_py import spin
+
+    class Node_(Node):
+        def __init__(self):
+            super().__init__('spin_test')
+            if sys.argv[1] == 'during-construction':
+                os.kill(os.getpid(), signal.SIGTERM)
+            self.create_timer(0.01, self.tick)
+            print('constructed', flush=True)
+
+        def tick(self):
+            if sys.argv[1] == 'while-spinning':
+                os.kill(os.getpid(), signal.SIGTERM)
+
+        def destroy_node(self):
+            print('destroyed', flush=True)
+            super().destroy_node()
+
+    spin.run(Node_, executor_kind=lambda node: sys.argv[2])
+    print('returned', flush=True)
+''')
+
+
+def run_case(when: str, executor: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-c', NODE, when, executor], env=isolated_env(),
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_sigterm_while_the_node_is_built_stops_it_without_a_traceback():
+    for executor in ('python', 'events'):
+        done = run_case('during-construction', executor)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
+        assert 'Traceback' not in done.stderr, done.stderr
+
+
+def test_sigterm_while_spinning_stops_it_without_a_traceback():
+    for executor in ('python', 'events'):
+        done = run_case('while-spinning', executor)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
+        assert 'Traceback' not in done.stderr, done.stderr

@@ -85,17 +85,36 @@ def test_ctrl_c_stops_every_process_and_finalises_the_bag(tmp_path):
     import os
     import signal
 
-    from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from snake_msgs_py import contract, qos
+    from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
     repo = Path(__file__).resolve().parents[1]
     bag = tmp_path / 'interrupted'
+    env = isolated_env()
     run = NodeProcess(['bash', str(repo / 'scripts' / 'run.sh'), '--cycles', '0', '--bag', str(bag)],
-                      isolated_env(), name='run_sh', workdir=tmp_path)
+                      env, name='run_sh', workdir=tmp_path)
+
+    def recorded(reports: list, topic: str) -> int:
+        """The recorder's latest count for a topic, from its /diagnostics."""
+        counts = [int(kv.value) for arr in list(reports) for st in arr.status
+                  if st.name.startswith(f'{NS}/recorder') for kv in st.values if kv.key == topic]
+        return counts[-1] if counts else 0
     try:
-        wait_until(lambda: 'until Ctrl-C' in run.stdout() or not run.alive(), 120, 'the graph to start')
+        with GraphProbe(env) as probe:
+            reports = probe.collect(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+            wait_until(lambda: 'until Ctrl-C' in run.stdout() or not run.alive(), 120, 'the graph to start')
+            # Ctrl-C once the recorder itself has rows and servo reports (discovery under load
+            # can take it longer than this probe), so the bag must hold both.
+            wait_until(lambda: (recorded(reports, f'{NS}/{contract.JOINT_TARGETS}') > 0
+                                and recorded(reports, f'{NS}/{contract.JOINT_STATES}') > 0)
+                       or not run.alive(), 120, 'the recorder to record joint_targets and joint_states')
         mcap = bag / f'{bag.name}_0.mcap'
-        # The recorder closes a chunk at least every second: wait until some are on disk.
-        wait_until(lambda: mcap.exists() and mcap.stat().st_size > 20_000 or not run.alive(), 120,
-                   'recorded data')
+        # The recorder closes a chunk at least every second: wait for two more on disk.
+        for _ in range(2):
+            size = mcap.stat().st_size if mcap.exists() else 0
+            wait_until(lambda: mcap.exists() and mcap.stat().st_size > size or not run.alive(), 120,
+                       'another chunk of the bag on disk')
         assert run.alive(), run.stdout() + run.stderr()
         os.killpg(run.proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
         code = run.proc.wait(60)

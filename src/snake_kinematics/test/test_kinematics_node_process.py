@@ -83,12 +83,8 @@ def test_body_poses_from_joint_states(graph):
     pub = states_publisher(node)
     theta = contract.deg_to_rad([-45, 45, -45, 45])
     with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
-        def got_poses():
-            pub.publish(joint_msg(node, theta))
-            executor.spin_once(timeout_sec=0.05)
-            assert proc.alive(), proc.stderr()
-            return received
-        testing.wait_until(got_poses, 60.0, 'body_poses from the kinematics process')
+        feed_until(node, executor, proc, pub, theta, lambda: received,
+                   'body_poses from the kinematics process')
     msg = received[-1]
     assert msg.header.frame_id == contract.ODOM_FRAME
     assert len(msg.poses) == 5
@@ -115,12 +111,8 @@ def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, in
     pub = node.create_publisher(JointState, f'{NS}/measured', qos.for_topic(contract.JOINT_STATES))
     argv = kinematics_argv(*inputs) + ['-r', f'{contract.JOINT_STATES}:=measured']
     with testing.NodeProcess(argv, env) as proc:
-        def got_poses():
-            pub.publish(joint_msg(node, [0.2, 0.0, 0.0, 0.0]))
-            executor.spin_once(timeout_sec=0.05)
-            assert proc.alive(), proc.stderr()
-            return received
-        testing.wait_until(got_poses, 60.0, 'body_poses from the remapped joint_states')
+        feed_until(node, executor, proc, pub, [0.2, 0.0, 0.0, 0.0], lambda: received,
+                   'body_poses from the remapped joint_states')
     yaw2 = 2 * math.atan2(received[-1].poses[1].orientation.z, received[-1].poses[1].orientation.w)
     assert yaw2 == pytest.approx(0.2)
 
@@ -200,11 +192,8 @@ def test_invalid_joint_states_are_reported_and_ignored(graph):
         testing.wait_until(all_rejected, 60.0, 'diagnostics counting rejected joint_states')
         assert not received, 'an invalid joint_states produced body_poses'
 
-        def good_after_bad():
-            pub.publish(joint_msg(node, [0.1, 0.0, 0.0, 0.0]))
-            executor.spin_once(timeout_sec=0.05)
-            return received
-        testing.wait_until(good_after_bad, 30.0, 'body_poses after the rejected messages')
+        feed_until(node, executor, proc, pub, [0.1, 0.0, 0.0, 0.0], lambda: received,
+                   'body_poses after the rejected messages', timeout_s=30.0)
         assert proc.alive()
     assert 'ignoring joint_states' in proc.stderr() + proc.stdout()
     levels = [st.level for arr in reports for st in arr.status if st.hardware_id == 'snake_kinematics']
@@ -220,12 +209,7 @@ def test_world_motion_odom_and_markers(graph):
     row1 = contract.deg_to_rad([-45, 45, -45, 45])
     row2 = contract.deg_to_rad([-3, 19, -30, 38])
     with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
-        def started():
-            pub.publish(joint_msg(node, row1))
-            executor.spin_once(timeout_sec=0.05)
-            assert proc.alive(), proc.stderr()
-            return poses
-        testing.wait_until(started, 60.0, 'body_poses for the start row')
+        feed_until(node, executor, proc, pub, row1, lambda: poses, 'body_poses for the start row')
         for k in range(1, 22):
             f = k / 21
             pub.publish(joint_msg(node, [a + f * (b - a) for a, b in zip(row1, row2)]))

@@ -7,6 +7,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from snake_msgs_py.testing import isolated_env
 
 NODE = textwrap.dedent('''
@@ -40,17 +42,11 @@ def run_case(when: str, executor: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60)
 
 
-def test_sigterm_while_the_node_is_built_stops_it_without_a_traceback():
-    for executor in ('python', 'events'):
-        done = run_case('during-construction', executor)
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
-        assert 'Traceback' not in done.stderr, done.stderr
-
-
-def test_sigterm_while_spinning_stops_it_without_a_traceback():
-    for executor in ('python', 'events'):
-        done = run_case('while-spinning', executor)
-        assert done.returncode == 0, done.stderr
-        assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
-        assert 'Traceback' not in done.stderr, done.stderr
+@pytest.mark.parametrize('executor', ['python', 'events'])
+@pytest.mark.parametrize('when', ['during-construction', 'while-spinning'])
+def test_sigterm_stops_the_node_cleanly(when, executor):
+    done = run_case(when, executor)
+    assert done.returncode == 0, done.stderr
+    # Built, destroyed, and run() returned: in that order, once each.
+    assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
+    assert 'Traceback' not in done.stderr, done.stderr

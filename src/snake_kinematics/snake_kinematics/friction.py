@@ -4,8 +4,10 @@ The standard model for snakes with anisotropic ground friction (Hirose; Liljebä
 taken quasi-statically: the robot is light and slow, so at each small change of shape the
 body's rigid motion (dx, dy, dψ) is the one at which the friction forces at the contacts
 balance. With rate-independent (Coulomb) friction that motion minimises the total friction
-dissipation, a convex function of (dx, dy, dψ), solved here by a damped Newton iteration on
-a slightly smoothed dissipation (three unknowns, vectorised over the contacts).
+dissipation, a convex function of (dx, dy, dψ). Most steps keep one scale tip stuck: that
+case is solved as a one-dimensional rotation about the tip and proved optimal by the force
+the tip must hold (solve_rigid_motion); the others by a damped Newton iteration on a
+slightly smoothed dissipation (three unknowns).
 
 Contacts: both transverse tips of every link. Tips of the links with scales (1, 3, 5, …)
 have directional friction in the link's frame: μ_forward along +u (towards the head),

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 
-from snake_msgs_py.testing import GraphProbe, isolated_env
+from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
 
 
 def executable(name: str) -> str:
@@ -19,6 +19,15 @@ def executable(name: str) -> str:
     if found is None:
         raise FileNotFoundError(f'{name} is not installed next to {sys.executable} or on PATH')
     return found
+
+
+def exit_code(proc: NodeProcess, timeout_s: float, what: str) -> int:
+    """Wait (with a deadline) for ``proc`` to exit by itself; its exit code. Stopped either way."""
+    try:
+        wait_until(lambda: not proc.alive(), timeout_s, what)
+    finally:
+        code = proc.stop()
+    return code
 
 
 class Graph(GraphProbe):

@@ -44,10 +44,7 @@ def test_closed_loop_cycle_follows_the_servo_and_exits_0(graph):
     # closed_loop is the default; generous timeouts: this test is about order, not faults.
     proc = planner(graph, 'cycles:=1', 'exit_when_done:=true', 'timeout_factor:=20.0',
                    'min_timeout_s:=10.0')
-    try:
-        wait_until(lambda: not proc.alive(), 90.0, 'gait_planner to finish in closed loop')
-    finally:
-        code = proc.stop()
+    code = gait_graph.exit_code(proc, 90.0, 'gait_planner to finish in closed loop')
     log = proc.stderr() + proc.stdout()
     assert code == 0, log
     assert 'Traceback' not in log and 'closed_loop stepping' in log

@@ -26,27 +26,17 @@ def graph():
 
 
 def test_one_timed_cycle_arrives_in_table_1_order_and_exits_0(graph):
-    got = []
-
-    def on_target(msg):
-        with graph.lock:
-            got.append(msg)
-
-    graph.node.create_subscription(JointState, contract.JOINT_TARGETS, on_target,
-                                   qos.for_topic(contract.JOINT_TARGETS))
+    got = gait_graph.Collector(graph, JointState, contract.JOINT_TARGETS,
+                               qos.for_topic(contract.JOINT_TARGETS))
     argv = [gait_graph.executable('gait_planner'), '--ros-args',
             '-p', 'cycles:=1', '-p', 'exit_when_done:=true', '-p', 'stepping:=timed']
     proc = NodeProcess(argv, graph.env)
-    try:
-        wait_until(lambda: not proc.alive(), 60.0, 'gait_planner to finish one cycle and exit')
-    finally:
-        code = proc.stop()
+    code = gait_graph.exit_code(proc, 60.0, 'gait_planner to finish one cycle and exit')
     err = proc.stderr() + proc.stdout()
     assert code == 0, err
     assert 'Traceback' not in err
     assert 'gait done: 1 cycles, 7 rows' in err
-    with graph.lock:
-        msgs = list(got)
+    msgs = got.items()
     assert len(msgs) == 7, [list(m.position) for m in msgs]
     for msg, row in zip(msgs, KHAN_TABLE_1_DEG):
         assert list(msg.name) == list(contract.joint_names(4))
@@ -61,21 +51,16 @@ def test_six_joint_gait_file_runs_with_six_joint_names(graph, tmp_path):
     rows = [[(-1) ** (i + k) * 30 for i in range(6)] for k in range(2)] + [[0] * 6]
     path = tmp_path / 'six.yaml'
     path.write_text('name: six\nrows:\n' + ''.join(f'  - {r}\n' for r in rows))
-    got = []
-    graph.node.create_subscription(JointState, contract.JOINT_TARGETS,
-                                   lambda m: got.append(m), qos.for_topic(contract.JOINT_TARGETS))
+    got = gait_graph.Collector(graph, JointState, contract.JOINT_TARGETS,
+                               qos.for_topic(contract.JOINT_TARGETS))
     argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', f'gait:={path}',
             '-p', 'cycles:=1', '-p', 'exit_when_done:=true', '-p', 'stepping:=timed']
     proc = NodeProcess(argv, graph.env)
-    try:
-        wait_until(lambda: not proc.alive(), 60.0, 'the six-joint gait to finish')
-    finally:
-        code = proc.stop()
+    code = gait_graph.exit_code(proc, 60.0, 'the six-joint gait to finish')
     log = proc.stderr()
     assert code == 0, log
     assert 'gait done: 1 cycles, 4 rows' in log
-    with graph.lock:
-        msgs = list(got)
+    msgs = got.items()
     assert [list(m.name) for m in msgs] == [list(contract.joint_names(6))] * 4
     assert [[round(math.degrees(p)) for p in m.position] for m in msgs] == rows + [rows[0]]
 
@@ -85,10 +70,7 @@ def test_bad_gait_at_start_exits_2_naming_file_row_and_column(graph, tmp_path):
     path.write_text('0,0,0,0\n10,20,30,60\n')
     argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', f'gait:={path}']
     proc = NodeProcess(argv, graph.env)
-    try:
-        wait_until(lambda: not proc.alive(), 60.0, 'gait_planner to refuse the gait')
-    finally:
-        code = proc.stop()
+    code = gait_graph.exit_code(proc, 60.0, 'gait_planner to refuse the gait')
     assert code == 2
     assert f'{path}: row 2 (line 2), column 4: 60°' in proc.stderr()
     assert 'Traceback' not in proc.stderr()

@@ -119,6 +119,39 @@ class JointCommand:
     velocities: tuple[float, ...]
 
 
+# Reason texts (logs, /diagnostics, service replies) never carry more than this: they say
+# what was wrong and how big it was, not the whole offending content.
+MAX_REASON_CHARS = 240
+# A value quoted inside a reason is cut to this many characters.
+MAX_QUOTE_CHARS = 40
+# Names listed inside a reason at most.
+MAX_LISTED_NAMES = 6
+
+
+def quote(value: object, limit: int = MAX_QUOTE_CHARS) -> str:
+    """repr() of ``value`` cut to ``limit`` characters, naming the full size when cut."""
+    if isinstance(value, str) and len(value) > limit:
+        return f'{value[:limit]!r}… ({len(value)} characters)'
+    text = repr(value)
+    if len(text) > limit:
+        return f'{text[:limit]}… ({len(text)} characters)'
+    return text
+
+
+def quote_names(names: Sequence[str], limit: int = MAX_LISTED_NAMES) -> str:
+    """A short list of names for a reason text: at most ``limit`` of them, each cut."""
+    shown = ', '.join(quote(n) for n in names[:limit])
+    more = f', … {len(names) - limit} more' if len(names) > limit else ''
+    return f'[{shown}{more}]'
+
+
+def cap_reason(text: str, limit: int = MAX_REASON_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it was."""
+    if len(text) <= limit:
+        return text
+    return f'{text[:limit]}… (reason cut, {len(text)} characters)'
+
+
 def validate_joint_vector(
     names: Sequence[str],
     positions: Sequence[float],
@@ -133,30 +166,32 @@ def validate_joint_vector(
     Names must be exactly ``expected_names`` (any order, no duplicates); positions and, if
     given, velocities must match in length and be finite; velocities must be ≥ 0 (they are
     speeds of a synchronised move); with ``limit_rad`` every |position| must be within it.
-    Raises ContractError naming the first problem.
+    Sizes are checked first and the rest in one pass, so the work is bounded by the
+    number of expected joints whatever the message holds. Raises ContractError naming the
+    first problem, in a reason of at most MAX_REASON_CHARS characters.
     """
-    names = list(names)
-    expected = list(expected_names)
-    if len(set(names)) != len(names):
-        dupes = sorted({n for n in names if names.count(n) > 1})
-        raise ContractError(f'duplicate joint names {dupes}')
-    unknown = [n for n in names if n not in expected]
-    missing = [n for n in expected if n not in names]
-    if unknown or missing:
+    expected = tuple(expected_names)
+    count = len(expected)
+    n_names, n_pos = len(names), len(positions)
+    n_vel = len(velocities)
+    if n_names != count:
+        raise ContractError(cap_reason(_name_count_reason(names, expected)))
+    if n_pos != count:
+        raise ContractError(f'{n_pos} positions for {count} joint names; expected one per joint')
+    if (n_vel or require_velocities) and n_vel != count:
         raise ContractError(
-            f'joint names {names} do not match the expected {expected}'
-            f' (unknown: {unknown}, missing: {missing})')
-    if len(positions) != len(names):
-        raise ContractError(
-            f'{len(positions)} positions for {len(names)} joint names; expected one per joint')
-    if velocities or require_velocities:
-        if len(velocities) != len(names):
-            raise ContractError(
-                f'{len(velocities)} velocities for {len(names)} joint names;'
-                ' expected one per joint')
-    order = [names.index(n) for n in expected]
+            f'{n_vel} velocities for {count} joint names; expected one per joint')
+    index = {name: i for i, name in enumerate(expected)}
+    order = [-1] * count
+    for i, name in enumerate(names):
+        slot = index.get(name) if isinstance(name, str) else None
+        if slot is None:
+            raise ContractError(cap_reason(_name_content_reason(names, expected)))
+        if order[slot] >= 0:
+            raise ContractError(cap_reason(f'duplicate joint names [{quote(name)}]'))
+        order[slot] = i
     pos = tuple(float(positions[i]) for i in order)
-    vel = tuple(float(velocities[i]) for i in order) if velocities else ()
+    vel = tuple(float(velocities[i]) for i in order) if n_vel else ()
     for name, value in zip(expected, pos):
         if not math.isfinite(value):
             raise ContractError(f'{name} position is {value}; expected a finite angle in rad')
@@ -168,4 +203,24 @@ def validate_joint_vector(
         if not math.isfinite(value) or value < 0.0:
             raise ContractError(
                 f'{name} velocity is {value}; expected a finite speed ≥ 0 in rad/s')
-    return JointCommand(tuple(expected), pos, vel)
+    return JointCommand(expected, pos, vel)
+
+
+def _name_count_reason(names: Sequence[str], expected: Sequence[str]) -> str:
+    """Why a name list of the wrong length is refused, looking at no more than it must."""
+    head = list(names[:len(expected) + MAX_LISTED_NAMES])
+    present = {n for n in head if isinstance(n, str)}
+    missing = [n for n in expected if n not in present]
+    detail = f'missing: {quote_names(missing)}' if missing else 'too many'
+    return (f'{len(names)} joint names, starting {quote_names(head)}; expected the'
+            f' {len(expected)} names {quote_names(list(expected))} ({detail})')
+
+
+def _name_content_reason(names: Sequence[str], expected: Sequence[str]) -> str:
+    """Why a name list of the right length is refused (the lists are as long as ``expected``)."""
+    listed = list(names)
+    unknown = [n for n in listed if n not in expected]
+    missing = [n for n in expected if n not in listed]
+    return (f'joint names {quote_names(listed)} do not match the expected'
+            f' {quote_names(list(expected))} (unknown: {quote_names(unknown)},'
+            f' missing: {quote_names(missing)})')

@@ -1,6 +1,7 @@
 """Tests of the shared contract: names, units, validation."""
 
 import math
+from collections.abc import Sequence
 
 import pytest
 
@@ -63,3 +64,59 @@ def test_validation_limit_and_required_velocities():
         contract.validate_joint_vector(names, [0.8, 0, 0, 0], limit_rad=math.pi / 4)
     with pytest.raises(ContractError, match='0 velocities'):
         contract.validate_joint_vector(names, [0] * 4, require_velocities=True)
+
+
+class CountingSequence(Sequence):
+    """A list that counts how many elements were looked at (the work a check does)."""
+
+    def __init__(self, items):
+        self._items = list(items)
+        self.touched = 0
+
+    def __len__(self):
+        return len(self._items)
+
+    def __getitem__(self, key):
+        if isinstance(key, slice):
+            out = self._items[key]
+            self.touched += len(out)
+            return out
+        self.touched += 1
+        return self._items[key]
+
+
+HOSTILE = {
+    '1e5 duplicate names': (['joint_1'] * 100_000, [0.0] * 100_000, []),
+    '1e5 unique names': ([f'joint_{i}' for i in range(100_000)], [0.0] * 100_000, []),
+    '1e6 positions': (list(contract.JOINT_NAMES), [0.0] * 1_000_000, []),
+    '1e6 velocities': (list(contract.JOINT_NAMES), [0.0] * 4, [1.0] * 1_000_000),
+    '1 MB name': (['x' * 1_000_000, 'joint_2', 'joint_3', 'joint_4'], [0.0] * 4, []),
+    '4 copies of a 1 MB name': (['x' * 1_000_000] * 4, [0.0] * 4, []),
+}
+
+
+@pytest.mark.parametrize('case', list(HOSTILE))
+def test_hostile_vectors_are_refused_after_bounded_work_with_a_short_reason(case):
+    names, positions, velocities = (CountingSequence(v) for v in HOSTILE[case])
+    with pytest.raises(ContractError) as info:
+        contract.validate_joint_vector(names, positions, velocities)
+    reason = str(info.value)
+    assert len(reason) <= contract.MAX_REASON_CHARS + 60, len(reason)
+    # The work is bounded by the contract's joint count, not by the message's size.
+    budget = 4 * (contract.NUM_JOINTS + contract.MAX_LISTED_NAMES)
+    assert names.touched + positions.touched + velocities.touched <= budget
+    # The reason says how big the bad part was.
+    assert any(str(size) in reason for size in ('100000', '1000000')), reason
+
+
+def test_duplicate_names_named_once_in_the_reason():
+    with pytest.raises(ContractError, match=r"duplicate joint names \['joint_2'\]"):
+        contract.validate_joint_vector(['joint_1', 'joint_2', 'joint_2', 'joint_4'], [0] * 4)
+
+
+def test_cap_reason_and_quote_say_how_long_the_text_was():
+    assert contract.cap_reason('short') == 'short'
+    capped = contract.cap_reason('y' * 10_000)
+    assert len(capped) < contract.MAX_REASON_CHARS + 60 and '10000 characters' in capped
+    assert '1000000 characters' in contract.quote('z' * 1_000_000)
+    assert contract.quote_names([f'n{i}' for i in range(100)]).endswith('… 94 more]')

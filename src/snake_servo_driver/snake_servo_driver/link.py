@@ -4,6 +4,7 @@ and reconnection backoff. No rclpy; every failure is a LinkError, and the link c
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Callable
 
@@ -55,6 +56,7 @@ class SerialLink:
         self.bytes_sent = 0
         self.bytes_received = 0
         self.last_error = ''
+        self.device = ''   # what ``port`` resolved to at the last open
 
     @property
     def is_open(self) -> bool:
@@ -65,13 +67,18 @@ class SerialLink:
         """Open the port (8N1, non-blocking); LinkError naming the port if it cannot be opened."""
         if self._serial is not None:
             return
+        # A /dev/serial/by-id/… name is a symlink udev moves with the board: resolve it at
+        # every open, so a reconnect follows the board, and say which device was opened.
+        device = os.path.realpath(self.port)
         try:
-            self._serial = serial.Serial(self.port, self.baud, bytesize=serial.EIGHTBITS,
+            self._serial = serial.Serial(device, self.baud, bytesize=serial.EIGHTBITS,
                                          parity=serial.PARITY_NONE, stopbits=serial.STOPBITS_ONE,
                                          timeout=0, write_timeout=0)
         except (serial.SerialException, OSError, ValueError) as err:
-            self.last_error = f'cannot open {self.port} at {self.baud} baud: {err}'
+            shown = self.port if device == self.port else f'{self.port} (→ {device})'
+            self.last_error = f'cannot open {shown} at {self.baud} baud: {err}'
             raise LinkError(self.last_error) from err
+        self.device = device
         self.line_free_at = self.clock()
         self.last_error = ''
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Sequence
 
@@ -19,8 +20,31 @@ from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_servo_driver.calibration import default_calibration, load_calibration
 from snake_servo_driver.driver import (MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore,
                                        check_limit_deg)
-from snake_servo_driver.errors import ServoDriverError
+from snake_servo_driver.errors import SafetyError, ServoDriverError
 from snake_servo_driver.sync import DEFAULT_FILLER_BYTES
+
+# Longest device path accepted for ``port`` (Linux PATH_MAX).
+MAX_PORT_CHARS = 4096
+
+
+def _poll_rate_reason(rate_hz: float) -> str:
+    """Why a poll rate is refused ('' if it is fine)."""
+    if rate_hz > 0:
+        return ''
+    return (f'poll_rate_hz {rate_hz} stops every position reply: no joint_states, no check of'
+            ' the device after a reconnect; expected > 0')
+
+
+def port_change_reason(port: object) -> str:
+    """Why ``port`` cannot become the driver's device path ('' if it can)."""
+    if not isinstance(port, str) or not port:
+        return f'port {contract.quote(port)}: expected a device path'
+    if len(port) > MAX_PORT_CHARS or '\0' in port:
+        return f'port {contract.quote(port)}: not a device path'
+    if not os.path.exists(port):
+        # Keep the current device rather than switch to nothing.
+        return f'port {contract.quote(port)} does not exist; keeping the current port'
+    return ''
 
 
 def _descriptor(description: str, type_: int, read_only: bool = False,
@@ -43,7 +67,10 @@ class ServoDriverNode(Node):
         super().__init__('servo_driver')
         P = ParameterType
         self.declare_parameter('port', '', _descriptor(
-            'Serial device of the SC16A board (or board_sim\'s pseudo-terminal)', P.PARAMETER_STRING, True))
+            'Serial device of the SC16A board (or board_sim\'s pseudo-terminal); a symlink such as'
+            ' /dev/serial/by-id/... is resolved at every open. Settable at run time: the driver'
+            ' closes the old device and checks the new one before any position frame',
+            P.PARAMETER_STRING, constraints='an existing device path'))
         self.declare_parameter('baudrate', 9600, _descriptor(
             'Line rate in baud, 8N1', P.PARAMETER_INTEGER, True, int_range=(300, 1_000_000)))
         self.declare_parameter('channels', [1, 2, 3, 4], _descriptor(
@@ -56,8 +83,25 @@ class ServoDriverNode(Node):
             'Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter',
             P.PARAMETER_DOUBLE, float_range=(0.0, MAX_LIMIT_DEG)))
         self.declare_parameter('poll_rate_hz', 30.0, _descriptor(
-            'Position poll rounds per second (every joint once per round); 0 = no polling',
-            P.PARAMETER_DOUBLE, float_range=(0.0, 100.0)))
+            'Position poll rounds per second (every joint once per round); 0 is refused: without'
+            ' replies there is no joint_states and no check of the device',
+            P.PARAMETER_DOUBLE, float_range=(0.0, 100.0), constraints='> 0'))
+        self.declare_parameter('check_replies', 3, _descriptor(
+            'After every (re)connect or port change, consistent replies each joint must give'
+            ' before any position frame is written; as many confirm a jump in the reports',
+            P.PARAMETER_INTEGER, True, int_range=(2, 20)))
+        self.declare_parameter('reply_tolerance_deg', 0.2, _descriptor(
+            'Slack (deg) on every reply plausibility bound (speed, targets, move plan)',
+            P.PARAMETER_DOUBLE, float_range=(0.0, 10.0)))
+        self.declare_parameter('speed_tolerance', 0.25, _descriptor(
+            'A reply may imply a speed up to this fraction above the commanded one; faster is'
+            ' discarded and counted', P.PARAMETER_DOUBLE, float_range=(0.0, 2.0)))
+        self.declare_parameter('health_window_s', 2.0, _descriptor(
+            'Window (s) of the lost and discarded reply share', P.PARAMETER_DOUBLE,
+            float_range=(0.2, 60.0)))
+        self.declare_parameter('max_bad_reply_share', 0.2, _descriptor(
+            '/diagnostics WARN when more than this share of the replies due in the window were'
+            ' lost or discarded', P.PARAMETER_DOUBLE, float_range=(0.0, 1.0)))
         self.declare_parameter('sync_mode', 'synchronised', _descriptor(
             'synchronised: planned speeds and frame offsets so joints arrive together;'
             ' paper: rounded speeds, frames back to back', P.PARAMETER_STRING,
@@ -91,7 +135,13 @@ class ServoDriverNode(Node):
                 limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
                 sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
                 max_filler_bytes=g('max_filler_bytes').value,
-                reply_timeout_s=g('reply_timeout_s').value)
+                reply_timeout_s=g('reply_timeout_s').value, check_replies=g('check_replies').value,
+                reply_tolerance_deg=g('reply_tolerance_deg').value,
+                speed_tolerance=g('speed_tolerance').value, health_window_s=g('health_window_s').value,
+                max_bad_reply_share=g('max_bad_reply_share').value)
+            reason = _poll_rate_reason(config.poll_rate_hz)
+            if reason:
+                raise SafetyError(reason)
             self.core = ServoDriverCore(config, time.monotonic)
         except ServoDriverError as err:
             # Keep running (and saying why on /diagnostics) instead of dying: nothing is written.
@@ -110,6 +160,7 @@ class ServoDriverNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._last_state_t = float('-inf')
         self._was_open = False
+        self._was_checked = False
         self.get_logger().info(f'servo_driver on {self._port!r} at {g("baudrate").value} baud,'
                                f' channels {list(g("channels").value)}')
 
@@ -118,9 +169,10 @@ class ServoDriverNode(Node):
         if self.core is None:
             self.get_logger().error(self._config_error, throttle_duration_sec=2.0)
             return
+        # submit_target checks sizes first and caps its reason: bounded work per message.
         reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
         if reason:
-            self.get_logger().error(reason, throttle_duration_sec=1.0)
+            self.get_logger().error(contract.cap_reason(reason), throttle_duration_sec=1.0)
             return
         self._service()   # a free line takes the target now, not at the next tick
 
@@ -144,6 +196,14 @@ class ServoDriverNode(Node):
         core.service()
         for chunk in core.take_written():
             self._commands.publish(UInt8MultiArray(data=list(chunk)))
+        if core.checked != self._was_checked:
+            self._was_checked = core.checked
+            if core.checked:
+                ms = '' if core.check_s is None else f' in {core.check_s * 1e3:.0f} ms'
+                self.get_logger().info(f'port {self._port}: every joint answered plausibly{ms};'
+                                       ' position frames allowed')
+            elif core.link.is_open:
+                self.get_logger().warning(f'port {self._port}: {core.check_state()}')
         if core.link.is_open != self._was_open:
             self._was_open = core.link.is_open
             if self._was_open:
@@ -183,7 +243,12 @@ class ServoDriverNode(Node):
                         core.check_limit_change(p.value)
                 elif p.name == 'sync_mode' and p.value not in SYNC_MODES:
                     return SetParametersResult(
-                        successful=False, reason=f'sync_mode {p.value!r}; expected one of {list(SYNC_MODES)}')
+                        successful=False,
+                        reason=f'sync_mode {contract.quote(p.value)}; expected one of {list(SYNC_MODES)}')
+                elif p.name == 'poll_rate_hz' and _poll_rate_reason(p.value):
+                    return SetParametersResult(successful=False, reason=_poll_rate_reason(p.value))
+                elif p.name == 'port' and port_change_reason(p.value):
+                    return SetParametersResult(successful=False, reason=port_change_reason(p.value))
             except ServoDriverError as err:
                 return SetParametersResult(successful=False, reason=str(err))
         if core is not None:
@@ -199,6 +264,16 @@ class ServoDriverNode(Node):
                     core.config.max_stretch = p.value
                 elif p.name == 'max_filler_bytes':
                     core.config.max_filler_bytes = p.value
+                elif p.name in ('reply_tolerance_deg', 'speed_tolerance', 'health_window_s',
+                                'max_bad_reply_share'):
+                    setattr(core.config, p.name, p.value)
+                elif p.name == 'port' and p.value != core.config.port:
+                    old = self._port
+                    core.set_port(p.value)
+                    self._port = p.value
+                    self._was_open = self._was_checked = False
+                    self.get_logger().warning(f'port changed from {old} to {p.value}: checking the new'
+                                              ' device before any position frame')
         return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:

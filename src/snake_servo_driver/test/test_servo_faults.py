@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import wait_until
 
-OK, ERROR, STALE = b'\x00', b'\x02', b'\x03'
+OK, ERROR = b'\x00', b'\x02'
 
 
 class Watch:
@@ -67,8 +67,9 @@ def test_port_missing_dropped_board_restarted_and_mute(ros_probe, processes, tmp
     assert sim_a.stop(signal.SIGTERM) == 0
     wait_until(lambda: w.level(ERROR), 60, 'ERROR after board_sim exited')
     sim_b, _ = processes.board_sim(env, '--link', link, '--mute')
-    _, message, values = wait_until(lambda: w.level(STALE, reconnects=2, timeouts=4), 60, 'STALE with no replies')
-    assert 'no fresh position reply' in message
+    # A mute board never passes the start-up check: ERROR saying why, no frame written.
+    _, message, values = wait_until(lambda: w.level(ERROR, reconnects=2, timeouts=4), 60, 'ERROR with no replies')
+    assert 'no position frame until every joint answers plausibly' in message
     sim_b.proc.send_signal(signal.SIGUSR2)   # un-mute
     n = w.states
     wait_until(lambda: w.level(OK) and w.states_since(n), 60, 'OK once replies return')

@@ -9,7 +9,7 @@ from snake_msgs_py.testing import wait_until
 
 from snake_servo_driver import protocol
 from snake_servo_driver.calibration import default_calibration
-from snake_servo_driver.driver import ERROR, OK, STALE, WARN, DriverConfig, ServoDriverCore
+from snake_servo_driver.driver import ERROR, OK, WARN, DriverConfig, ServoDriverCore
 from snake_servo_driver.errors import LinkError
 from snake_servo_driver.link import Backoff, SerialLink
 
@@ -108,7 +108,7 @@ def test_core_moves_servos_and_reports_positions(make_board):
 ])
 def test_bad_targets_rejected_whole_nothing_written(make_board, names, positions, velocities, match):
     board = make_board()
-    core = make_core(board.path, poll_rate_hz=0.0)
+    core = make_core(board.path, poll_rate_hz=0.0, check_replies=0)
     core.service()
     reason = core.submit_target(names, positions, velocities, time.monotonic())
     assert match in reason
@@ -143,7 +143,8 @@ def test_no_reply_is_stale_with_timeouts(make_board):
     core = make_core(board.path, stale_after_s=0.2)
     pump_until(core, lambda: core.counters.timeouts >= 8, what='timeouts')
     level, message = core.status(time.monotonic())
-    assert level == STALE and 'no fresh position reply' in message
+    # A mute board never passes the start-up check: ERROR, and no frame is written.
+    assert level == ERROR and 'no position frame until every joint answers plausibly' in message
     assert core.positions_rad(time.monotonic()) is None
     board.model.faults.mute = False
     pump_until(core, lambda: core.status(time.monotonic())[0] == OK, what='recovery')
@@ -198,7 +199,7 @@ def test_limits_only_tighten():
 
 def test_target_waits_for_the_line_newest_wins(make_board):
     board = make_board()
-    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper')
+    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper', check_replies=0)
     core.service()
     now = time.monotonic()
     for k in range(50):
@@ -214,7 +215,7 @@ def test_target_waits_for_the_line_newest_wins(make_board):
 
 def test_waiting_target_checked_against_a_limit_tightened_meanwhile(make_board):
     board = make_board()
-    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper')
+    core = make_core(board.path, poll_rate_hz=0.0, sync_mode='paper', check_replies=0)
     core.service()
     now = time.monotonic()
     assert core.submit_target(NAMES, [0.0] * 4, [], now) == ''

@@ -62,6 +62,10 @@
   ros__parameters:
     # Line rate in baud, 8N1 [read-only]
     baudrate: 9600
+    # After every (re)connect or port change, consistent replies each joint must give
+    # before any position frame is written; as many confirm a jump in the reports [read-
+    # only]
+    check_replies: 3
     # YAML calibration (position and speed tables per joint); empty = paper Tables 2 and 3
     # [read-only]
     calibration_file: ''
@@ -70,21 +74,34 @@
     channels: [1, 2, 3, 4]
     # Period of /diagnostics (s) [read-only]
     diagnostics_period_s: 1.0
+    # Window (s) of the lost and discarded reply share
+    health_window_s: 2.0
     # Period of the serial service timer (s) [read-only]
     io_period_s: 0.008
     # Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter
     joint_limit_deg: 45.0
+    # /diagnostics WARN when more than this share of the replies due in the window were
+    # lost or discarded
+    max_bad_reply_share: 0.2
     # Synchronised plan: most bytes of position requests it may put between frames to time
     # them (0 = frames back to back, timing by slow starts and follow-up frames)
     max_filler_bytes: 0
     # Largest fraction the synchronised plan may lengthen a move over its ideal time
     max_move_stretch: 0.03
-    # Position poll rounds per second (every joint once per round); 0 = no polling
+    # Position poll rounds per second (every joint once per round); 0 is refused: without
+    # replies there is no joint_states and no check of the device
     poll_rate_hz: 30.0
-    # Serial device of the SC16A board (or board_sim's pseudo-terminal) [read-only]
+    # Serial device of the SC16A board (or board_sim's pseudo-terminal); a symlink such as
+    # /dev/serial/by-id/... is resolved at every open. Settable at run time: the driver
+    # closes the old device and checks the new one before any position frame
     port: ''
     # Seconds a position reply may be late beyond its own wire time [read-only]
     reply_timeout_s: 0.05
+    # Slack (deg) on every reply plausibility bound (speed, targets, move plan)
+    reply_tolerance_deg: 0.2
+    # A reply may imply a speed up to this fraction above the commanded one; faster is
+    # discarded and counted
+    speed_tolerance: 0.25
     # synchronised: planned speeds and frame offsets so joints arrive together; paper:
     # rounded speeds, frames back to back
     sync_mode: synchronised

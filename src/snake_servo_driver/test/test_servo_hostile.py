@@ -1,0 +1,151 @@
+"""The driver core against hostile devices: an impostor on the old path, spoiled replies (issue 11)."""
+
+import math
+import time
+from importlib import util as _util
+from pathlib import Path
+
+import pytest
+
+from snake_msgs_py.testing import wait_until
+
+from snake_servo_driver import protocol
+from snake_servo_driver.driver import ERROR, OK, WARN
+
+
+
+def _load(name):
+    # The tests run with --import-mode=importlib: load sibling helper modules by path.
+    spec = _util.spec_from_file_location(f'servo_{name}', Path(__file__).with_name(f'{name}.py'))
+    module = _util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+hostile = _load('hostile')
+HostileProxy, Impostor = hostile.HostileProxy, hostile.Impostor
+_link = _load('test_servo_link')
+NAMES, make_core, pump_until = _link.NAMES, _link.make_core, _link.pump_until
+
+
+def _frames(data: bytes) -> list:
+    return [i for i in protocol.CommandDecoder().feed(data) if isinstance(i, protocol.PositionFrame)]
+
+
+@pytest.mark.parametrize('mode', ['silent', 'garbage'])
+def test_impostor_on_the_old_path_gets_no_frame_and_a_port_change_finds_the_board(make_board, tmp_path, mode):
+    link = str(tmp_path / 'by-id-link')
+    board_a = make_board(link=link)
+    core = make_core(link, reconnect_min_s=0.05, reconnect_max_s=0.2)
+    pump_until(core, lambda: core.checked and core.positions_rad(time.monotonic()) is not None, what='checked')
+    assert core.counters.checks_passed == 1 and core.check_s is not None
+    assert core.submit_target(NAMES, [math.radians(3.0)] * 4, [], time.monotonic()) == ''
+    pump_until(core, lambda: len(board_a.model.frames) >= 4, what='frames at the first board')
+    # The board goes away; another program's pseudo-terminal takes the path.
+    board_a.board.request_drop(600.0)
+    pump_until(core, lambda: not core.link.is_open, what='the driver to see the board gone')
+    impostor = Impostor(mode, link=link, seed=7)
+    try:
+        pump_until(core, lambda: core.link.is_open and core.counters.reconnects == 1, what='reopen of the path')
+        assert core.device == impostor.path
+        # Valid targets keep arriving while the impostor is on the line.
+        deadline = time.monotonic() + 1.5
+        k = 0
+
+        def target_and_wait():
+            nonlocal k
+            k += 1
+            assert core.submit_target(NAMES, [math.radians(5.0 + k % 10)] * 4, [], time.monotonic()) == ''
+            return time.monotonic() > deadline and len(impostor.received()) >= 40
+        pump_until(core, target_and_wait, what='requests at the impostor')
+        level, message = core.status(time.monotonic())
+        assert level == ERROR and 'no position frame until every joint answers plausibly' in message
+        assert not core.checked and core.counters.moves_sent == 1   # only the one before the drop
+        rx = impostor.received()
+        items = protocol.CommandDecoder().feed(rx)
+        assert items and all(isinstance(i, protocol.PositionRequest) for i in items)
+        assert _frames(rx) == []
+        # The board turns up on another path: a port change, no restart.
+        board_b = make_board(initial_deg=-10.0)
+        core.set_port(board_b.path)
+        pump_until(core, lambda: core.checked, what='the start-up check on the new port')
+        assert core.status(time.monotonic()) == (OK, "running") and core.counters.checks_passed == 2
+        assert core.submit_target(NAMES, [math.radians(12.0)] * 4, [], time.monotonic()) == ''
+        pump_until(core, lambda: len(board_b.model.frames) >= 4, what='frames at the new board')
+        assert _frames(impostor.received()) == []
+    finally:
+        impostor.close()
+        core.close()
+
+
+def _truth_error_deg(board, core) -> float:
+    """Largest distance of a measured angle from its servo's true angle while the board read it."""
+    worst = 0.0
+    with board.lock:
+        moves = list(board.model.moves)
+        initial = board.model.initial_deg
+    for name, ch in zip(NAMES, (1, 2, 3, 4)):
+        m = core.measured[name]
+        # The board reads the position when the request's last byte lands: within a few
+        # ms of the driver's estimate (pseudo-terminal and proxy thread latency).
+        ts = [m.t_sample - 0.01 + k * 0.001 for k in range(21)]
+        worst = max(worst, min(abs(hostile.true_angle_deg(moves, ch, t, initial) - m.angle_deg) for t in ts))
+    return worst
+
+
+def test_spoiled_replies_never_put_a_position_3_deg_off_and_health_is_graded(make_board):
+    board = make_board(initial_deg=0.0)
+    proxy = HostileProxy(board.path, random_rate=0.1, truncate_rate=0.1, forge_rate=0.1, seed=11)
+    core = make_core(proxy.path)
+    worst, levels, published = 0.0, set(), 0
+    last = None
+    try:
+        def watch():
+            nonlocal worst, published, last
+            now = time.monotonic()
+            levels.add(core.status(now)[0])
+            if core.positions_rad(now) is not None:
+                stamp = tuple(core.measured[n].t for n in NAMES)
+                if stamp != last:
+                    last = stamp
+                    published += 1
+                    worst = max(worst, _truth_error_deg(board, core))
+        # Moves like the gait's: ±30°, at full speed and slower.
+        rows = [(30, -30, 30, -30, 95), (-30, 30, -30, 30, 95), (10, 20, -20, -10, 40),
+                (0, 0, 0, 0, 95), (25, -25, 0, 15, 20), (-30, -30, 30, 30, 95)]
+        pump_until(core, lambda: watch() or core.checked, what='the start-up check through the noise')
+        for *angles, speed in rows:
+            assert core.submit_target(NAMES, [math.radians(a) for a in angles], [math.radians(speed)] * 4,
+                                      time.monotonic()) == ''
+
+            def arrived():
+                watch()
+                p = core.positions_rad(time.monotonic())
+                return p is not None and all(abs(math.degrees(x) - a) < 0.3 for x, a in zip(p, angles))
+            pump_until(core, arrived, 30, what=f'arrival at {angles}')
+        assert published > 100
+        assert worst <= 3.0, f'a published position {worst:.2f}° from the servo'
+        c = core.counters
+        assert c.implausible_replies > 0 and c.timeouts > 0 and proxy.counts['forged'] > 20
+        assert WARN in levels, 'lost and discarded replies above the share must show as WARN'
+        # The board stops answering: joint_states stop, ERROR.
+        proxy.mute = True
+        pump_until(core, lambda: core.status(time.monotonic())[0] == ERROR, what='ERROR when replies stop')
+        assert 'joint_states stopped' in core.status(time.monotonic())[1]
+        assert core.positions_rad(time.monotonic()) is None
+    finally:
+        proxy.close()
+        core.close()
+
+
+def test_clean_board_stays_ok_and_health_counts_nothing_bad(make_board):
+    board = make_board(initial_deg=5.0)
+    core = make_core(board.path)
+    pump_until(core, lambda: core.checked, what='the start-up check')
+    for angles in ((30, -30, 30, -30), (-30, 30, -30, 30)):
+        core.submit_target(NAMES, [math.radians(a) for a in angles], [math.radians(95)] * 4, time.monotonic())
+        pump_until(core, lambda: (p := core.positions_rad(time.monotonic())) is not None and
+                   all(abs(math.degrees(x) - a) < 0.3 for x, a in zip(p, angles)), 30, what='arrival')
+    assert core.counters.implausible_replies == 0 and core.counters.jumps_confirmed == 0
+    assert core.status(time.monotonic())[0] == OK
+    assert core.bad_reply_share(time.monotonic())[0] <= 0.05

@@ -247,6 +247,7 @@ class ServoDriverCore:
         self._prev_frames = {}
         self._commanded = {}
         self._suspect.clear()
+        self._outcomes.clear()   # the health window judges this connection's replies only
         self.checked = self.config.check_replies == 0
         self._check = {}
         self.check_s = None

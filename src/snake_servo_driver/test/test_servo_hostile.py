@@ -149,3 +149,112 @@ def test_clean_board_stays_ok_and_health_counts_nothing_bad(make_board):
     assert core.counters.implausible_replies == 0 and core.counters.jumps_confirmed == 0
     assert core.status(time.monotonic())[0] == OK
     assert core.bad_reply_share(time.monotonic())[0] <= 0.05
+
+
+_node = _load('test_servo_node')
+
+
+def _oversized_targets():
+    """The issue-11 probes: each must be rejected, cheaply, with a short reason."""
+    from sensor_msgs.msg import JointState
+    names = list(NAMES)
+    return [
+        ('1e5 duplicate names', JointState(name=['joint_1'] * 100_000, position=[0.0] * 100_000)),
+        ('1e5 unique names', JointState(name=[f'joint_{i}' for i in range(100_000)], position=[0.0] * 100_000)),
+        ('1e6-element arrays', JointState(name=names, position=[0.0] * 1_000_000, velocity=[1.0] * 1_000_000)),
+        ('a 1 MB name', JointState(name=['x' * 1_000_000] + names[1:], position=[0.0] * 4)),
+    ]
+
+
+def test_oversized_targets_rejected_while_states_and_diagnostics_flow_and_sigterm_exits(ros_probe, processes):
+    import signal
+    env, probe = ros_probe
+    sim, path = processes.board_sim(env)
+    drv = processes.servo_driver(env, f'port:={path}', 'diagnostics_period_s:=0.1')
+    t = _node.Topics(probe.node, path)
+    wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states from servo_driver')
+    wait_until(lambda: t.pub.get_subscription_count() > 0, 30, 'the driver to subscribe')
+    rejected = 0
+    for what, msg in _oversized_targets():
+        with t.lock:
+            n_states, n_diags = len(t.states), len(t.diags)
+        t.pub.publish(msg)
+        rejected += 1
+        level, message, values = wait_until(
+            lambda: (v := t.diag_values()) and int(v[2]['targets_rejected']) >= rejected and v, 60,
+            f'the driver to reject {what}')
+        assert int(values['targets_accepted']) == 0, what
+        # The reason says what was wrong and how big, not the content.
+        assert 0 < len(values['last_reject']) <= 300, (what, len(values['last_reject']))
+        # Both outputs keep flowing after the message.
+        wait_until(lambda: len(t.states) > n_states + 10 and len(t.diags) > n_diags + 3, 30,
+                   f'joint_states and /diagnostics after {what}')
+    assert max(len(line) for line in drv.stderr().splitlines()) <= 400
+    # A burst of them, and SIGTERM in the middle of it: the driver exits within 2 s.
+    for _, msg in _oversized_targets() * 3:
+        t.pub.publish(msg)
+    assert drv.stop(signal.SIGTERM, timeout_s=2.0) == 0, drv.stderr()[-2000:]
+    assert 'Traceback' not in drv.stderr()
+    assert sim.stop(signal.SIGINT) == 0
+
+
+def test_port_parameter_moves_the_driver_off_an_impostor_without_a_restart(ros_probe, processes, tmp_path):
+    import signal
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from snake_servo_driver.board_sim import read_events
+    env, probe = ros_probe
+    link = str(tmp_path / 'usb-board-link')
+    sim_a, _ = processes.board_sim(env, '--link', link)
+    drv = processes.servo_driver(env, f'port:={link}', 'diagnostics_period_s:=0.1')
+    t = _node.Topics(probe.node, link)
+    wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states through the link')
+
+    def set_param(name, value):
+        v = (ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str)
+             else ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+        return _node._call(probe, SetParameters, '/servo_driver/set_parameters',
+                           SetParameters.Request(parameters=[Parameter(name=name, value=v)])).results[0]
+
+    refused = set_param('poll_rate_hz', 0.0)
+    assert not refused.successful and 'poll_rate_hz' in refused.reason
+    # The board process dies; another program's pseudo-terminal takes the path.
+    assert sim_a.stop(signal.SIGTERM) == 0
+    impostor = Impostor('garbage', link=link, seed=3)
+    try:
+        level, message, _ = wait_until(
+            lambda: (v := t.diag_values()) and v[0] == ERROR.to_bytes(1, 'little')
+            and 'every joint answers plausibly' in v[1] and int(v[2]['reconnects']) >= 1 and v, 60,
+            'ERROR: the device on the path is not checked')
+        n = len(impostor.received())
+        wait_until(lambda: (t.publish_deg(NAMES, [8.0] * 4), len(impostor.received()) > n + 40)[1], 30,
+                   'valid targets while the impostor is on the line', interval_s=0.1)
+        assert int(t.diag_values()[2]['targets_accepted']) >= 1
+        assert _frames(impostor.received()) == []
+        # The board is back on a new path: moving the driver needs no restart.
+        events = tmp_path / 'events_b.jsonl'
+        sim_b, path_b = processes.board_sim(env, '--events', str(events))
+        missing = set_param('port', str(tmp_path / 'no-such-device'))
+        assert not missing.successful and 'does not exist' in missing.reason
+        assert set_param('port', path_b).successful
+        t_b = _node.Topics(probe.node, path_b)
+        wait_until(lambda: (v := t_b.diag_values()) and v[0] == b'\x00' and v, 60, 'OK on the new port')
+        wait_until(lambda: (t.publish_deg(NAMES, [12.0] * 4),
+                            any(e['kind'] == 'frame' for e in read_events(events)))[1],
+                   60, 'frames at the new board', interval_s=0.2)
+        assert _frames(impostor.received()) == []
+        assert drv.alive() and drv.stop(signal.SIGINT) == 0
+        assert 'Traceback' not in drv.stderr()
+        assert sim_b.stop(signal.SIGINT) == 0
+    finally:
+        impostor.close()
+
+
+def test_last_reject_is_capped_and_reported_only_while_recent():
+    from snake_msgs_py import contract
+    from snake_servo_driver.driver import REJECT_REPORT_S
+    core = make_core('/dev/null-not-a-port')
+    reason = core.submit_target([f'n{i}' for i in range(100_000)], [0.0] * 100_000, [], 100.0)
+    assert reason and len(reason) <= contract.MAX_REASON_CHARS + 40
+    assert core.values(100.5)['last_reject'] == reason
+    assert core.values(100.0 + REJECT_REPORT_S + 0.1)['last_reject'] == ''

@@ -171,13 +171,16 @@ def main(argv=None) -> None:
     p.add_argument('--settle-s', type=float, default=0.0,
                    help='wait after joint_states are within 2° before the next row (0 = as the gait planner)')
     p.add_argument('--markdown', help='write the results as markdown here')
+    p.add_argument('--baud', type=int, action='append', choices=(9600, 115200),
+                   help='only this baud rate (repeatable; default both)')
     opts = p.parse_args(argv)
     if not shutil.which('board_sim') or not shutil.which('servo_driver'):
         sys.exit('board_sim/servo_driver not on PATH: source scripts/env.sh first')
     work = Path(tempfile.mkdtemp(prefix='bench-servo-'))
     lat, spread = {}, {}
     domain = 150
-    for baud in (9600, 115200):
+    bauds = tuple(opts.baud or (9600, 115200))
+    for baud in bauds:
         for mode in CONFIGS:
             domain += 1
             rig = Rig(baud, mode.split()[0], int(mode.split()[1]), work, domain)
@@ -198,7 +201,7 @@ def main(argv=None) -> None:
     for (baud, mode), r in lat.items():
         lines.append(f'| {baud} | {mode} | {r["n"]} | {r["floor_ms"]:.2f} | {r["median_ms"]:.2f} | {r["p99_ms"]:.2f}'
                      f' | {r["median_ratio"]:.2f} | {r["p99_ratio"]:.2f} |')
-    for baud in (9600, 115200):
+    for baud in bauds:
         for ours in CONFIGS[1:]:
             lines += ['', f'## Arrival spread at board_sim, Table 1 gait, {baud} baud, ours = {ours}'
                       f' ({opts.cycles} cycles, worst per move)', '',

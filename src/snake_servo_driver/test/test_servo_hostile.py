@@ -86,9 +86,10 @@ def _truth_error_deg(board, core) -> float:
         initial = board.model.initial_deg
     for name, ch in zip(NAMES, (1, 2, 3, 4)):
         m = core.measured[name]
-        # The board reads the position when the request's last byte lands: within a few
-        # ms of the driver's estimate (pseudo-terminal and proxy thread latency).
-        ts = [m.t_sample - 0.01 + k * 0.001 for k in range(21)]
+        # The board read the position after the request was written and before the reply
+        # came back: the truth is the servo's angle somewhere in that interval.
+        t0, t1 = m.t_sample - 0.005, max(m.t, m.t_sample)
+        ts = [t0 + (t1 - t0) * k / 40 for k in range(41)]
         worst = max(worst, min(abs(hostile.true_angle_deg(moves, ch, t, initial) - m.angle_deg) for t in ts))
     return worst
 
@@ -123,6 +124,8 @@ def test_spoiled_replies_never_put_a_position_3_deg_off_and_health_is_graded(mak
                 p = core.positions_rad(time.monotonic())
                 return p is not None and all(abs(math.degrees(x) - a) < 0.3 for x, a in zip(p, angles))
             pump_until(core, arrived, 30, what=f'arrival at {angles}')
+        print(f'spoiled replies: {proxy.counts}; {published} published, worst {worst:.2f}° from the servo;'
+              f' {core.counters.implausible_replies} discarded, {core.counters.timeouts} lost')
         assert published > 100
         assert worst <= 3.0, f'a published position {worst:.2f}° from the servo'
         c = core.counters

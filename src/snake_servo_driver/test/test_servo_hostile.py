@@ -261,3 +261,57 @@ def test_last_reject_is_capped_and_reported_only_while_recent():
     assert reason and len(reason) <= contract.MAX_REASON_CHARS + 40
     assert core.values(100.5)['last_reject'] == reason
     assert core.values(100.0 + REJECT_REPORT_S + 0.1)['last_reject'] == ''
+
+
+def test_hostile_board_published_joint_states_within_3_deg_and_levels(ros_probe, processes, make_board):
+    import signal
+    import threading as _threading
+    from sensor_msgs.msg import JointState
+    from snake_msgs_py import qos
+    from snake_msgs_py import contract as _contract
+    env, probe = ros_probe
+    board = make_board(initial_deg=0.0)
+    proxy = HostileProxy(board.path, random_rate=0.1, truncate_rate=0.1, forge_rate=0.1, seed=5)
+    # joint_states stamps are ROS (wall clock) time; the board model runs on the monotonic clock.
+    wall_minus_mono = time.time() - time.monotonic()
+    got, lock = [], _threading.Lock()
+
+    def on_state(msg):
+        with lock:
+            got.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - wall_minus_mono,
+                        [math.degrees(p) for p in msg.position]))
+    probe.node.create_subscription(JointState, _contract.JOINT_STATES, on_state, qos.STATES)
+    try:
+        drv = processes.servo_driver(env, f'port:={proxy.path}', 'diagnostics_period_s:=0.1')
+        t = _node.Topics(probe.node, proxy.path)
+        wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states through the hostile board')
+        levels = set()
+        for angles in ((30, -30, 30, -30), (-30, 30, -30, 30), (10, 20, -20, -10), (0, 0, 0, 0)) * 2:
+            def arrived():
+                v = t.diag_values()
+                if v:
+                    levels.add(v[0])
+                p = t.latest_deg()
+                return p is not None and all(abs(x - a) < 0.5 for x, a in zip(p, angles))
+            wait_until(lambda: (t.publish_deg(NAMES, angles, [95.0] * 4), arrived())[1] if not arrived() else True,
+                       60, f'joint_states at {angles}', interval_s=0.3)
+        with board.lock:
+            moves = list(board.model.moves)
+        with lock:
+            states = list(got)
+        worst = 0.0
+        for (t_prev, _), (t_now, pos) in zip(states, states[1:]):
+            # Every report in a message came after the previous message's reports.
+            ts = [t_prev - 0.02 + (t_now - t_prev + 0.02) * k / 40 for k in range(41)]
+            for ch, angle in zip((1, 2, 3, 4), pos):
+                worst = max(worst, min(abs(hostile.true_angle_deg(moves, ch, x) - angle) for x in ts))
+        print(f'hostile board: {len(states)} joint_states, worst {worst:.2f}° from the servo; {proxy.counts}')
+        assert len(states) > 40 and worst <= 3.0
+        assert b'\x01' in levels, 'lost and discarded replies above the share must show as WARN'
+        assert int(t.diag_values()[2]['implausible_replies']) > 0
+        proxy.mute = True
+        wait_until(lambda: (v := t.diag_values()) and v[0] == b'\x02' and 'joint_states stopped' in v[1], 30,
+                   'ERROR when the replies stop')
+        assert drv.stop(signal.SIGINT) == 0 and 'Traceback' not in drv.stderr()
+    finally:
+        proxy.close()

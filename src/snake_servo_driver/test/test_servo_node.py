@@ -226,7 +226,7 @@ def test_enable_service_and_parameters(ros_probe, processes, tmp_path):
     assert set_param('joint_limit_deg', 20.0).successful
     port = _call(probe, SetParameters, '/servo_driver/set_parameters', SetParameters.Request(parameters=[
         Parameter(name='port', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='/dev/x'))]))
-    assert not port.results[0].successful   # read-only
+    assert not port.results[0].successful and 'does not exist' in port.results[0].reason   # kept the current port
 
     def frames():
         return [e for e in read_events(events) if e['kind'] == 'frame']

@@ -11,3 +11,7 @@ class GaitTableError(SnakeGaitError, ValueError):
 
 class PlannerError(SnakeGaitError, ValueError):
     """A planner setting or request is invalid (names the bad value and what was expected)."""
+
+
+class SteeringMapError(SnakeGaitError, ValueError):
+    """A steering map file is malformed, or a steering request is outside the map's range."""

@@ -34,7 +34,7 @@ def config_dirs() -> list[Path]:
             PackageNotFoundError, get_package_share_directory)
         try:
             dirs.append(Path(get_package_share_directory(PACKAGE)) / 'config')
-        except (PackageNotFoundError, ValueError, LookupError):
+        except (PackageNotFoundError, ValueError, LookupError, OSError):  # OSError: AMENT_PREFIX_PATH unset
             pass
     except ImportError:
         pass

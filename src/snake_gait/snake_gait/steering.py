@@ -97,7 +97,8 @@ class SteeringMap:
 
     Curvature is strictly increasing in bias (checked on load), so the map inverts. Between
     the measured points curvature and advance are interpolated linearly in bias and the turn
-    is their product, so curvature = turn / advance holds everywhere.
+    is their product, so curvature = turn / advance holds everywhere; at a measured bias the
+    measured point itself is returned.
     """
 
     gait_name: str
@@ -132,6 +133,8 @@ class SteeringMap:
         biases = [p.bias_deg for p in self.points]
         i = min(max(bisect.bisect_right(biases, bias_deg) - 1, 0), len(biases) - 2)
         a, b = self.points[i], self.points[i + 1]
+        if bias_deg in (a.bias_deg, b.bias_deg):
+            return a if bias_deg == a.bias_deg else b
         t = (bias_deg - a.bias_deg) / (b.bias_deg - a.bias_deg)
         curvature = a.curvature_per_m + t * (b.curvature_per_m - a.curvature_per_m)
         advance = a.advance_per_cycle_m + t * (b.advance_per_cycle_m - a.advance_per_cycle_m)
@@ -278,8 +281,9 @@ def load_map_file(path: str | Path, base: GaitTable) -> SteeringMap:
 def steering_map_for(gait: GaitTable) -> SteeringMap | None:
     """The shipped map of a built-in gait (Table 1, the default serpenoid), else None.
 
-    A map belongs to a gait when the rows it was measured for equal the gait's rows and the
-    gait's moves are timed the same way; any other gait has no measured map.
+    A map belongs to a gait when the rows it was measured for equal the gait's rows (the
+    model is rate-independent, so how the moves are timed does not matter); any other gait
+    has no measured map.
     """
     from snake_gait.gaits import config_dirs  # gaits imports the gait modules; keep this one light
     for name in MAP_FILES:

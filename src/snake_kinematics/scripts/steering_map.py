@@ -26,6 +26,7 @@ import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from snake_gait.gaits import load_gait  # noqa: E402
@@ -45,6 +46,9 @@ FRICTION = Friction()
 KHAN_STROKE_ROWS = (2, 3, 5, 6)
 # The family shipped for Table 1, and why (docs/steering.md says it at length).
 KHAN_FAMILY = 'bias_clipped'
+KHAN_LETTER = 'a'
+# Issue 10 item 5's corridor width (l), drawn against the swept width.
+CORRIDOR_WIDTH_L = 3.0
 # Goals of issue 10 item 1, in l and as a fraction.
 GOAL_RADIUS_L = 5.0
 GOAL_ADVANCE_L = 1.5
@@ -83,25 +87,27 @@ def usable(samples: list[Sample]) -> list[Sample]:
     # Keep the range symmetric (a bias shipped on one side is shipped on the other) and
     # stop before the first pair that is not mirror-symmetric within the goal.
     reach = min(samples[hi].bias_deg, -samples[lo].bias_deg)
-    by_bias = {round(s.bias_deg, 6): s.motion.curvature_per_m for s in samples}
+    by_bias = {round(s.bias_deg, 6): s.motion for s in samples}
     for b in sorted(b for b in by_bias if 0 < b <= reach + 1e-9):
-        other = by_bias.get(round(-b, 6))
-        k = by_bias[b]
-        if other is None or abs(k + other) > GOAL_SYMMETRY * max(abs(k), abs(other)):
+        left, right = by_bias[b], by_bias.get(round(-b, 6))
+        if right is None or _asymmetry(left, right) > GOAL_SYMMETRY:
             reach = max((c for c in by_bias if 0 <= c < b), default=0.0)
             break
     return [s for s in samples[lo:hi + 1] if abs(s.bias_deg) <= reach + 1e-9]
 
 
+def _asymmetry(left: steering.CycleMotion, right: steering.CycleMotion) -> float:
+    """Mirror error of a ±bias pair: the larger of the curvature and the advance mismatch (fraction)."""
+    k0, k1 = left.curvature_per_m, right.curvature_per_m
+    a0, a1 = left.advance_m, right.advance_m
+    return max(abs(k0 + k1) / max(abs(k0), abs(k1)), abs(a0 - a1) / max(a0, a1))
+
+
 def symmetry_error(samples: list[Sample]) -> float:
-    """Largest |κ(b) + κ(−b)| / max(|κ(b)|, |κ(−b)|) over the measured pairs with b ≠ 0."""
-    by_bias = {round(s.bias_deg, 6): s.motion.curvature_per_m for s in samples}
-    worst = 0.0
-    for b, k in by_bias.items():
-        if b > 0 and round(-b, 6) in by_bias:
-            other = by_bias[round(-b, 6)]
-            worst = max(worst, abs(k + other) / max(abs(k), abs(other)))
-    return worst
+    """Largest mirror error (curvature or advance, fraction) over the measured ±bias pairs, b ≠ 0."""
+    by_bias = {round(s.bias_deg, 6): s.motion for s in samples}
+    return max((_asymmetry(m, by_bias[round(-b, 6)]) for b, m in by_bias.items()
+                if b > 0 and round(-b, 6) in by_bias), default=0.0)
 
 
 def best_radius(samples: list[Sample]) -> Sample | None:
@@ -139,9 +145,9 @@ def write_map(path: Path, gait: GaitTable, family: str, samples: list[Sample],
     path.write_text('\n'.join(lines) + '\n')
 
 
-def figure(curves: dict[str, list[Sample]], out: Path) -> None:
+def figure(curves: dict[str, list[Sample]], shipped: dict[str, list[Sample]], out: Path) -> None:
     """Turn, advance and turning radius per cycle against the steering parameter, one line per family."""
-    fig, axes = plt.subplots(3, 1, figsize=(8.5, 10.5), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(8.5, 13.0), sharex=True)
     for label, samples in curves.items():
         b = np.array([s.bias_deg for s in samples])
         turn = np.degrees([s.motion.turn_rad for s in samples])
@@ -152,6 +158,11 @@ def figure(curves: dict[str, list[Sample]], out: Path) -> None:
         axes[0].plot(b, turn, style, marker='.', label=label)
         axes[1].plot(b, adv, style, marker='.', label=label)
         axes[2].plot(b, radius, style, marker='.', label=label)
+        axes[3].plot(b, [s.motion.swept_width_m / L for s in samples], style, marker='.', label=label)
+        lo, hi = shipped[label][0].bias_deg, shipped[label][-1].bias_deg
+        if label.startswith('Table 1') and label.endswith(f'({KHAN_LETTER})'):
+            for ax in axes:
+                ax.axvspan(lo, hi, color='tab:blue', alpha=0.05, lw=0)
     axes[0].set_ylabel('turn per cycle (°, + = left)')
     axes[1].set_ylabel('advance per cycle (l)')
     axes[1].axhline(GOAL_ADVANCE_L, color='k', lw=0.8, ls=':')
@@ -162,7 +173,15 @@ def figure(curves: dict[str, list[Sample]], out: Path) -> None:
     axes[2].axhline(GOAL_RADIUS_L, color='k', lw=0.8, ls=':')
     axes[2].annotate(f'goal ≤ {GOAL_RADIUS_L:g} l', (0.01, GOAL_RADIUS_L), xycoords=('axes fraction', 'data'),
                      va='bottom', fontsize=8)
-    axes[2].set_xlabel('steering parameter bias (°): joint offset −bias; serpenoid offset γ = −bias')
+    axes[2].yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    axes[2].yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    axes[2].set_yticks([1, 2, 3, 5, 10, 20, 50])
+    axes[3].set_ylabel('outline sweeps (l)')
+    axes[3].axhline(CORRIDOR_WIDTH_L, color='k', lw=0.8, ls=':')
+    axes[3].annotate(f'corridor {CORRIDOR_WIDTH_L:g} l', (0.01, CORRIDOR_WIDTH_L),
+                     xycoords=('axes fraction', 'data'), va='bottom', fontsize=8)
+    axes[3].set_xlabel('steering parameter bias (°): joint offset −bias; serpenoid offset γ = −bias'
+                       ' (shaded: shipped range of (a))')
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -175,13 +194,14 @@ def figure(curves: dict[str, list[Sample]], out: Path) -> None:
 
 def table(samples: list[Sample]) -> list[str]:
     """Markdown rows of one curve."""
-    lines = ['| bias (°) | turn per cycle (°) | advance per cycle (l) | turning radius (l) | curvature (1/m) |',
-             '|---|---|---|---|---|']
+    lines = ['| bias (°) | turn per cycle (°) | advance per cycle (l) | turning radius (l) | curvature (1/m) '
+             '| outline sweeps (l) |',
+             '|---|---|---|---|---|---|']
     for s in samples:
         m = s.motion
         radius = '∞' if abs(s.bias_deg) < 1e-9 else f'{m.turning_radius_m / L:.2f}'
         lines.append(f'| {s.bias_deg:+.1f} | {math.degrees(m.turn_rad):+.2f} | {m.advance_m / L:.2f} '
-                     f'| {radius} | {m.curvature_per_m:+.3f} |')
+                     f'| {radius} | {m.curvature_per_m:+.3f} | {m.swept_width_m / L:.2f} |')
     return lines
 
 
@@ -197,7 +217,7 @@ def summary(name: str, samples: list[Sample], shipped: list[Sample]) -> str:
         text += '— (no bias advances ≥ 1.5 l) | — '
     else:
         text += (f'{best.motion.turning_radius_m / L:.2f} l at {best.bias_deg:+.1f}° | '
-                 f'{best.motion.advance_m / L:.2f} l ')
+                 f'{best.motion.advance_m / L:.2f} l, sweeps {best.motion.swept_width_m / L:.2f} l ')
     text += (f'| {tight.motion.turning_radius_m / L:.2f} l at {tight.bias_deg:+.1f}° '
              f'({tight.motion.advance_m / L:.2f} l) | {"yes" if mono else "no"} | {100 * sym:.2f} % |')
     return text
@@ -231,13 +251,13 @@ def main() -> None:
     curves[serp_label] = measure(serp, 'bias_clipped', serp_grid)
     print(f'{serp_label}: {time.perf_counter() - started:.0f} s', flush=True)
 
-    khan_curve = curves[next(label for label, family, *_ in families if family == KHAN_FAMILY)]
-    khan_ship = usable(khan_curve)
-    serp_ship = usable(curves[serp_label])
+    shipped = {label: usable(samples) for label, samples in curves.items()}
+    khan_ship = shipped[next(label for label, family, *_ in families if family == KHAN_FAMILY)]
+    serp_ship = shipped[serp_label]
     write_map(CONFIG / 'steering_khan.yaml', khan, KHAN_FAMILY, khan_ship, (), command)
     write_map(CONFIG / 'steering_serpenoid.yaml', serp, 'bias_clipped', serp_ship, (), command)
     DOCS.mkdir(exist_ok=True)
-    figure(curves, DOCS / 'steering_map.png')
+    figure(curves, shipped, DOCS / 'steering_map.png')
 
     md = DOCS / 'steering.md'
     corridor = f'{CORRIDOR_BEGIN}\n{CORRIDOR_END}'
@@ -276,12 +296,12 @@ def main() -> None:
         'Range (shipped) = the biases about 0 over which curvature rises strictly and each ±bias pair is '
         'mirror-symmetric within the goal; the tables below list every bias measured.',
         '',
-        '| curve | range (°) | smallest radius advancing ≥ 1.5 l | its advance | tightest turn (advance) '
-        '| monotone | symmetry error |',
+        '| curve | range (°) | smallest radius advancing ≥ 1.5 l | its advance, outline sweep | tightest turn (advance) '
+        '| monotone | symmetry error (curvature or advance) |',
         '|---|---|---|---|---|---|---|',
     ]
     for label, samples in curves.items():
-        lines.append(summary(label, samples, usable(samples)))
+        lines.append(summary(label, samples, shipped[label]))
     lines += ['', '## Choice', '', '<!-- choice:begin -->', '<!-- choice:end -->', '']
     for label, samples in curves.items():
         lines += [f'## {label}', ''] + table(samples) + ['']

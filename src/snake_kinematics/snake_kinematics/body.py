@@ -147,6 +147,18 @@ def member_ends(poses: np.ndarray, l: float = DEFAULT_HALF_LENGTH_M) -> np.ndarr
     return np.stack([centre + l * axis, centre - l * axis], axis=-2)
 
 
+def outline_points(poses: np.ndarray, geometry: CrossGeometry = CrossGeometry()) -> np.ndarray:
+    """Every extremity of every cross (m): member ends then transverse tips, shape (..., 4·(n+1), 2).
+
+    The body outline is the union of the crosses' members, so its distance to a straight or
+    gently curved wall is smallest at one of these points.
+    """
+    poses = np.asarray(poses, dtype=float)
+    pts = np.concatenate([member_ends(poses, geometry.l), scale_tips(poses, geometry.half_width)],
+                         axis=-2)
+    return pts.reshape(pts.shape[:-3] + (-1, 2))
+
+
 @dataclass(frozen=True)
 class BodyShape:
     """The chain for one θ: link poses (n+1, 3), joints (n, 2) and scale tips (n+1, 2, 2), in m/rad."""

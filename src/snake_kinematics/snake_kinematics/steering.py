@@ -33,8 +33,10 @@ class CycleMotion:
 
     The reference point is the cycle-averaged centroid of the link centres (motion_between).
     ``heading_offset_rad`` is the direction of its chord relative to link 1's heading at the
-    start of the cycle; ``lateral_m`` the largest distance (m) of any link centre from the
-    line through the reference point along the chord, during the cycle.
+    start of the cycle. ``swept_width_m`` is how wide a band the whole body outline
+    (body.outline_points) sweeps during the cycle: radially about the turn's centre, or
+    across the chord when the cycle does not turn; a corridor of the same curvature must be
+    at least that wide.
     """
 
     turn_rad: float
@@ -42,7 +44,7 @@ class CycleMotion:
     chord_m: float
     curvature_per_m: float
     heading_offset_rad: float
-    lateral_m: float
+    swept_width_m: float
 
     @property
     def turning_radius_m(self) -> float:
@@ -110,10 +112,11 @@ def evaluate_cycle(rows_deg: Sequence[Sequence[float]],
     before = model.state.poses.copy()
     track = play_rows(model, cycle, record=True)
     after = model.state.poses.copy()
-    return motion_between(before, after, np.array(track))
+    return motion_between(before, after, np.array(track), geometry)
 
 
-def motion_between(before: np.ndarray, after: np.ndarray, track: np.ndarray) -> CycleMotion:
+def motion_between(before: np.ndarray, after: np.ndarray, track: np.ndarray,
+                   geometry: body.CrossGeometry = body.CrossGeometry()) -> CycleMotion:
     """The cycle's motion from link poses at its start and end (same shape) and the poses during it (k, n+1, 3).
 
     The reference point is the centroid of the link centres averaged over the cycle (every
@@ -128,16 +131,22 @@ def motion_between(before: np.ndarray, after: np.ndarray, track: np.ndarray) -> 
         raise GeometryError(f'cycle track of shape {track.shape}; expected (k, links, 3) with k ≥ 1')
     c0 = track[..., :2].mean(axis=(0, 1))
     c, s = math.cos(turn), math.sin(turn)
-    c1 = np.array([[c, -s], [s, c]]) @ (c0 - before[0, :2]) + after[0, :2]
+    rot = np.array([[c, -s], [s, c]])
+    c1 = rot @ (c0 - before[0, :2]) + after[0, :2]
     chord_vec = c1 - c0
     chord = float(np.hypot(*chord_vec))
     arc = arc_of_motion(chord, turn)
     curvature = turn / arc if arc > 0.0 else 0.0
     direction = math.atan2(chord_vec[1], chord_vec[0]) if chord > 0.0 else float(before[0, 2])
     offset = float(body.wrap_angle(direction - before[0, 2]))
-    lateral = 0.0
-    if chord > 0.0:
-        normal = np.array([-chord_vec[1], chord_vec[0]]) / chord
-        lateral = float(np.max(np.abs((track[..., :2] - c0) @ normal)))
+    outline = body.outline_points(track, geometry).reshape(-1, 2)
+    if abs(curvature) * chord > 1e-6:
+        # The rigid motion's fixed point: the centre every body point circles about.
+        centre = np.linalg.solve(np.eye(2) - rot, after[0, :2] - rot @ before[0, :2])
+        radial = np.linalg.norm(outline - centre, axis=1)
+    else:
+        normal = np.array([-math.sin(direction), math.cos(direction)])
+        radial = outline @ normal
     return CycleMotion(turn_rad=turn, advance_m=arc, chord_m=chord, curvature_per_m=curvature,
-                       heading_offset_rad=offset, lateral_m=lateral)
+                       heading_offset_rad=offset,
+                       swept_width_m=float(radial.max() - radial.min()))

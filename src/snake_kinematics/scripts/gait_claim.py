@@ -71,10 +71,7 @@ class GaitRun:
 
 def outline_points(poses: np.ndarray) -> np.ndarray:
     """Every extremity of every cross (member ends and transverse tips), shape (..., 4·links, 2)."""
-    ends = body.member_ends(poses, L)
-    tips = body.scale_tips(poses, GEOM.half_width)
-    pts = np.concatenate([ends, tips], axis=-2)
-    return pts.reshape(pts.shape[:-3] + (-1, 2))
+    return body.outline_points(poses, GEOM)
 
 
 def run_table1(fr: friction.Friction, cycles: int) -> GaitRun:

@@ -36,7 +36,9 @@ class CycleMotion:
     start of the cycle. ``swept_width_m`` is how wide a band the whole body outline
     (body.outline_points) sweeps during the cycle: radially about the turn's centre, or
     across the chord when the cycle does not turn; a corridor of the same curvature must be
-    at least that wide.
+    at least that wide. ``band_offset_m`` is where the middle of that band lies relative
+    to the reference point's path, + = left of travel: a follower that keeps the band in a
+    corridor steers the reference point that far to the right of the corridor's middle.
     """
 
     turn_rad: float
@@ -45,6 +47,7 @@ class CycleMotion:
     curvature_per_m: float
     heading_offset_rad: float
     swept_width_m: float
+    band_offset_m: float = 0.0
 
     @property
     def turning_radius_m(self) -> float:
@@ -144,9 +147,12 @@ def motion_between(before: np.ndarray, after: np.ndarray, track: np.ndarray,
         # The rigid motion's fixed point: the centre every body point circles about.
         centre = np.linalg.solve(np.eye(2) - rot, after[0, :2] - rot @ before[0, :2])
         radial = np.linalg.norm(outline - centre, axis=1)
+        middle = 0.5 * (radial.max() + radial.min())
+        band = math.copysign(1.0, turn) * (float(np.hypot(*(c0 - centre))) - middle)
     else:
         normal = np.array([-math.sin(direction), math.cos(direction)])
         radial = outline @ normal
+        band = 0.5 * (radial.max() + radial.min()) - float(c0 @ normal)
     return CycleMotion(turn_rad=turn, advance_m=arc, chord_m=chord, curvature_per_m=curvature,
                        heading_offset_rad=offset,
-                       swept_width_m=float(radial.max() - radial.min()))
+                       swept_width_m=float(radial.max() - radial.min()), band_offset_m=band)

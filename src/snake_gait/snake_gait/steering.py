@@ -197,8 +197,8 @@ def validate_points(points: Sequence[SteeringPoint], source: str) -> None:
                 ' strictly increasing')
 
 
-def parse_map(text: str, source: str, base: GaitTable) -> SteeringMap:
-    """A SteeringMap from a map file's YAML text, for the gait ``base``; SteeringMapError names what is wrong."""
+def _load_yaml(text: str, source: str) -> dict:
+    """The mapping of a map file's text, size checked first."""
     if len(text) > MAX_MAP_FILE_BYTES:
         raise SteeringMapError(
             f'{source}: {len(text)} characters; expected a steering map under {MAX_MAP_FILE_BYTES}')
@@ -208,6 +208,15 @@ def parse_map(text: str, source: str, base: GaitTable) -> SteeringMap:
         raise SteeringMapError(f'{source}: not valid YAML ({err})') from err
     if not isinstance(data, dict):
         raise SteeringMapError(f'{source}: expected a mapping, got {type(data).__name__}')
+    return data
+
+
+def parse_map(text: str, source: str, base: GaitTable) -> SteeringMap:
+    """A SteeringMap from a map file's YAML text, for the gait ``base``; SteeringMapError names what is wrong."""
+    return _map_from_data(_load_yaml(text, source), source, base)
+
+
+def _map_from_data(data: dict, source: str, base: GaitTable) -> SteeringMap:
     unknown = sorted(set(map(str, data)) - _KEYS)
     if unknown:
         raise SteeringMapError(f'{source}: unknown keys {unknown[:8]}; expected some of {sorted(_KEYS)}')
@@ -240,16 +249,6 @@ def parse_map(text: str, source: str, base: GaitTable) -> SteeringMap:
                        link_half_length_m=link, stroke_rows=strokes, source=source)
 
 
-def map_rows(text: str, source: str) -> list[list[float]] | None:
-    """The gait rows (deg) a map file was measured for, or None when it names none."""
-    if len(text) > MAX_MAP_FILE_BYTES:
-        raise SteeringMapError(
-            f'{source}: {len(text)} characters; expected a steering map under {MAX_MAP_FILE_BYTES}')
-    data = yaml.safe_load(text)
-    rows = data.get('rows') if isinstance(data, dict) else None
-    return rows if isinstance(rows, list) else None
-
-
 def _same_rows(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> bool:
     if len(a) != len(b):
         return False
@@ -266,16 +265,7 @@ def _same_rows(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> bo
 
 def load_map_file(path: str | Path, base: GaitTable) -> SteeringMap:
     """Read a steering map file for the gait ``base``; SteeringMapError names the file and the fault."""
-    path = Path(path)
-    try:
-        if path.stat().st_size > MAX_MAP_FILE_BYTES:
-            raise SteeringMapError(
-                f'{path}: {path.stat().st_size} bytes; expected a steering map under'
-                f' {MAX_MAP_FILE_BYTES}')
-        text = path.read_text(encoding='utf-8')
-    except OSError as err:
-        raise SteeringMapError(f'{path}: cannot read the steering map ({err.strerror})') from err
-    return parse_map(text, str(path), base)
+    return parse_map(_read(Path(path)), str(path), base)
 
 
 def steering_map_for(gait: GaitTable) -> SteeringMap | None:
@@ -291,14 +281,21 @@ def steering_map_for(gait: GaitTable) -> SteeringMap | None:
             path = base / name
             if not path.is_file():
                 continue
-            if path.stat().st_size > MAX_MAP_FILE_BYTES:
-                raise SteeringMapError(f'{path}: larger than {MAX_MAP_FILE_BYTES} bytes')
-            text = path.read_text(encoding='utf-8')
-            try:
-                rows = map_rows(text, str(path))
-            except yaml.YAMLError as err:
-                raise SteeringMapError(f'{path}: not valid YAML ({err})') from err
-            if rows is not None and _same_rows(gait.poses_deg, rows):
-                return parse_map(text, str(path), gait)
+            data = _load_yaml(_read(path), str(path))
+            rows = data.get('rows')
+            if isinstance(rows, list) and _same_rows(gait.poses_deg, rows):
+                return _map_from_data(data, str(path), gait)
             break  # the first directory holding this file is the one that counts
     return None
+
+
+def _read(path: Path) -> str:
+    """A map file's text, its size checked before it is read."""
+    try:
+        if path.stat().st_size > MAX_MAP_FILE_BYTES:
+            raise SteeringMapError(
+                f'{path}: {path.stat().st_size} bytes; expected a steering map under'
+                f' {MAX_MAP_FILE_BYTES}')
+        return path.read_text(encoding='utf-8')
+    except OSError as err:
+        raise SteeringMapError(f'{path}: cannot read the steering map ({err.strerror})') from err

@@ -9,7 +9,7 @@ from snake_gait.errors import SteeringMapError
 from snake_gait.gaits import load_gait
 from snake_gait.serpenoid import SerpenoidParams, serpenoid_gait
 from snake_gait.steering import (
-    SteeringMap, SteeringPoint, parse_map, steer_rows, steering_map_for)
+    SteeringMap, SteeringPoint, load_map_file, parse_map, steer_rows, steering_map_for)
 from snake_gait.tables import JOINT_LIMIT_DEG, khan_gait, make_gait
 
 BUILT_IN = ('khan', 'serpenoid')
@@ -170,3 +170,12 @@ def test_parse_map_reads_a_good_file_and_rejects_bad_ones():
     for what, text in bad.items():
         with pytest.raises(SteeringMapError):
             parse_map(text, f'{what}.yaml', base)
+
+
+def test_load_map_file_reads_and_names_a_missing_file(tmp_path):
+    base = make_gait('test', [(-10, 10), (10, -10)])
+    path = tmp_path / 'steering_test.yaml'
+    path.write_text(GOOD)
+    assert load_map_file(path, base).curvature_range_per_m() == (-2.0, 2.0)
+    with pytest.raises(SteeringMapError, match='cannot read'):
+        load_map_file(tmp_path / 'missing.yaml', base)

@@ -111,7 +111,8 @@ def main() -> None:
     maps = {g: steering_map_for(load_gait(g)) for g in ('khan', 'serpenoid')}
     estimators = {g: estimator_for(m) for g, m in maps.items()}
     print(f'calibrated ({time.perf_counter() - started:.0f} s)', flush=True)
-    cases = [Case('khan', 45.0, r, la) for r in args.radii for la in args.lookahead]
+    cases = [Case('khan', 0.0, max(args.radii), 6.0)]
+    cases += [Case('khan', 45.0, r, la) for r in args.radii for la in args.lookahead]
     cases += [Case('khan', 90.0, args.radius_90, la) for la in args.lookahead]
     widest = max(args.radii)
     cases += [Case('serpenoid', 0.0, widest, la) for la in args.lookahead]
@@ -170,7 +171,8 @@ def main() -> None:
         '|---|---|---|---|---|---|---|---|---|',
     ]
     for case, _, run in results:
-        lines.append(f'| {NAMES[case.gait]} | {case.bend_deg:g}° | {case.radius_l:g} | {case.lookahead_l:g} '
+        radius = f'{case.radius_l:g}' if case.bend_deg else '— (straight)'
+        lines.append(f'| {NAMES[case.gait]} | {case.bend_deg:g}° | {radius} | {case.lookahead_l:g} '
                      f'| {run.min_clearance_m / L:+.3f} | {run.min_clearance_s_m / L:.1f} '
                      f'| {"yes" if run.passed else "no"} | {run.cycles:.1f} | {run.clamped_rows} |')
     lines.append(CORRIDOR_END)

@@ -175,6 +175,21 @@ def main() -> None:
         lines.append(f'| {NAMES[case.gait]} | {case.bend_deg:g}° | {radius} | {case.lookahead_l:g} '
                      f'| {run.min_clearance_m / L:+.3f} | {run.min_clearance_s_m / L:.1f} '
                      f'| {"yes" if run.passed else "no"} | {run.cycles:.1f} | {run.clamped_rows} |')
+    straight = best('serpenoid', 0.0, widest)[2]
+    lines += [
+        '',
+        (f'Table 1 passes the 45° bend without touching from a bend radius of {tight:g} l on '
+         f'(best lookahead: smallest clearance {best("khan", 45.0, tight)[2].min_clearance_m / L:+.3f} l)'
+         if passing else 'Table 1 touches at every 45° bend radius tried')
+        + (f'; at {max(failing):g} l it touches ({best("khan", 45.0, max(failing))[2].min_clearance_m / L:+.3f} l): '
+           'the body turns about a centre beside it, so its rear swings outwards while it is still '
+           'in the entry straight, and pure pursuit begins the turn a lookahead before the bend.'
+           if failing else '.')
+        + f' The 90° bend of radius {args.radius_90:g} l: '
+        f'{best("khan", 90.0, args.radius_90)[2].min_clearance_m / L:+.3f} l. '
+        f'The serpenoid gait cannot pass: its outline is wider than the corridor even straight '
+        f'({straight.min_clearance_m / L:+.3f} l).',
+    ]
     lines.append(CORRIDOR_END)
     md = DOCS / 'steering.md'
     text = md.read_text() if md.is_file() else f'{CORRIDOR_BEGIN}\n{CORRIDOR_END}\n'

@@ -87,8 +87,8 @@ def draw(ax, corridor: course.Corridor, run: course.CourseRun, title: str) -> No
             ax.plot(bad[:, 0] / L, bad[:, 1] / L, 'x', color='tab:red', ms=6)
     est = np.array(run.estimates)
     ax.plot(est[:, 0] / L, est[:, 1] / L, '.-', color='tab:orange', lw=0.8, ms=3, label='pose estimate')
-    x, y, _ = corridor.point_at(run.min_clearance_s_m)
-    ax.plot(x / L, y / L, 'o', mfc='none', mec='tab:red', ms=14, label='smallest clearance')
+    x, y = run.min_clearance_xy_m
+    ax.plot(x / L, y / L, 'o', mfc='none', mec='tab:red', ms=14, label='smallest clearance (outline point)')
     ax.set_title(title, fontsize=9)
     ax.set_aspect('equal')
     ax.grid(alpha=0.3)
@@ -140,7 +140,7 @@ def main() -> None:
         verdict = 'passes' if run.passed else 'touches'
         draw(ax, corridor, run, f'{NAMES[case.gait]}, {case.bend_deg:g}° bend, radius {case.radius_l:g} l, '
                                 f'lookahead {case.lookahead_l:g} l: {verdict}\nsmallest clearance '
-                                f'{run.min_clearance_m / L:+.2f} l (red x: outline beyond a wall)')
+                                f'{run.min_clearance_m / L:+.2f} l (red x: outline beyond a wall at a row boundary)')
     axes.flat[0].legend(fontsize=8, loc='upper left')
     fig.suptitle(f'Corridor {WIDTH_L:g} l wide in the friction model; body at every row boundary '
                  '(dark → light); pure pursuit on the modelled pose through the steering map', fontsize=10)

@@ -238,10 +238,11 @@ class PoseEstimator:
 
 @dataclass
 class CourseRun:
-    """The outcome of one run: clearance (m), where it was smallest, progress and what was recorded."""
+    """The outcome of one run: clearance (m), where it was smallest (centreline s and the outline point, m), progress."""
 
     min_clearance_m: float
     min_clearance_s_m: float
+    min_clearance_xy_m: tuple[float, float]
     reached_end: bool
     cycles: float
     rows_played: int
@@ -294,7 +295,8 @@ def run_course(corridor: Corridor, base_rows_deg: Sequence[Sequence[float]],
     origin = rot @ (local[0, :2] - pos)
     model = new_model(base.shape[1], geometry, friction, step_rad)
     model.reset(np.radians(base[0]), (float(origin[0]), float(origin[1]), float(local[0, 2] - heading)))
-    run = CourseRun(min_clearance_m=math.inf, min_clearance_s_m=0.0, reached_end=False, cycles=0.0,
+    run = CourseRun(min_clearance_m=math.inf, min_clearance_s_m=0.0, min_clearance_xy_m=(0.0, 0.0),
+                    reached_end=False, cycles=0.0,
                     rows_played=0, clamped_rows=0)
     lo, hi = curvature_range_per_m
     row = 0
@@ -321,7 +323,9 @@ def run_course(corridor: Corridor, base_rows_deg: Sequence[Sequence[float]],
         k = int(np.argmin(clear))
         if clear.flat[k] < run.min_clearance_m:
             run.min_clearance_m = float(clear.flat[k])
-            run.min_clearance_s_m = float(corridor.locate(outline.reshape(-1, 2)[k])[1])
+            point = outline.reshape(-1, 2)[k]
+            run.min_clearance_s_m = float(corridor.locate(point)[1])
+            run.min_clearance_xy_m = (float(point[0]), float(point[1]))
         run.rows_played += 1
         if run.rows_played % snapshot_every_rows == 0:
             run.snapshots.append(model.state.poses.copy())

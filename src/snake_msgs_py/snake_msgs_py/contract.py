@@ -30,6 +30,9 @@ SERVO_ENABLE = 'servo/enable'
 
 # Frames (REP 103/105).
 ODOM_FRAME = 'odom'
+# The body frame odom reports: the virtual chassis (centre of the links, x along the body's
+# principal axis towards the head; snake_kinematics.chassis).
+BASE_FRAME = 'base_link'
 
 NUM_JOINTS = 4
 JOINT_PREFIX = 'joint_'

@@ -125,12 +125,27 @@
     # Most world-motion steps for one joint_states message (a larger jump is walked in
     # fewer, larger steps)
     max_steps_per_message: 100
+    # Standard deviation of the odom twist as a fraction of it (plus a small floor)
+    odom_twist_relative_error: 0.2
+    # Variance in m^2 added to odom x and y per m the body travels (a dead-reckoned model
+    # drifts). Default: the spread of the model's travel per Table 1 cycle with every friction
+    # coefficient off by up to x2 (src/snake_kinematics/scripts/odom_drift.py)
+    odom_variance_per_m: 0.003
+    # Variance in rad^2 added to odom yaw per m the body travels. Default: the model's turn
+    # per cycle with joint offsets of up to ±1° (odom_drift.py)
+    odom_yaw_variance_per_m: 0.0004
+    # Variance in rad^2 added to odom yaw per rad the body turns. Default: an engineering
+    # estimate (turns not measured yet)
+    odom_yaw_variance_per_rad: 0.01
     # Points kept of the body path drawn in markers [read-only]
     path_length: 2000
     # Rate in Hz of the timer that processes the newest joint_states (messages in between
     # are superseded, which the world motion does not notice); 0 = process every message in
     # the subscription callback [read-only]
     process_rate_hz: 100.0
+    # The odom twist is the mean velocity of base_link over this window in s (0 = the
+    # difference to the previous odom)
+    twist_window_s: 0.1
     # Joint change in rad that triggers a world-motion step (and the step size a big jump is
     # walked in)
     world_step_rad: 0.03490658503988659

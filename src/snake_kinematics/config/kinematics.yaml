@@ -16,5 +16,10 @@ kinematics:
     executor: events              # read-only: events (rclpy C++ EventsExecutor) or python
     max_output_rate_hz: 100.0     # body_poses / odom (0 = one per processed joint_states)
     max_markers_rate_hz: 10.0     # markers (0 = one per processed joint_states)
+    odom_variance_per_m: 0.003        # m^2 per m travelled, odom x and y (scripts/odom_drift.py)
+    odom_yaw_variance_per_m: 0.0004   # rad^2 per m travelled, odom yaw (odom_drift.py)
+    odom_yaw_variance_per_rad: 0.01   # rad^2 per rad turned (engineering estimate)
+    odom_twist_relative_error: 0.2    # twist standard deviation / twist
+    twist_window_s: 0.1               # odom twist: mean velocity of base_link over this window
     path_length: 2000             # points of the path marker (one per 0.2 l travelled)
     diagnostics_period_s: 1.0

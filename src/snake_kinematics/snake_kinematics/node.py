@@ -29,7 +29,7 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ContractError
-from snake_kinematics import body, friction, ros_output
+from snake_kinematics import body, chassis, friction, ros_output
 from snake_kinematics.errors import KinematicsError
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
@@ -52,6 +52,19 @@ def _never_called(data: bytes) -> None:
 
 _FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
 _POSITIVE_PARAMS = ('l', 'joint_limit_rad', 'world_step_rad') + _FRICTION_PARAMS
+_DRIFT_PARAMS = ('odom_variance_per_m', 'odom_yaw_variance_per_m', 'odom_yaw_variance_per_rad',
+                 'odom_twist_relative_error')
+_NON_NEGATIVE_PARAMS = ('max_output_rate_hz', 'max_markers_rate_hz', 'twist_window_s') + _DRIFT_PARAMS
+# Covariance defaults (README, scripts/odom_drift.py): the friction model with every
+# coefficient off by up to ×2 is off by 1.7 cm rms along and 0.75 cm across the 9.9 cm a
+# Table 1 cycle travels: 0.003 m²/m for x and y (the larger, for both); ±1° joint offsets
+# turn it by 0.35° rms a cycle: 4e-4 rad²/m. Per radian turned, and the relative velocity
+# error (1.7/9.9 rounded up), are engineering estimates until turns are measured.
+DEFAULT_DRIFT = chassis.DriftRates(position_m2_per_m=0.003, yaw_rad2_per_m=4e-4,
+                                   yaw_rad2_per_rad=0.01, twist_relative_error=0.2)
+# The twist is the mean velocity over this window: a few joint_states at the servo driver's
+# 30 Hz, and a few of the model's solved steps, so it does not jump between 0 and a step.
+DEFAULT_TWIST_WINDOW_S = 0.1
 
 
 def _next_slot(slot_s: float, now_s: float, period_s: float) -> float:
@@ -119,12 +132,24 @@ class KinematicsNode(Node):
         self.declare_parameter('executor', 'events', ParameterDescriptor(
             description="events: rclpy's C++ EventsExecutor (cheap per message); python: "
                         "rclpy's SingleThreadedExecutor", read_only=True))
+        self.declare_parameter('odom_variance_per_m', DEFAULT_DRIFT.position_m2_per_m, _float_param(
+            'Variance in m^2 added to odom x and y per m the body travels (a dead-reckoned '
+            'model drifts)', 0.0, 100.0))
+        self.declare_parameter('odom_yaw_variance_per_m', DEFAULT_DRIFT.yaw_rad2_per_m, _float_param(
+            'Variance in rad^2 added to odom yaw per m the body travels', 0.0, 100.0))
+        self.declare_parameter('odom_yaw_variance_per_rad', DEFAULT_DRIFT.yaw_rad2_per_rad, _float_param(
+            'Variance in rad^2 added to odom yaw per rad the body turns', 0.0, 100.0))
+        self.declare_parameter('odom_twist_relative_error', DEFAULT_DRIFT.twist_relative_error,
+                               _float_param('Standard deviation of the odom twist as a fraction '
+                                            'of it (plus a small floor)', 0.0, 10.0))
+        self.declare_parameter('twist_window_s', DEFAULT_TWIST_WINDOW_S, _float_param(
+            'The odom twist is the mean velocity of base_link over this window in s (0 = the '
+            'difference to the previous odom)', 0.0, 5.0))
         self.declare_parameter('diagnostics_period_s', 1.0, _float_param(
             'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._joint_names = contract.joint_names(self._int('joint_count'))
-        self._link_frames = contract.link_frames(len(self._joint_names))
         self._limit = self._float('joint_limit_rad')
         self._model = self._build_model(self._float('l'), self._friction_from_params({}))
 
@@ -136,8 +161,9 @@ class KinematicsNode(Node):
         self._solve_s = 0.0
         self._solves = 0
         self._last_error = ''
-        self._last_pose: tuple[float, float, float] | None = None
-        self._last_time_s: float | None = None
+        self._chassis = chassis.ChassisTracker()
+        self._twist = chassis.TwistEstimator(self._float('twist_window_s'))
+        self._drift = chassis.DriftModel(self._drift_from_params({}))
         self._next_output_s = -math.inf
         self._next_markers_s = -math.inf
         self._output_period_s = self._period('max_output_rate_hz')
@@ -213,6 +239,13 @@ class KinematicsNode(Node):
         return friction.Friction(forward=value['friction_forward'], backward=value['friction_backward'],
                                  lateral=value['friction_lateral'], connector=value['friction_connector'])
 
+    def _drift_from_params(self, override: dict[str, float]) -> chassis.DriftRates:
+        value = {n: float(override.get(n, self._float(n))) for n in _DRIFT_PARAMS}
+        return chassis.DriftRates(position_m2_per_m=value['odom_variance_per_m'],
+                                  yaw_rad2_per_m=value['odom_yaw_variance_per_m'],
+                                  yaw_rad2_per_rad=value['odom_yaw_variance_per_rad'],
+                                  twist_relative_error=value['odom_twist_relative_error'])
+
     def _build_model(self, l: float, fr: friction.Friction) -> friction.WorldModel:
         return friction.WorldModel(len(self._joint_names), body.CrossGeometry(l), fr,
                                    max_step_rad=self._float('world_step_rad'),
@@ -222,7 +255,7 @@ class KinematicsNode(Node):
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         changes: dict[str, object] = {}
         for p in params:
-            if p.name in ('max_output_rate_hz', 'max_markers_rate_hz'):
+            if p.name in _NON_NEGATIVE_PARAMS:
                 if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value < 0.0:
                     return SetParametersResult(
                         successful=False, reason=f'{p.name} = {p.value!r}; expected a finite float >= 0')
@@ -233,8 +266,14 @@ class KinematicsNode(Node):
             changes[p.name] = p.value
         try:
             fr = self._friction_from_params({k: v for k, v in changes.items() if k in _FRICTION_PARAMS})
+            drift = self._drift_from_params({k: v for k, v in changes.items() if k in _DRIFT_PARAMS})
         except KinematicsError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        if any(k in changes for k in _DRIFT_PARAMS):
+            # The rates apply from now on; the variance accrued so far stays what it was.
+            self._drift.rates = drift
+        if 'twist_window_s' in changes:
+            self._twist.window_s = float(changes['twist_window_s'])
         if 'max_output_rate_hz' in changes:
             self._output_period_s = self._period('', float(changes['max_output_rate_hz']))
         if 'max_markers_rate_hz' in changes:
@@ -368,16 +407,14 @@ class KinematicsNode(Node):
         frame = contract.ODOM_FRAME
         self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
         now_s = stamp.sec + 1e-9 * stamp.nanosec
-        pose = (float(poses[0, 0]), float(poses[0, 1]), float(poses[0, 2]))
-        velocity = (0.0, 0.0, 0.0)
-        if self._last_pose is not None and self._last_time_s is not None and now_s > self._last_time_s:
-            dt = now_s - self._last_time_s
-            dx, dy = pose[0] - self._last_pose[0], pose[1] - self._last_pose[1]
-            c, s = math.cos(pose[2]), math.sin(pose[2])
-            dyaw = float(body.wrap_angle(pose[2] - self._last_pose[2]))
-            velocity = ((c * dx + s * dy) / dt, (-s * dx + c * dy) / dt, dyaw / dt)
-        self._last_pose, self._last_time_s = pose, now_s
-        self._odom_pub.publish(ros_output.odometry(stamp, frame, self._link_frames[0], pose, velocity))
+        # base_link: the virtual chassis, its twist the mean over twist_window_s in its own
+        # frame (chassis.TwistEstimator); the covariances grow with the path it has travelled.
+        pose = self._chassis.update(poses)
+        velocity = self._twist.update(now_s, pose)
+        self._drift.update(pose)
+        self._odom_pub.publish(ros_output.odometry(
+            stamp, frame, contract.BASE_FRAME, pose, velocity,
+            self._drift.pose_covariance(), self._drift.twist_covariance(velocity)))
         self._published += 1
 
     def _report(self) -> None:
@@ -403,6 +440,7 @@ class KinematicsNode(Node):
                     'solves': self._solves,
                     'mean_solve_ms': 1e3 * self._solve_s / self._solves if self._solves else 0.0,
                     'gripping': grips, 'resets': self._resets,
+                    'odom_distance_m': self._drift.distance_m,
                     'l_m': self._model.geometry.l, 'joint_count': len(self._joint_names)})
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
 

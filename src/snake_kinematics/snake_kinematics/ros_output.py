@@ -35,13 +35,23 @@ def pose_array(stamp: Time, frame_id: str, poses: np.ndarray) -> bytes:
 
 
 def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[float],
-             velocity: Sequence[float]) -> bytes:
-    """Serialized Odometry (CDR) of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame."""
+             velocity: Sequence[float], pose_covariance: Sequence[float] | np.ndarray = (0.0,) * 36,
+             twist_covariance: Sequence[float] | np.ndarray = (0.0,) * 36) -> bytes:
+    """Serialized Odometry (CDR) of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame.
+
+    Covariances are row-major 6×6 (36 values): (x, y, z, roll, pitch, yaw) in m², rad² and
+    the twist's (vx, vy, vz, ωx, ωy, ωz) in m²/s², rad²/s².
+    """
     x, y, yaw = (float(v) for v in pose)
     _, _, qz, qw = yaw_to_quaternion(yaw)
     vx, vy, wz = (float(v) for v in velocity)
     return cdr.odometry(stamp.sec, stamp.nanosec, frame_id, child_frame_id,
-                        (x, y, 0.0, 0.0, 0.0, qz, qw), (vx, vy, 0.0, 0.0, 0.0, wz))
+                        (x, y, 0.0, 0.0, 0.0, qz, qw), (vx, vy, 0.0, 0.0, 0.0, wz),
+                        _floats(pose_covariance), _floats(twist_covariance))
+
+
+def _floats(values: Sequence[float] | np.ndarray) -> list[float]:
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
 def _xyz(points_xy: np.ndarray) -> np.ndarray:

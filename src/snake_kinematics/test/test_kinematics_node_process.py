@@ -236,11 +236,22 @@ def test_world_motion_odom_and_markers(graph):
     assert math.degrees(yaw1) == pytest.approx(-24.5, abs=3.0)
     odom = odoms[-1]
     assert odom.header.frame_id == contract.ODOM_FRAME
-    assert odom.child_frame_id == contract.LINK_FRAMES[0]
+    assert odom.child_frame_id == contract.BASE_FRAME
     same = [p for p in poses if p.header.stamp == odom.header.stamp]
     assert same, 'odom carries the stamp of a body_poses message'
-    assert odom.pose.pose.position.x == pytest.approx(same[-1].poses[0].position.x)
-    assert odom.pose.pose.orientation.z == pytest.approx(same[-1].poses[0].orientation.z)
+    # base_link is the virtual chassis of that body: the mean of the links, x to the head.
+    links = same[-1].poses
+    assert odom.pose.pose.position.x == pytest.approx(sum(p.position.x for p in links) / 5)
+    assert odom.pose.pose.position.y == pytest.approx(sum(p.position.y for p in links) / 5)
+    yaw = 2 * math.atan2(odom.pose.pose.orientation.z, odom.pose.pose.orientation.w)
+    head = (links[0].position.x - links[-1].position.x, links[0].position.y - links[-1].position.y)
+    assert math.cos(yaw) * head[0] + math.sin(yaw) * head[1] > 0.9 * math.hypot(*head)
+    # Real covariances: x, y and yaw grew with the distance moved, z/roll/pitch unobserved.
+    cov = list(odom.pose.covariance)
+    assert cov[0] > 0.0 and cov[7] > 0.0 and cov[35] > 0.0
+    assert min(cov[14], cov[21], cov[28]) >= 1e3
+    assert min(odom.twist.covariance[i] for i in (0, 7, 35)) > 0.0
+    assert cov[0] > odoms[0].pose.covariance[0]
     ma = marker_arrays[-1]
     by_ns = {m.ns: m for m in ma.markers}
     assert set(by_ns) == {'crosses', 'scale_tips', 'gripping_tips', 'path'}
@@ -316,3 +327,56 @@ def test_bad_runtime_parameters_are_rejected_with_a_reason(graph):
         good = call(param('friction_forward', 0.2), param('l', 0.08))
         assert all(r.successful for r in good)
         assert proc.alive()
+
+
+def test_odom_twist_is_in_the_body_frame_and_forward_along_the_gait(graph):
+    # Table 1 rows 1 → 4 crawl the body forward (towards the head) in the world model: odom
+    # must move base_link along its own x and report it as linear.x > 0.
+    env, node, executor = graph
+    odoms = listen(node, Odometry, contract.ODOM)
+    pub = states_publisher(node)
+    rows = [contract.deg_to_rad(r) for r in ([-45, 45, -45, 45], [-3, 19, -30, 38],
+                                             [35, -25, 13, 3], [45, -45, 45, -45])]
+    with testing.NodeProcess(kinematics_argv(f'l:={L}'), env) as proc:
+        feed_until(node, executor, proc, pub, rows[0], lambda: odoms, 'odom for the start row')
+        start = odoms[-1]
+        for a, b in zip(rows[:-1], rows[1:]):
+            for k in range(1, 31):
+                pub.publish(joint_msg(node, [p + k / 30 * (q - p) for p, q in zip(a, b)]))
+                executor.spin_once(timeout_sec=0.01)
+
+        def at_rest():
+            # Joint_states held at row 4 until the twist window has seen no motion.
+            executor.spin_once(timeout_sec=0.05)
+            return (odoms and odoms[-1].header.stamp != start.header.stamp
+                    and odoms[-1].twist.twist.linear.x == 0.0)
+        feed_until(node, executor, proc, pub, rows[-1], at_rest, 'odom at rest at row 4')
+        assert proc.alive()
+    run = [o for o in odoms if _stamp_s(o) > _stamp_s(start)]
+    yaw0 = _yaw(start)
+    end = run[-1].pose.pose.position
+    dx, dy = end.x - start.pose.pose.position.x, end.y - start.pose.pose.position.y
+    assert math.cos(yaw0) * dx + math.sin(yaw0) * dy > 0.5 * L
+    vx = [o.twist.twist.linear.x for o in run if o.twist.twist.linear.x != 0.0]
+    assert len(vx) >= 10
+    assert sum(vx) / len(vx) > 0.0
+    assert sum(v > 0.0 for v in vx) > 0.8 * len(vx)
+    # The twist is in base_link: turned by base_link's yaw and integrated, it gives the path
+    # odom's pose took (base_link heads about −22° here, so a twist in odom would miss by that).
+    ix = iy = 0.0
+    for before, after in zip([start] + run, run):
+        dt = _stamp_s(after) - _stamp_s(before)
+        t, yaw = after.twist.twist, _yaw(after)
+        ix += dt * (math.cos(yaw) * t.linear.x - math.sin(yaw) * t.linear.y)
+        iy += dt * (math.sin(yaw) * t.linear.x + math.cos(yaw) * t.linear.y)
+    assert math.hypot(ix - dx, iy - dy) < 0.15 * math.hypot(dx, dy)
+    assert run[-1].pose.covariance[0] > start.pose.covariance[0]
+
+
+def _stamp_s(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def _yaw(odom: Odometry) -> float:
+    q = odom.pose.pose.orientation
+    return 2 * math.atan2(q.z, q.w)

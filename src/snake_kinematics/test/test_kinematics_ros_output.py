@@ -40,6 +40,17 @@ def test_odometry_decodes_to_pose_and_twist():
     assert list(msg.pose.covariance) == [0.0] * 36
 
 
+def test_odometry_carries_both_covariances():
+    pose_cov = np.arange(36, dtype=float) * 0.01
+    twist_cov = [0.5 * i for i in range(36)]
+    data = ros_output.odometry(Time(sec=1, nanosec=2), 'odom', 'base_link', (0.0, 0.0, 0.0),
+                               (0.0, 0.0, 0.0), pose_cov, twist_cov)
+    msg = deserialize_message(data, Odometry)
+    assert msg.child_frame_id == 'base_link'
+    assert list(msg.pose.covariance) == pose_cov.tolist()
+    assert list(msg.twist.covariance) == twist_cov
+
+
 def test_markers_decode_to_crosses_tips_grips_and_path():
     from visualization_msgs.msg import Marker, MarkerArray
     geometry = body.CrossGeometry(0.05)

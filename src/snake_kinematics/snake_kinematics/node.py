@@ -323,7 +323,7 @@ class KinematicsNode(Node):
                 self._received += skipped
                 self._superseded += skipped
             self._last_sequence = sequence
-        self._process(deserialize_message(data, JointState))
+        self._process_bytes(data)
 
     def destroy_node(self) -> None:
         """Destroy the helper node of the polled input too."""
@@ -335,10 +335,20 @@ class KinematicsNode(Node):
     def _process_newest(self) -> None:
         data, self._latest = self._latest, None
         if data is not None:
-            self._process(deserialize_message(data, JointState))
+            self._process_bytes(data)
 
     def _on_raw(self, data: bytes) -> None:
         self._received += 1
+        self._process_bytes(data)
+
+    def _process_bytes(self, data: bytes) -> None:
+        # Size first: deserializing would copy every name and element of a huge message into
+        # Python objects before validate_joint_vector could refuse it.
+        try:
+            contract.check_message_size(len(data), 'joint_states', len(self._joint_names))
+        except ContractError as err:
+            self._reject(str(err))
+            return
         self._process(deserialize_message(data, JointState))
 
     def _on_joint_state(self, msg: JointState) -> None:
@@ -371,6 +381,7 @@ class KinematicsNode(Node):
         self._publish(stamp, poses)
 
     def _reject(self, reason: str) -> None:
+        reason = contract.cap_reason(reason)
         self._rejected += 1
         self._rejected_since_report += 1
         self._last_error = reason

@@ -324,6 +324,11 @@ def test_bad_runtime_parameters_are_rejected_with_a_reason(graph):
         assert bad[0].reason
         zero_l = call(param('l', 0.0))
         assert not zero_l[0].successful
+        negative_drift = call(param('odom_variance_per_m', -0.001))
+        assert not negative_drift[0].successful
+        assert 'odom_variance_per_m' in negative_drift[0].reason
+        assert all(r.successful for r in call(param('odom_variance_per_m', 0.01),
+                                              param('twist_window_s', 0.0)))
         good = call(param('friction_forward', 0.2), param('l', 0.08))
         assert all(r.successful for r in good)
         assert proc.alive()
@@ -380,3 +385,103 @@ def _stamp_s(msg) -> float:
 def _yaw(odom: Odometry) -> float:
     q = odom.pose.pose.orientation
     return 2 * math.atan2(q.z, q.w)
+
+
+def _hostile_joint_states(node) -> dict[str, JointState]:
+    """The probe's hostile inputs (issue 11): each far too big to be a joint vector."""
+    import array
+
+    stamp = node.get_clock().now().to_msg()
+    zeros4 = [0.0] * 4
+    big = array.array('d', bytes(8 * 10 ** 6))          # 10⁶ float64 zeros
+    out = {
+        'duplicate names': messages.joint_state(stamp, ['joint_1'] * 10 ** 5, [0.0] * 10 ** 5),
+        'unique names': messages.joint_state(stamp, [f'j{i}' for i in range(10 ** 5)], [0.0] * 10 ** 5),
+        '1 MB name': messages.joint_state(stamp, ['n' * 10 ** 6, *contract.JOINT_NAMES[1:]], zeros4),
+        '1 MB frame_id': messages.joint_state(stamp, contract.JOINT_NAMES, zeros4, frame_id='f' * 10 ** 6),
+    }
+    arrays = messages.joint_state(stamp, contract.JOINT_NAMES, [])
+    arrays.position = big
+    arrays.velocity = big
+    out['10⁶-element arrays'] = arrays
+    return out
+
+
+@pytest.mark.parametrize('inputs', [(), ('process_rate_hz:=0.0', 'executor:=python')],
+                         ids=['poll', 'every-message'])
+def test_hostile_joint_states_are_refused_unread_and_the_node_keeps_flowing(graph, inputs):
+    import signal
+    import subprocess
+    import threading
+
+    env, node, executor = graph
+    reports: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append, qos.DIAGNOSTICS)
+    odoms = listen(node, Odometry, contract.ODOM)
+    pub = states_publisher(node)
+    hostile = _hostile_joint_states(node)
+    argv = kinematics_argv('diagnostics_period_s:=0.2', *inputs)
+    with testing.NodeProcess(argv, env) as proc:
+        feed_until(node, executor, proc, pub, [0.0] * 4, lambda: odoms, 'odom before the flood')
+
+        def last_values():
+            values = kinematics_values(reports)
+            return values[-1] if values else {}
+
+        # Each kind on its own: counted as a reject, with a short reason naming its size.
+        for what, msg in hostile.items():
+            before = int(last_values().get('rejected', '0'))
+
+            def counted():
+                pub.publish(msg)
+                executor.spin_once(timeout_sec=0.05)
+                assert proc.alive(), proc.stderr()
+                values = last_values()
+                return int(values.get('rejected', '0')) > before and values
+            values = testing.wait_until(counted, 30.0, f'the reject of {what} counted')
+            assert 'bytes; expected at most' in values['last_error'], what
+            assert len(values['last_error']) <= contract.MAX_REASON_CHARS, what
+
+        # A burst of all of them: /diagnostics keeps coming and keeps counting.
+        reports.clear()
+        sent = 0
+
+        def reports_during_burst():
+            nonlocal sent
+            for msg in hostile.values():
+                pub.publish(msg)
+                sent += 1
+            executor.spin_once(timeout_sec=0.01)
+            assert proc.alive(), proc.stderr()
+            values = kinematics_values(reports)
+            return len(values) >= 5 and int(values[-1]['rejected']) > int(values[0]['rejected'])
+        testing.wait_until(reports_during_burst, 60.0, 'five diagnostics reports during the burst')
+
+        # A valid joint_states afterwards is processed as before.
+        odoms.clear()
+        feed_until(node, executor, proc, pub, [0.1, 0.0, 0.0, 0.0], lambda: odoms,
+                   'odom after the flood', timeout_s=30.0)
+
+        # SIGTERM while another burst is on the wire: the node exits 0 within 2 s.
+        stop = threading.Event()
+
+        def flood():
+            while not stop.is_set():
+                for msg in hostile.values():
+                    pub.publish(msg)
+        flooder = threading.Thread(target=flood, daemon=True)
+        flooder.start()
+        try:
+            for _ in range(20):
+                executor.spin_once(timeout_sec=0.01)
+            assert proc.alive(), proc.stderr()
+            proc.proc.send_signal(signal.SIGTERM)
+            try:
+                code = proc.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired as err:
+                raise AssertionError(f'kinematics still running 2 s after SIGTERM: {err}') from err
+        finally:
+            stop.set()
+            flooder.join(timeout=10.0)
+    assert code == 0, proc.stderr()
+    assert sent > 0

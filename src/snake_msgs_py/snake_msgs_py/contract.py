@@ -155,6 +155,31 @@ def cap_reason(text: str, limit: int = MAX_REASON_CHARS) -> str:
     return f'{text[:limit]}… (reason cut, {len(text)} characters)'
 
 
+# A serialized JointState longer than this for ``count`` joints is refused unread (before it
+# is deserialized, which would copy every name and array element): the bound allows names
+# of up to MAX_JOINT_NAME_CHARS, a frame_id of up to MAX_FRAME_ID_CHARS and position,
+# velocity and effort of ``count`` values each, with every CDR length and padding.
+MAX_JOINT_NAME_CHARS = 64
+MAX_FRAME_ID_CHARS = 256
+
+
+def max_joint_state_bytes(count: int = NUM_JOINTS) -> int:
+    """Largest serialized JointState (bytes, CDR with its 4-byte header) that can be valid for ``count`` joints."""
+    header = 4 + 8 + 4 + MAX_FRAME_ID_CHARS + 1 + 3          # encapsulation, stamp, frame_id
+    names = 4 + count * (4 + MAX_JOINT_NAME_CHARS + 1 + 3)   # sequence of strings
+    arrays = 3 * (4 + 4 + 8 * count)                          # length, alignment, float64s
+    return header + names + arrays
+
+
+def check_message_size(size_bytes: int, what: str, count: int = NUM_JOINTS) -> None:
+    """Raise ContractError if a serialized JointState of size_bytes cannot be valid for ``count`` joints."""
+    limit = max_joint_state_bytes(count)
+    if size_bytes > limit:
+        raise ContractError(f'{what} of {size_bytes} bytes; expected at most {limit} bytes for '
+                            f'{count} joints (names ≤ {MAX_JOINT_NAME_CHARS} characters, frame_id '
+                            f'≤ {MAX_FRAME_ID_CHARS})')
+
+
 def validate_joint_vector(
     names: Sequence[str],
     positions: Sequence[float],

@@ -39,3 +39,24 @@ def test_diagnostic_status_stringifies_values():
     assert [(kv.key, kv.value) for kv in st.values] == [('age_s', '0.123457'), ('n', '3')]
     arr = diagnostics.array(Time(sec=1), [st])
     assert arr.status[0].hardware_id == 'pty'
+
+
+@pytest.mark.parametrize('count', [1, 4, 64])
+def test_the_size_bound_admits_the_largest_valid_joint_state_and_no_more(count):
+    from rclpy.serialization import serialize_message
+
+    names = [f'{contract.JOINT_PREFIX}{i}'.ljust(contract.MAX_JOINT_NAME_CHARS, 'x')
+             for i in range(1, count + 1)]
+    values = [0.1] * count
+    msg = messages.joint_state(Time(sec=-1, nanosec=999_999_999), names, values, values,
+                               frame_id='f' * contract.MAX_FRAME_ID_CHARS)
+    msg.effort = values
+    size = len(serialize_message(msg))
+    assert size <= contract.max_joint_state_bytes(count)
+    contract.check_message_size(size, 'joint_states', count)
+    # One more joint's worth of data does not fit.
+    msg.position = values + [0.0] * 12
+    too_big = len(serialize_message(msg))
+    assert too_big > contract.max_joint_state_bytes(count)
+    with pytest.raises(ContractError, match=f'joint_states of {too_big} bytes; expected at most'):
+        contract.check_message_size(too_big, 'joint_states', count)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_kinematics import body, friction, ros_output
+from snake_kinematics import body, chassis, friction, ros_output
 
 ROOT = Path(__file__).resolve().parents[3]
 OUT = ROOT / 'src' / 'snake_kinematics' / 'BENCHMARKS.md'
@@ -109,13 +109,20 @@ def per_message_us() -> float:
     model.reset(np.radians(TABLE1_DEG[0]))
     msg = messages.joint_state(Time(sec=1), contract.JOINT_NAMES, np.radians(TABLE1_DEG[0]).tolist())
     stamp = Time(sec=1)
+    tracker, twist = chassis.ChassisTracker(), chassis.TwistEstimator()
+    drift = chassis.DriftModel(chassis.DriftRates(0.003, 4e-4, 0.01, 0.2))
+    clock = iter(range(10 ** 12))
 
     def work() -> None:
         joints = messages.read_joint_state(msg, contract.JOINT_NAMES, limit_rad=1.0)
         model.pending(joints.positions)
         poses = model.preview(joints.positions)
         ros_output.pose_array(stamp, 'odom', poses)
-        ros_output.odometry(stamp, 'odom', 'link_1', poses[0], (0.0, 0.0, 0.0))
+        pose = tracker.update(poses)
+        velocity = twist.update(1e-3 * next(clock), pose)
+        drift.update(pose)
+        ros_output.odometry(stamp, 'odom', 'base_link', pose, velocity, drift.pose_covariance(),
+                            drift.twist_covariance(velocity))
         ros_output.markers(stamp, 'odom', poses, model.geometry, model.state.gripping, model.state.path)
 
     return 1e6 / rate(work, 1.0)

@@ -63,6 +63,8 @@ def chassis_poses(poses: np.ndarray, previous_yaw: float | np.ndarray | None = N
     p = np.asarray(poses, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise GeometryError(f'link poses of shape {p.shape}; expected (..., n + 1, 3)')
+    if p.ndim == 2 and p.shape[0] <= _LOOP_MAX_LINKS and np.ndim(previous_yaw) == 0:
+        return np.array(_chassis_loop(p.tolist(), previous_yaw))
     xy = p[..., :2]
     centre, phi, anisotropy = principal_axis(xy)
     if previous_yaw is None:
@@ -81,6 +83,41 @@ def chassis_poses(poses: np.ndarray, previous_yaw: float | np.ndarray | None = N
     along = np.cos(yaw) * reference[..., 0] + np.sin(yaw) * reference[..., 1]
     yaw = np.where(along < 0.0, yaw + math.pi, yaw)
     return np.concatenate([centre, np.asarray(body.wrap_angle(yaw))[..., None]], axis=-1)
+
+
+# One body at a time, numpy's per-call overhead outweighs its speed for chains this short
+# (as in body.py): the node's odom path builds the chassis with plain floats.
+_LOOP_MAX_LINKS = 200
+
+
+def _chassis_loop(poses: list[list[float]], previous_yaw: float | None) -> tuple[float, float, float]:
+    """chassis_poses of one body (n + 1, 3) as lists, the same rules in plain Python."""
+    n = len(poses)
+    cx = sum(p[0] for p in poses) / n
+    cy = sum(p[1] for p in poses) / n
+    sxx = syy = sxy = 0.0
+    for x, y, _ in poses:
+        dx, dy = x - cx, y - cy
+        sxx += dx * dx
+        syy += dy * dy
+        sxy += dx * dy
+    sxx, syy, sxy = sxx / n, syy / n, sxy / n
+    spread = sxx + syy
+    anisotropy = math.hypot(sxx - syy, 2.0 * sxy) / spread if spread > 0.0 else 0.0
+    phi = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    if previous_yaw is None:
+        rx, ry = poses[0][0] - poses[-1][0], poses[0][1] - poses[-1][1]
+        scale = 1.0 + max(abs(v) for p in poses for v in p[:2])
+        if math.hypot(rx, ry) <= 1e-12 * scale:
+            rx, ry = math.cos(poses[0][2]), math.sin(poses[0][2])
+        fallback = math.atan2(ry, rx)
+    else:
+        fallback = float(previous_yaw)
+        rx, ry = math.cos(fallback), math.sin(fallback)
+    yaw = fallback if anisotropy < DEGENERATE_ANISOTROPY else phi
+    if math.cos(yaw) * rx + math.sin(yaw) * ry < 0.0:
+        yaw += math.pi
+    return cx, cy, (yaw + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def chassis_sequence(poses: np.ndarray) -> np.ndarray:
@@ -108,7 +145,10 @@ class ChassisTracker:
 
     def update(self, poses: np.ndarray) -> tuple[float, float, float]:
         """Chassis pose (x m, y m, yaw rad) of one body's link poses (n + 1, 3)."""
-        x, y, yaw = (float(v) for v in chassis_poses(poses, self.yaw))
+        p = np.asarray(poses, dtype=float)
+        if p.ndim != 2 or p.shape[-1] != 3:
+            raise GeometryError(f'link poses of shape {p.shape}; expected (n + 1, 3)')
+        x, y, yaw = _chassis_loop(p.tolist(), self.yaw)
         self.yaw = yaw
         return x, y, yaw
 
@@ -231,23 +271,23 @@ class DriftModel:
             self.turned_rad += abs(float(body.wrap_angle(pose[2] - self._last[2])))
         self._last = (float(pose[0]), float(pose[1]), float(pose[2]))
 
-    def pose_covariance(self) -> np.ndarray:
+    def pose_covariance(self) -> tuple[float, ...]:
         """Row-major 6×6 covariance (x, y, z, roll, pitch, yaw), 36 values, in m² and rad²."""
         r = self.rates
         position = r.position_m2_per_m * self.distance_m
         yaw = r.yaw_rad2_per_m * self.distance_m + r.yaw_rad2_per_rad * self.turned_rad
         return _diagonal(position, position, yaw, POSE_FLOOR_VARIANCE)
 
-    def twist_covariance(self, twist: tuple[float, float, float]) -> np.ndarray:
+    def twist_covariance(self, twist: tuple[float, float, float]) -> tuple[float, ...]:
         """Row-major 6×6 covariance (vx, vy, vz, ωx, ωy, ωz), 36 values, in m²/s² and rad²/s², of a body-frame twist."""
         e2 = self.rates.twist_relative_error ** 2
         speed2 = twist[0] * twist[0] + twist[1] * twist[1]
         return _diagonal(e2 * speed2, e2 * speed2, e2 * twist[2] * twist[2], TWIST_FLOOR_VARIANCE)
 
 
-def _diagonal(x: float, y: float, yaw: float, floor: float) -> np.ndarray:
+def _diagonal(x: float, y: float, yaw: float, floor: float) -> tuple[float, ...]:
     """A 6×6 diagonal covariance (row-major, 36 values) of the planar components, the others unobserved."""
-    cov = np.zeros(36)
-    cov[[0, 7, 35]] = (x + floor, y + floor, yaw + floor)
-    cov[[14, 21, 28]] = UNOBSERVED_VARIANCE
-    return cov
+    cov = [0.0] * 36
+    cov[0], cov[7], cov[35] = x + floor, y + floor, yaw + floor
+    cov[14] = cov[21] = cov[28] = UNOBSERVED_VARIANCE
+    return tuple(cov)

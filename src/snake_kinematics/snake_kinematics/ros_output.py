@@ -50,8 +50,8 @@ def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[flo
                         _floats(pose_covariance), _floats(twist_covariance))
 
 
-def _floats(values: Sequence[float] | np.ndarray) -> list[float]:
-    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+def _floats(values: Sequence[float] | np.ndarray) -> Sequence[float]:
+    return values.tolist() if isinstance(values, np.ndarray) else values
 
 
 def _xyz(points_xy: np.ndarray) -> np.ndarray:

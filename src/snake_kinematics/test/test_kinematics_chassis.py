@@ -56,9 +56,17 @@ def test_origin_is_the_mean_and_x_the_direction_of_largest_spread():
 
 
 def test_batches_give_what_single_bodies_give():
-    rows = np.radians(TABLE1_DEG)
-    batch = chassis.chassis_poses(body.link_poses(rows, L))
-    single = np.array([chassis.chassis_poses(body.link_poses(r, L)) for r in rows])
+    # A single body goes through the plain-Python path, a batch through numpy: they agree.
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-0.9, 0.9, (200, 4))
+    origin = rng.uniform(-2.0, 2.0, (200, 3))
+    poses = body.link_poses(theta, L, origin)
+    batch = chassis.chassis_poses(poses)
+    single = np.array([chassis.chassis_poses(p) for p in poses])
+    assert batch == pytest.approx(single, abs=1e-12)
+    previous = rng.uniform(-math.pi, math.pi, 200)
+    batch = chassis.chassis_poses(poses, previous)
+    single = np.array([chassis.chassis_poses(p, y) for p, y in zip(poses, previous)])
     assert batch == pytest.approx(single, abs=1e-12)
 
 
@@ -175,7 +183,7 @@ def test_variance_grows_monotonically_with_distance_and_turn():
     variances = []
     for pose in seq:
         drift.update(tuple(pose))
-        cov = drift.pose_covariance().reshape(6, 6)
+        cov = np.reshape(drift.pose_covariance(), (6, 6))
         variances.append((cov[0, 0], cov[1, 1], cov[5, 5]))
     v = np.array(variances)
     assert np.all(np.diff(v, axis=0) >= 0.0)
@@ -193,8 +201,8 @@ def test_covariances_are_diagonal_with_the_unobservable_components_large():
     drift = chassis.DriftModel(RATES)
     drift.update((0.0, 0.0, 0.0))
     drift.update((1.0, 0.0, 0.5))
-    pose = drift.pose_covariance().reshape(6, 6)
-    twist = drift.twist_covariance((0.1, 0.0, 0.05)).reshape(6, 6)
+    pose = np.reshape(drift.pose_covariance(), (6, 6))
+    twist = np.reshape(drift.twist_covariance((0.1, 0.0, 0.05)), (6, 6))
     for cov in (pose, twist):
         assert np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
         assert np.all(np.diag(cov)[2:5] == chassis.UNOBSERVED_VARIANCE)

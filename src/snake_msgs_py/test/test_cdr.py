@@ -55,7 +55,7 @@ def test_pose_array_matches_rclpy(frame, count):
 
 
 @pytest.mark.parametrize('frame', FRAMES)
-@pytest.mark.parametrize('child', ['', 'link_1', 'snake2/link_1'])
+@pytest.mark.parametrize('child', ['', 'link_1', 'base_link', 'snake2/base_link'])
 def test_odometry_matches_rclpy(frame, child):
     pose, twist = _pose(3), (0.01, -0.02, 0.0, 0.0, 0.0, 0.3)
     pose_cov = [0.001 * i for i in range(36)]

@@ -156,6 +156,50 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
             'solve_ms': 1e3 * solve_s / max(1, solves), 'solve_share': solve_s / cpu if cpu else 0.0}
 
 
+def reject_us() -> dict[str, tuple[float, float]]:
+    """Per hostile joint_states (issue 11): the node's reject (µs) and what deserializing it first would cost (µs)."""
+    import array
+
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from snake_msgs_py import contract, messages
+    from snake_kinematics.node import KinematicsNode
+
+    stamp = Time(sec=1)
+    big = array.array('d', bytes(8 * 10 ** 6))
+    arrays = messages.joint_state(stamp, contract.JOINT_NAMES, [])
+    arrays.position = big
+    arrays.velocity = big
+    hostile = {
+        '10^5 duplicate names': messages.joint_state(stamp, ['joint_1'] * 10 ** 5, [0.0] * 10 ** 5),
+        '10^5 unique names': messages.joint_state(stamp, [f'j{i}' for i in range(10 ** 5)], [0.0] * 10 ** 5),
+        '10^6-element arrays': arrays,
+        '1 MB name': messages.joint_state(stamp, ['n' * 10 ** 6, *contract.JOINT_NAMES[1:]], [0.0] * 4),
+        '1 MB frame_id': messages.joint_state(stamp, contract.JOINT_NAMES, [0.0] * 4, frame_id='f' * 10 ** 6),
+    }
+    rclpy.init(args=['--ros-args', '--log-level', 'error'])
+    node = KinematicsNode()
+    out = {}
+    try:
+        for name, msg in hostile.items():
+            data = serialize_message(msg)
+            rejected = node._rejected
+            start = time.perf_counter()
+            node._process_bytes(data)
+            reject = time.perf_counter() - start
+            assert node._rejected == rejected + 1, name
+            start = time.perf_counter()
+            deserialize_message(data, JointState)
+            out[name] = (1e6 * reject, 1e6 * (time.perf_counter() - start))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return out
+
+
 def cpu_seconds(pid: int) -> float:
     """utime + stime of a process (s), from /proc."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -264,6 +308,11 @@ def main() -> None:
                  f'{cb["solves_per_s"]:.0f}/s at {cb["solve_ms"]:.2f} ms are '
                  f'{100 * cb["solve_share"]:.0f}% of it.')
     print('\n'.join(lines[-4:]), flush=True)
+    rejects = reject_us()
+    lines.append('- Hostile joint_states (issue 11), refused by size before deserialization: '
+                 + '; '.join(f'{name} {r:.0f} µs (deserializing it would take {d:.0f} µs)'
+                             for name, (r, d) in rejects.items()) + '.')
+    print(lines[-1], flush=True)
     if not args.no_node:
         configs = [
             ('baseline, as before: Python executor, every message processed in its callback '

@@ -1,5 +1,9 @@
 """The kinematics node: joint_states in; body_poses, odom, markers and /diagnostics out.
 
+odom reports base_link, the virtual chassis of chassis.py, in odom, with its body-frame twist
+and covariances that grow with the distance travelled. A joint_states longer than any valid
+one is refused by its size before it is deserialized.
+
 A thin adapter over body.py (shape) and friction.py (world motion). The joint_states
 subscription only keeps the newest message (raw bytes, not even deserialised); a timer at
 ``process_rate_hz`` takes the newest one, validates it, advances the world motion

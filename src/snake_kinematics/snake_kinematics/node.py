@@ -300,6 +300,8 @@ class KinematicsNode(Node):
                 path_length=self._model.path_length)
             if old is not None:
                 self._model.reset(old.theta, old.poses[0])
+            # The chassis moves with the new link lengths: no twist across that jump.
+            self._twist.reset()
         return SetParametersResult(successful=True)
 
     # -- data -------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_kinematics import body, friction, ros_output
+from snake_kinematics import body, chassis, friction, ros_output
 
 ROOT = Path(__file__).resolve().parents[3]
 OUT = ROOT / 'src' / 'snake_kinematics' / 'BENCHMARKS.md'
@@ -109,13 +109,20 @@ def per_message_us() -> float:
     model.reset(np.radians(TABLE1_DEG[0]))
     msg = messages.joint_state(Time(sec=1), contract.JOINT_NAMES, np.radians(TABLE1_DEG[0]).tolist())
     stamp = Time(sec=1)
+    tracker, twist = chassis.ChassisTracker(), chassis.TwistEstimator()
+    drift = chassis.DriftModel(chassis.DriftRates(0.003, 4e-4, 0.01, 0.2))
+    clock = iter(range(10 ** 12))
 
     def work() -> None:
         joints = messages.read_joint_state(msg, contract.JOINT_NAMES, limit_rad=1.0)
         model.pending(joints.positions)
         poses = model.preview(joints.positions)
         ros_output.pose_array(stamp, 'odom', poses)
-        ros_output.odometry(stamp, 'odom', 'link_1', poses[0], (0.0, 0.0, 0.0))
+        pose = tracker.update(poses)
+        velocity = twist.update(1e-3 * next(clock), pose)
+        drift.update(pose)
+        ros_output.odometry(stamp, 'odom', 'base_link', pose, velocity, drift.pose_covariance(),
+                            drift.twist_covariance(velocity))
         ros_output.markers(stamp, 'odom', poses, model.geometry, model.state.gripping, model.state.path)
 
     return 1e6 / rate(work, 1.0)
@@ -147,6 +154,50 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
         rclpy.try_shutdown()
     return {'us_per_msg': 1e6 * cpu / count, 'solves_per_s': solves * rate_hz / count,
             'solve_ms': 1e3 * solve_s / max(1, solves), 'solve_share': solve_s / cpu if cpu else 0.0}
+
+
+def reject_us() -> dict[str, tuple[float, float]]:
+    """Per hostile joint_states (issue 11): the node's reject (µs) and what deserializing it first would cost (µs)."""
+    import array
+
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from snake_msgs_py import contract, messages
+    from snake_kinematics.node import KinematicsNode
+
+    stamp = Time(sec=1)
+    big = array.array('d', bytes(8 * 10 ** 6))
+    arrays = messages.joint_state(stamp, contract.JOINT_NAMES, [])
+    arrays.position = big
+    arrays.velocity = big
+    hostile = {
+        '10^5 duplicate names': messages.joint_state(stamp, ['joint_1'] * 10 ** 5, [0.0] * 10 ** 5),
+        '10^5 unique names': messages.joint_state(stamp, [f'j{i}' for i in range(10 ** 5)], [0.0] * 10 ** 5),
+        '10^6-element arrays': arrays,
+        '1 MB name': messages.joint_state(stamp, ['n' * 10 ** 6, *contract.JOINT_NAMES[1:]], [0.0] * 4),
+        '1 MB frame_id': messages.joint_state(stamp, contract.JOINT_NAMES, [0.0] * 4, frame_id='f' * 10 ** 6),
+    }
+    rclpy.init(args=['--ros-args', '--log-level', 'error'])
+    node = KinematicsNode()
+    out = {}
+    try:
+        for name, msg in hostile.items():
+            data = serialize_message(msg)
+            rejected = node._rejected
+            start = time.perf_counter()
+            node._process_bytes(data)
+            reject = time.perf_counter() - start
+            assert node._rejected == rejected + 1, name
+            start = time.perf_counter()
+            deserialize_message(data, JointState)
+            out[name] = (1e6 * reject, 1e6 * (time.perf_counter() - start))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return out
 
 
 def cpu_seconds(pid: int) -> float:
@@ -257,6 +308,11 @@ def main() -> None:
                  f'{cb["solves_per_s"]:.0f}/s at {cb["solve_ms"]:.2f} ms are '
                  f'{100 * cb["solve_share"]:.0f}% of it.')
     print('\n'.join(lines[-4:]), flush=True)
+    rejects = reject_us()
+    lines.append('- Hostile joint_states (issue 11), refused by size before deserialization: '
+                 + '; '.join(f'{name} {r:.0f} µs (deserializing it would take {d:.0f} µs)'
+                             for name, (r, d) in rejects.items()) + '.')
+    print(lines[-1], flush=True)
     if not args.no_node:
         configs = [
             ('baseline, as before: Python executor, every message processed in its callback '

@@ -11,3 +11,7 @@ class GaitTableError(SnakeGaitError, ValueError):
 
 class PlannerError(SnakeGaitError, ValueError):
     """A planner setting or request is invalid (names the bad value and what was expected)."""
+
+
+class DriveError(SnakeGaitError, ValueError):
+    """A velocity command or a cmd_vel setting is invalid (names the value and what was expected)."""

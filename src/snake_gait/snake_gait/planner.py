@@ -147,6 +147,7 @@ class GaitPlanner:
         self._check_gait(gait)
         self._gait = gait
         self._pending_gait: GaitTable | None = None
+        self._pending_at_row = False
         self._phase = Phase.RUNNING if autostart else Phase.HELD
         self._hold_after_seq: int | None = None
         self._move: _Move | None = None
@@ -201,14 +202,20 @@ class GaitPlanner:
                 and self._phase is Phase.RUNNING):
             self._phase = Phase.DONE
 
-    def request_gait(self, gait: GaitTable) -> bool:
-        """Switch gait at the next cycle boundary (now if none has begun); True if applied now."""
+    def request_gait(self, gait: GaitTable, at_row_boundary: bool = False) -> bool:
+        """Switch gait at the next cycle boundary (now if none has begun); True if applied now.
+
+        With ``at_row_boundary`` a gait with as many rows per cycle takes over at the next
+        row boundary instead: its next row follows the row now under way (a steered variant
+        of the same gait keeps the row sequence, hence the grip pattern).
+        """
         self._check_gait(gait, same_joints_as=self._gait)
         if self._move is None:
             self._gait = gait
             self._pending_gait = None
             return True
         self._pending_gait = gait
+        self._pending_at_row = at_row_boundary and gait.rows_per_cycle == self._gait.rows_per_cycle
         return False
 
     def _check_gait(self, gait: GaitTable, same_joints_as: GaitTable | None = None) -> None:
@@ -461,6 +468,8 @@ class GaitPlanner:
         cycle, row = move.target.cycle, move.target.row
         n = self._gait.rows_per_cycle
         if row <= n:
+            if self._pending_gait is not None and self._pending_at_row:
+                self._gait, self._pending_gait = self._pending_gait, None
             return cycle, row + 1
         cycles = self._config.cycles
         if cycles and self._cycles_done >= cycles:
@@ -469,7 +478,9 @@ class GaitPlanner:
             new, self._pending_gait = self._pending_gait, None
             self._gait = new
             here = move.target.positions_deg
-            if all(abs(a - b) <= 1e-6 for a, b in zip(here, new.poses_deg[0])):
+            if self._pending_at_row or all(
+                    abs(a - b) <= 1e-6 for a, b in zip(here, new.poses_deg[0])):
+                # A row-boundary switch goes on with the new gait's next row, as mid-cycle.
                 return cycle + 1, 2
             return cycle + 1, 1
         return cycle + 1, 2

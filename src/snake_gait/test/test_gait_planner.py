@@ -11,9 +11,9 @@ def timed(**kw):
     return PlannerConfig(stepping=Stepping.TIMED, **kw)
 
 
-def run_timed(planner, until_s=60.0, dt=0.01):
-    """Tick a timed planner until it stops running; [(time, target)]."""
-    out, t = [], 0.0
+def run_timed(planner, until_s=60.0, dt=0.01, start_s=0.0):
+    """Tick a timed planner from start_s until it stops running; [(time, target)]."""
+    out, t = [], start_s
     while planner.phase is Phase.RUNNING and t < until_s:
         out += [(t, x) for x in planner.tick(t)]
         t += dt
@@ -402,3 +402,36 @@ def test_a_blind_timed_move_goes_out_again_synchronised_after_a_switch_to_closed
     assert again.move_time_s == pytest.approx(45.0 / 95.0)
     planner.measure(0.3, (-10.0, 10.0, -10.0, 10.0))
     assert planner.tick(0.3) == [] and planner.rows_published == 1
+
+
+def test_a_row_boundary_switch_goes_on_with_the_next_row_of_the_new_gait():
+    shifted = make_gait('shifted', [[v / 2 for v in row] for row in KHAN_TABLE_1_DEG])
+    planner = GaitPlanner(khan_gait(), timed(cycles=2))
+    first = run_timed_until(planner, lambda x: x.row == 3)
+    assert planner.request_gait(shifted, at_row_boundary=True) is False
+    out = [x for _, x in first + run_timed(planner, start_s=first[-1][0] + 0.01)]
+    after = out[out.index(next(x for x in out if x.row == 3)) + 1:]
+    assert [(x.cycle, x.row) for x in after] == (
+        [(1, r) for r in range(4, 8)] + [(2, r) for r in range(2, 8)])
+    assert all(x.positions_deg == shifted.pose_of_row(x.row) for x in after)
+
+
+def test_a_row_boundary_switch_of_another_row_count_waits_for_the_cycle_end():
+    other = make_gait('other', KHAN_TABLE_1_DEG[:4])
+    planner = GaitPlanner(khan_gait(), timed(cycles=2))
+    first = run_timed_until(planner, lambda x: x.row == 3)
+    planner.request_gait(other, at_row_boundary=True)
+    out = [x for _, x in first + run_timed(planner, start_s=first[-1][0] + 0.01)]
+    assert [x.gait for x in out[:7]] == ['khan'] * 7 and out[7].gait == 'other'
+
+
+def run_timed_until(planner, stop, dt=0.01):
+    """Tick a timed planner until a published target satisfies ``stop``; [(time, target)]."""
+    out, t = [], 0.0
+    while t < 60.0:
+        new = planner.tick(t)
+        out += [(t, x) for x in new]
+        t += dt
+        if any(stop(x) for x in new):
+            return out
+    raise AssertionError('the planner never published the awaited row')

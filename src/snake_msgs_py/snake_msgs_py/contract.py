@@ -20,6 +20,8 @@ SERVO_COMMANDS = 'servo_commands'
 BODY_POSES = 'body_poses'
 ODOM = 'odom'
 MARKERS = 'markers'
+# Velocity commands in (geometry_msgs/Twist, or TwistStamped by the planner's parameter).
+CMD_VEL = 'cmd_vel'
 DIAGNOSTICS = '/diagnostics'
 
 # Services.
@@ -74,6 +76,10 @@ QOS_STATES = QosSpec(depth=10)
 QOS_STATES_NEWEST = QosSpec(depth=1)
 # Visualisation and pose outputs: a subscriber that falls behind skips frames.
 QOS_OUTPUTS = QosSpec(depth=10)
+# Velocity commands: best effort, newest only. A best-effort reader matches reliable and
+# best-effort writers alike (teleop_twist_keyboard/joy and nav2 publish reliable), and a
+# command that is late is worth less than the next one, which follows within 0.1 s.
+QOS_CMD_VEL = QosSpec(depth=1, reliable=False)
 # /diagnostics as the diagnostic_updater publishes it.
 QOS_DIAGNOSTICS = QosSpec(depth=10)
 
@@ -85,6 +91,7 @@ TOPIC_QOS: dict[str, QosSpec] = {
     BODY_POSES: QOS_OUTPUTS,
     ODOM: QOS_OUTPUTS,
     MARKERS: QOS_OUTPUTS,
+    CMD_VEL: QOS_CMD_VEL,
     DIAGNOSTICS: QOS_DIAGNOSTICS,
 }
 
@@ -96,6 +103,7 @@ TOPIC_TYPES: dict[str, str] = {
     BODY_POSES: 'geometry_msgs/msg/PoseArray',
     ODOM: 'nav_msgs/msg/Odometry',
     MARKERS: 'visualization_msgs/msg/MarkerArray',
+    CMD_VEL: 'geometry_msgs/msg/Twist',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
+from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion, Twist, Vector3
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
@@ -57,6 +57,8 @@ def _samples() -> dict[str, tuple[str, object]]:
         '/snake/body_poses': ('geometry_msgs/msg/PoseArray', poses),
         '/snake/odom': ('nav_msgs/msg/Odometry', odom),
         '/snake/markers': ('visualization_msgs/msg/MarkerArray', MarkerArray(markers=[marker])),
+        '/snake/cmd_vel': ('geometry_msgs/msg/Twist',
+                           Twist(linear=Vector3(x=0.02), angular=Vector3(z=-0.1))),
         '/diagnostics': ('diagnostic_msgs/msg/DiagnosticArray', diag),
     }
 

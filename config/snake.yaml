@@ -7,8 +7,17 @@
 # snake_gait: steps through the gait table and publishes joint_targets.
 /**/gait_planner:
   ros__parameters:
-    # start the gait at once (false: wait for gait/start or gait/step) [read-only]
+    # start the gait at once (false: wait for gait/start or gait/step); control cmd_vel
+    # always waits for cmd_vel [read-only]
     autostart: true
+    # control cmd_vel: cmd_vel is geometry_msgs/TwistStamped (nav2) instead of
+    # geometry_msgs/Twist [read-only]
+    cmd_vel_stamped: false
+    # control cmd_vel: hold when no cmd_vel came for this long (s)
+    cmd_vel_timeout_s: 0.5
+    # who drives: table (play the gait, start/stop by service) or cmd_vel (speed and
+    # steering from cmd_vel through the steering map) [read-only]
+    control: table
     # gait cycles to run (0 = forever)
     cycles: 0
     # period (s) of /diagnostics reports [read-only]

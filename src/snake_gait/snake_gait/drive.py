@@ -33,6 +33,8 @@ DEFAULT_TIMEOUT_S = 0.5
 # rejected, not clamped (the body's top speed is a few cm/s).
 MAX_ABS_LINEAR_M_S = 100.0
 MAX_ABS_ANGULAR_RAD_S = 100.0
+# A TwistStamped's frame_id is not used; anything longer than this is refused unread.
+MAX_FRAME_ID_CHARS = 256
 # The slowest joint speed the planner takes (PlannerConfig.validated).
 MIN_SPEED_DEG_S = 1.0
 

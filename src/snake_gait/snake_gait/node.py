@@ -1,8 +1,9 @@
 """gait_planner node: parameters in, one JointState target per gait row out (thin rclpy adapter).
 
-All stepping logic lives in snake_gait.planner; this node feeds it time and joint_states,
-publishes what it returns on joint_targets (positions rad, velocities rad/s) and reports its
-state on /diagnostics.
+All stepping logic lives in snake_gait.planner (and, with control:=cmd_vel, in
+snake_gait.drive); this node feeds them time, joint_states and cmd_vel, publishes what they
+return on joint_targets (positions rad, velocities rad/s) and reports their state on
+/diagnostics.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import time
 from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.node import Node
@@ -21,13 +23,16 @@ from std_srvs.srv import Trigger
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ContractError
 
-from snake_gait.errors import SnakeGaitError
+from snake_gait.drive import DEFAULT_TIMEOUT_S, MAX_FRAME_ID_CHARS, Drive
+from snake_gait.errors import DriveError, SnakeGaitError
 from snake_gait.gaits import DEFAULT_GAIT, builtin_names, load_gait
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, Target
 from snake_gait.serpenoid import SerpenoidParams
 from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S
 
 _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: diagnostics.ERROR}
+_SEVERITY = {Level.OK: 0, Level.WARN: 1, Level.ERROR: 2}
+CONTROLS = ('table', 'cmd_vel')
 
 # Parameters that map one-to-one onto PlannerConfig fields.
 _CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
@@ -83,8 +88,18 @@ class GaitPlannerNode(Node):
                         ' line and the servos (0 = exactly max|Δθ| / max speed)',
             floating_point_range=_float_range(0.0, 10.0)))
         self.declare_parameter('autostart', True, d(
-            description='start the gait at once (false: wait for gait/start or gait/step)',
+            description='start the gait at once (false: wait for gait/start or gait/step);'
+                        ' control cmd_vel always waits for cmd_vel', read_only=True))
+        self.declare_parameter('control', 'table', d(
+            description='who drives: table (play the gait, start/stop by service) or cmd_vel'
+                        ' (speed and steering from cmd_vel through the steering map)',
             read_only=True))
+        self.declare_parameter('cmd_vel_timeout_s', DEFAULT_TIMEOUT_S, d(
+            description='control cmd_vel: hold when no cmd_vel came for this long (s)',
+            floating_point_range=_float_range(0.05, 10.0)))
+        self.declare_parameter('cmd_vel_stamped', False, d(
+            description='control cmd_vel: cmd_vel is geometry_msgs/TwistStamped (nav2) instead'
+                        ' of geometry_msgs/Twist', read_only=True))
         self.declare_parameter('wait_for_subscriber', True, d(
             description='do not publish the first row until joint_targets has min_subscribers'
                         ' subscribers', read_only=True))
@@ -136,7 +151,16 @@ class GaitPlannerNode(Node):
             feedback_max_age_s=float(p('feedback_max_age_s').value),
             timed_margin_s=float(p('timed_margin_s').value),
             limit_deg=self._limit_deg)
-        self._planner = GaitPlanner(gait, config, autostart=bool(p('autostart').value))
+        self._control = str(p('control').value)
+        if self._control not in CONTROLS:
+            raise SnakeGaitError(f'control {self._control!r}; expected one of {list(CONTROLS)}')
+        by_cmd_vel = self._control == 'cmd_vel'
+        self._planner = GaitPlanner(gait, config,
+                                    autostart=bool(p('autostart').value) and not by_cmd_vel)
+        self._drive: Drive | None = None
+        if by_cmd_vel:
+            self._drive = Drive(self._planner, self._steering_map(gait),
+                                timeout_s=float(p('cmd_vel_timeout_s').value))
         self._names = contract.joint_names(gait.joint_count)
         self._exit_when_done = bool(p('exit_when_done').value)
         self._wait_for_subscriber = bool(p('wait_for_subscriber').value)
@@ -154,6 +178,10 @@ class GaitPlannerNode(Node):
             DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
                                  qos.for_topic(contract.JOINT_STATES))
+        if self._drive is not None:
+            stamped = bool(p('cmd_vel_stamped').value)
+            self.create_subscription(TwistStamped if stamped else Twist, contract.CMD_VEL,
+                                     self._on_cmd_vel, qos.for_topic(contract.CMD_VEL))
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
@@ -164,7 +192,17 @@ class GaitPlannerNode(Node):
             f'gait {gait.name!r}: {gait.rows_per_cycle} rows per cycle, {gait.joint_count}'
             f' joints, {config.stepping.value} stepping at {config.max_speed_deg_s:g} °/s'
             f' (ideal cycle {gait.cycle_time_s(config.max_speed_deg_s):.3f} s), cycles'
-            f' {config.cycles or "forever"}')
+            f' {config.cycles or "forever"}, control {self._control}')
+
+    def _steering_map(self, gait):
+        """The shipped steering map of a gait; SnakeGaitError if it has none (cmd_vel needs one)."""
+        from snake_gait.steering import steering_map_for
+        steering = steering_map_for(gait)
+        if steering is None:
+            raise SnakeGaitError(
+                f'gait {gait.name!r} has no steering map; control cmd_vel needs a gait that'
+                ' has one (khan, serpenoid)')
+        return steering
 
     # -- time and publishing ------------------------------------------------------------
 
@@ -195,6 +233,9 @@ class GaitPlannerNode(Node):
                 return
             self._started = True
         try:
+            if self._drive is not None:
+                self._publish_targets(self._drive.tick(now))
+                self._log_drive_events()
             self._publish_targets(self._planner.tick(now))
         except (SnakeGaitError, ContractError) as err:
             self._report_error(f'cannot step: {err}')
@@ -251,6 +292,50 @@ class GaitPlannerNode(Node):
         if self._started and not self._finished:
             self._on_tick()
 
+    def _on_cmd_vel(self, msg) -> None:
+        now = self._now_s()
+        drive = self._drive
+        twist = msg
+        if isinstance(msg, TwistStamped):
+            # Bounded before anything else: the frame is not used, its size is checked.
+            frame = msg.header.frame_id
+            if len(frame) > MAX_FRAME_ID_CHARS:
+                self._reject_cmd_vel(
+                    f'cmd_vel header.frame_id of {len(frame)} characters, starting'
+                    f' {contract.quote(frame[:20])}; expected at most {MAX_FRAME_ID_CHARS}')
+                return
+            twist = msg.twist
+        lin, ang = twist.linear, twist.angular
+        try:
+            targets = drive.command(now, (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z))
+        except DriveError as err:
+            self._reject_cmd_vel(str(err), counted=True)
+            return
+        try:
+            self._publish_targets(targets)
+        except ContractError as err:
+            self._report_error(f'hold target not sent: {err}')
+        self._log_drive_events()
+        if self._started and not self._finished:
+            self._on_tick()
+
+    def _reject_cmd_vel(self, reason: str, counted: bool = False) -> None:
+        if not counted:
+            self._drive.reject(reason)
+        self._last_error = contract.cap_reason(f'cmd_vel rejected: {reason}')
+        self.get_logger().warning(self._last_error, throttle_duration_sec=1.0)
+
+    def _log_drive_events(self) -> None:
+        """Log what cmd_vel control says once per episode (refusals, clamps, hand-overs)."""
+        events = self._drive.take_events()
+        for level, text in events:
+            if level is Level.OK:
+                self.get_logger().info(text)
+            else:
+                self.get_logger().warning(text)
+        if events:
+            self._publish_diagnostics()
+
     # -- services -----------------------------------------------------------------------
 
     def _reply(self, response: Trigger.Response, ok: bool, message: str) -> Trigger.Response:
@@ -261,6 +346,13 @@ class GaitPlannerNode(Node):
         return response
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._drive is not None:
+            # cmd_vel drives: gait/start hands control back to it (the next command resumes).
+            ok, message = self._drive.service_start()
+            self._log_drive_events()
+            self._started = True
+            self._finished = False
+            return self._reply(response, ok, f'gait/start: {message}')
         ok, message = self._planner.start(self._now_s())
         self._started = True
         self._finished = False
@@ -268,6 +360,10 @@ class GaitPlannerNode(Node):
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         ok, message, hold = self._planner.stop(self._now_s())
+        if self._drive is not None:
+            self._drive.service_stop()
+            self._log_drive_events()
+            message += '; cmd_vel ignored until gait/start'
         if hold is not None:
             try:
                 self._publish_targets([hold])
@@ -277,6 +373,10 @@ class GaitPlannerNode(Node):
 
     def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         ok, message = self._planner.step(self._now_s())
+        if ok and self._drive is not None:
+            self._drive.service_stop()
+            self._log_drive_events()
+            message += '; cmd_vel ignored until gait/start'
         self._started = True
         self._finished = False
         return self._reply(response, ok, f'gait/step: {message}')
@@ -287,9 +387,17 @@ class GaitPlannerNode(Node):
         changes: dict[str, object] = {}
         serpenoid_changes: dict[str, object] = {}
         gait_spec: str | None = None
+        drive_changes: dict[str, float] = {}
         for param in params:
             name = param.name
-            if name in _CONFIG_PARAMS:
+            if self._drive is not None and name == 'max_speed_deg_s':
+                # cmd_vel sets the joint speed; this is its ceiling.
+                drive_changes['max_speed_deg_s'] = float(param.value)
+                if self._planner.config.max_speed_deg_s > float(param.value):
+                    changes[name] = param.value
+            elif name == 'cmd_vel_timeout_s':
+                drive_changes['timeout_s'] = float(param.value)
+            elif name in _CONFIG_PARAMS:
                 # Types and ranges are enforced by rclpy from the descriptors.
                 changes[name] = param.value
             elif name == 'stepping':
@@ -317,14 +425,23 @@ class GaitPlannerNode(Node):
             except SnakeGaitError as err:
                 return SetParametersResult(successful=False, reason=str(err))
         now = self._now_s()
+        steering = None
         try:
+            if gait is not None and self._drive is not None:
+                steering = self._steering_map(gait)
             if gait is not None and gait.joint_count != self._planner.gait.joint_count:
                 raise SnakeGaitError(
                     f'gait {gait.name!r} has {gait.joint_count} joints; the running gait has'
                     f' {self._planner.gait.joint_count}')
             if changes:
                 self._planner.configure(now, **changes)
-            if gait is not None:
+            if drive_changes and self._drive is not None:
+                self._drive.configure(**drive_changes)
+            if steering is not None:
+                # The next cmd_vel requests the new gait's steered rows.
+                self._drive.set_steering(steering)
+                self.get_logger().info(f'gait {gait.name!r} steers the next cmd_vel')
+            elif gait is not None:
                 applied = self._planner.request_gait(gait)
                 self.get_logger().info(
                     f'gait {gait.name!r} ' + ('selected' if applied else
@@ -349,6 +466,9 @@ class GaitPlannerNode(Node):
         now = self._now_s()
         s = self._planner.status(now)
         level, message = _LEVELS[s.level], s.message
+        drive = self._drive.status(now) if self._drive is not None else None
+        if drive is not None and _SEVERITY[drive.level] >= _SEVERITY[s.level]:
+            level, message = _LEVELS[drive.level], drive.message
         if not self._started and s.phase is Phase.RUNNING:
             level, message = diagnostics.WARN, (
                 f'waiting for {self._min_subscribers} joint_targets subscriber(s),'
@@ -364,7 +484,27 @@ class GaitPlannerNode(Node):
             'hold_reason': s.hold_reason or '',
             'feedback_age_s': '' if s.feedback_age_s is None else round(s.feedback_age_s, 3),
             'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
+            'control': self._control,
         }
+        if drive is not None:
+            plan = drive.plan
+            values.update({
+                'cmd_vel_state': drive.state.value, 'cmd_vel_commands': drive.commands,
+                'cmd_vel_rejected': drive.rejected, 'cmd_vel_last_reject': drive.last_reject,
+                'cmd_vel_age_s': '' if drive.command_age_s is None else round(
+                    drive.command_age_s, 3),
+                'steering_map': self._drive.steering.gait_name,
+            })
+            if plan is not None:
+                values.update({
+                    'cmd_linear_x_m_s': plan.requested_speed_m_s,
+                    'cmd_curvature_per_m': plan.requested_curvature_per_m,
+                    'speed_m_s': plan.speed_m_s, 'top_speed_m_s': plan.top_speed_m_s,
+                    'curvature_per_m': plan.curvature_per_m, 'bias_deg': plan.point.bias_deg,
+                    'joint_speed_deg_s': plan.speed_deg_s,
+                    'speed_clamped': plan.speed_clamped,
+                    'curvature_clamped': plan.curvature_clamped,
+                })
         status = diagnostics.status(f'{self.get_fully_qualified_name()}: gait planner', level, message,
                                     hardware_id='snake_gait', values=values)
         self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))

@@ -2,6 +2,7 @@
 # Bring up the whole snake graph under one namespace, run the gait, record a bag.
 #
 #   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS]
+#   scripts/run.sh --drive [--demo] [--cycles N] ...   (driven by cmd_vel)
 #
 # Without --port the board simulator is started on a pseudo-terminal; with --port the
 # servo driver opens that serial device (a real SC16A board). Every node runs as its own
@@ -18,13 +19,19 @@ Options:
   --baud BAUD     serial baud rate (default 9600)
   --ns NS         ROS namespace of the graph (default /snake)
   --no-report     do not write the bag report at the end
+  --drive         the planner takes cmd_vel (control:=cmd_vel): drive it with any teleop
+                  node; records until Ctrl-C, or until --cycles N gait cycles were driven
+  --demo          with --drive: drive_demo publishes a scripted drive (straight, left,
+                  right, stop); the run ends when it is done
 TXT
 }
 
-cycles=3 bag= port= baud=9600 ns=/snake report=1
+cycles=3 bag= port= baud=9600 ns=/snake report=1 drive= demo= cycles_given=
 while [ $# -gt 0 ]; do
   case "$1" in
-    --cycles) cycles=${2:?--cycles needs a number}; shift 2 ;;
+    --cycles) cycles=${2:?--cycles needs a number}; cycles_given=1; shift 2 ;;
+    --drive) drive=1; shift ;;
+    --demo) drive=1 demo=1; shift ;;
     --bag) bag=${2:?--bag needs a directory}; shift 2 ;;
     --port) port=${2:?--port needs a device path}; shift 2 ;;
     --baud) baud=${2:?--baud needs a number}; shift 2 ;;
@@ -34,6 +41,8 @@ while [ $# -gt 0 ]; do
     *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+# Driven by cmd_vel, a run lasts as long as the driver wants unless --cycles caps it.
+if [ -n "$drive" ] && [ -z "$cycles_given" ]; then cycles=0; fi
 case "$cycles" in ''|*[!0-9]*) echo "run.sh: --cycles wants a whole number >= 0, got '$cycles'" >&2; exit 2 ;; esac
 case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
 if [ -n "$port" ] && [ ! -e "$port" ]; then
@@ -104,22 +113,34 @@ start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud
 start kinematics kinematics "${ros[@]}"
 # Two joint_targets subscribers (servo_driver and recorder) before the first row, so the
 # bag holds the whole gait.
+control=()
+[ -n "$drive" ] && control=(-p control:=cmd_vel)
 start gait_planner gait_planner "${ros[@]}" -p "cycles:=$cycles" -p exit_when_done:=true \
-  -p min_subscribers:=2
+  -p min_subscribers:=2 "${control[@]}"
 planner_pid=${pids[-1]}
+watch_pid=$planner_pid
 echo "  servo_driver, kinematics, gait_planner, recorder started"
-if [ "$cycles" = 0 ]; then
+if [ -n "$demo" ]; then
+  start drive_demo drive_demo "${ros[@]}"
+  watch_pid=${pids[-1]}
+  echo "Driving the scripted drive (drive_demo: straight, left, right, stop) ..."
+elif [ -n "$drive" ]; then
+  echo "Waiting for cmd_vel on $ns/cmd_vel (geometry_msgs/Twist), e.g. from another terminal:"
+  echo "  drive_demo --ros-args -r __ns:=$ns"
+  echo "  ros2 run teleop_twist_keyboard teleop_twist_keyboard --ros-args -r __ns:=$ns"
+  [ "$cycles" = 0 ] && echo "Recording until Ctrl-C ..." || echo "Recording until $cycles cycles are driven ..."
+elif [ "$cycles" = 0 ]; then
   echo "Running the gait until Ctrl-C ..."
 else
   echo "Running $cycles gait cycle(s) ..."
 fi
 
 # A cycle takes about 3 s at full speed; allow generous start-up on a loaded machine.
-limit=$(( cycles == 0 ? 0 : 60 + 15 * cycles ))
+limit=$(( cycles == 0 || ${drive:-0} == 1 ? 0 : 60 + 15 * cycles ))
 failed=
-while alive "$planner_pid" && [ -z "$interrupted" ]; do
+while alive "$watch_pid" && [ -z "$interrupted" ]; do
   for i in "${!pids[@]}"; do
-    if ! alive "${pids[$i]}"; then
+    if [ "${pids[$i]}" != "$watch_pid" ] && ! alive "${pids[$i]}"; then
       # Ctrl-C reaches every process of the terminal at once: a node that just died may
       # have died of it, which the trap records once this shell gets its turn.
       sleep 0.5 || true
@@ -131,7 +152,7 @@ while alive "$planner_pid" && [ -z "$interrupted" ]; do
   sleep 0.2 || true  # a Ctrl-C kills the sleep too; the trap has recorded it
 done
 planner_rc=0
-if [ -z "$failed" ] && [ -z "$interrupted" ]; then wait "$planner_pid" || planner_rc=$?; fi
+if [ -z "$failed" ] && [ -z "$interrupted" ]; then wait "$watch_pid" || planner_rc=$?; fi
 stop_all
 
 if [ -n "$interrupted" ]; then
@@ -146,6 +167,9 @@ if [ -n "$interrupted" ]; then
 fi
 
 done_line=$(grep -ho 'gait done: .*' "$logdir/gait_planner.log" | tail -n 1 || true)
+if [ -n "$demo" ]; then
+  done_line=$(grep -q 'drive done' "$logdir/drive_demo.log" && echo "gait done: the scripted drive" || true)
+fi
 echo
 if [ -n "$failed" ] || [ "$planner_rc" != 0 ] || [ -z "$done_line" ]; then
   echo "run.sh: the run did not complete: ${failed:-gait_planner exited with $planner_rc}" >&2

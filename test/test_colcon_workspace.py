@@ -14,7 +14,7 @@ from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_un
 
 PACKAGES = {
     'snake_msgs_py': ['recorder', 'snake_bag'],
-    'snake_gait': ['gait_planner'],
+    'snake_gait': ['gait_planner', 'drive_demo'],
     'snake_kinematics': ['kinematics'],
     'snake_servo_driver': ['servo_driver', 'board_sim'],
 }

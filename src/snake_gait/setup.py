@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gait_planner = snake_gait.node:main',
+            'drive_demo = snake_gait.drive_demo:main',
         ],
     },
 )

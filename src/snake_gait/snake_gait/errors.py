@@ -15,3 +15,7 @@ class PlannerError(SnakeGaitError, ValueError):
 
 class DriveError(SnakeGaitError, ValueError):
     """A velocity command or a cmd_vel setting is invalid (names the value and what was expected)."""
+
+
+class SteeringMapError(SnakeGaitError, ValueError):
+    """A steering map file is malformed, or a steering request is outside the map's range."""

@@ -1,0 +1,114 @@
+"""gait_planner fed hostile joint_states and cmd_vel (issue 11): rejected, reported, still driving, exits on SIGTERM."""
+
+import math
+import signal
+from importlib import util as _util
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import contract, qos
+from snake_msgs_py.testing import NodeProcess, wait_until
+
+from snake_gait.tables import KHAN_TABLE_1_DEG
+
+_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
+gait_graph = _util.module_from_spec(_spec)
+_spec.loader.exec_module(gait_graph)
+
+NAMES = list(contract.JOINT_NAMES)
+
+
+def _hostile_states():
+    return [
+        ('1e5 duplicate names', JointState(name=['joint_1'] * 100_000, position=[0.0] * 100_000)),
+        ('1e5 unique names', JointState(name=[f'joint_{i}' for i in range(100_000)],
+                                        position=[0.0] * 100_000)),
+        ('1e6-element arrays', JointState(name=NAMES, position=[0.0] * 1_000_000,
+                                          velocity=[1.0] * 1_000_000)),
+        ('a 1 MB name', JointState(name=['x' * 1_000_000] + NAMES[1:], position=[0.0] * 4)),
+        ('a NaN position', JointState(name=NAMES, position=[math.nan, 0.0, 0.0, 0.0])),
+    ]
+
+
+def _twist(x=0.0, z=0.0, frame='') -> TwistStamped:
+    msg = TwistStamped()
+    msg.header.frame_id = frame
+    msg.twist.linear.x = x
+    msg.twist.angular.z = z
+    return msg
+
+
+def _hostile_twists():
+    return [
+        ('a 1 MB frame_id', _twist(0.01, 0.0, 'f' * 1_000_000)),
+        ('NaN linear.x', _twist(math.nan)),
+        ('inf angular.z', _twist(0.01, math.inf)),
+        ('linear.x 1e300', _twist(1e300)),
+        ('angular.z -1e9', _twist(0.01, -1e9)),
+    ]
+
+
+@pytest.fixture
+def graph():
+    g = gait_graph.Graph()
+    yield g
+    g.close()
+
+
+def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(graph):
+    servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    node = graph.node
+    states = node.create_publisher(JointState, contract.JOINT_STATES,
+                                   qos.for_topic(contract.JOINT_STATES))
+    cmd = node.create_publisher(TwistStamped, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+    proc = NodeProcess([gait_graph.executable('gait_planner'), '--ros-args',
+                        '-p', 'control:=cmd_vel', '-p', 'cmd_vel_stamped:=true',
+                        '-p', 'diagnostics_period_s:=0.1'], graph.env, name='gait_planner')
+
+    def status():
+        items = diags.items()
+        for msg in reversed(items):
+            s = gait_graph.gait_status(msg)
+            if s is not None:
+                return s
+        return None
+
+    try:
+        wait_until(lambda: status() is not None and cmd.get_subscription_count() > 0
+                   and states.get_subscription_count() > 0, 60, 'the planner up')
+        for what, msg in _hostile_states():
+            before = int(status()['rejected_joint_states'])
+            n = len(diags.items())
+            states.publish(msg)
+            s = wait_until(lambda: (v := status()) and int(v['rejected_joint_states']) > before
+                           and v, 60, f'the planner to reject {what}')
+            assert 0 < len(s['last_error']) <= 300, (what, len(s['last_error']))
+            wait_until(lambda: len(diags.items()) > n + 3, 30, f'/diagnostics after {what}')
+        for what, msg in _hostile_twists():
+            before = int(status()['cmd_vel_rejected'])
+            # Best effort: send again until it is counted.
+            s = wait_until(lambda: (cmd.publish(msg), (v := status()) and int(
+                v['cmd_vel_rejected']) > before and v)[1], 60, f'the planner to reject {what}',
+                interval_s=0.1)
+            assert 0 < len(s['cmd_vel_last_reject']) <= 300, (what, s['cmd_vel_last_reject'])
+            assert s['cmd_vel_state'] == 'waiting' and s['rows_published'] == '0', (what, s)
+        assert max(len(line) for line in proc.stderr().splitlines()) <= 400
+        # Still in service: a valid command drives the gait.
+        n = len(servo.targets)
+        wait_until(lambda: (cmd.publish(_twist(0.02)), len(servo.targets) > n + 2)[1], 60,
+                   'rows driven by a valid cmd_vel', interval_s=0.05)
+        assert status()['cmd_vel_state'] == 'driving'
+        # A burst of everything, and SIGTERM in the middle of it: out within 2 s.
+        for (_, bad_state), (_, bad_twist) in zip(_hostile_states() * 2, _hostile_twists() * 2):
+            states.publish(bad_state)
+            cmd.publish(bad_twist)
+        code = proc.stop(signal.SIGTERM, timeout_s=2.0)
+        assert code == 0, proc.stderr()[-2000:]
+        assert 'Traceback' not in proc.stderr()
+    finally:
+        proc.stop()

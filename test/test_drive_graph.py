@@ -171,6 +171,8 @@ def test_driven_by_cmd_vel_turns_as_the_map_predicts_and_holds(graph):
     driver = Driver(probe)
     wait_until(lambda: driver.diag_count() > 0, 60, 'the planner\'s /diagnostics')
     assert driver.last_diag().get('cmd_vel_state') == 'waiting', driver.last_diag()
+    # Odom flows (kinematics is up) before the first row, so every cycle end has a heading.
+    wait_until(lambda: driver.snapshot()[2], 60, 'odom from kinematics')
 
     turns = {}
     for name, plan in plans.items():

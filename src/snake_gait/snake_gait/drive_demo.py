@@ -24,7 +24,7 @@ from snake_gait.tables import MAX_SPEED_DEG_S
 # Share of the slowest top speed of the segments (below 1: no segment is clamped).
 SPEED_SHARE = 0.9
 # Share of the steering map's curvature range used for the turns.
-CURVATURE_SHARE = 0.8
+CURVATURE_SHARE = 0.5
 
 
 @dataclass(frozen=True)

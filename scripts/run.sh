@@ -22,7 +22,7 @@ Options:
   --drive         the planner takes cmd_vel (control:=cmd_vel): drive it with any teleop
                   node; records until Ctrl-C, or until --cycles N gait cycles were driven
   --demo          with --drive: drive_demo publishes a scripted drive (straight, left,
-                  right, stop); the run ends when it is done
+                  right, stop; --cycles N per segment, default 3); the run ends with it
 TXT
 }
 
@@ -41,9 +41,13 @@ while [ $# -gt 0 ]; do
     *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-# Driven by cmd_vel, a run lasts as long as the driver wants unless --cycles caps it.
-if [ -n "$drive" ] && [ -z "$cycles_given" ]; then cycles=0; fi
 case "$cycles" in ''|*[!0-9]*) echo "run.sh: --cycles wants a whole number >= 0, got '$cycles'" >&2; exit 2 ;; esac
+# Driven by cmd_vel, a run lasts as long as the driver wants unless --cycles caps it.
+demo_cycles=$cycles
+if [ -n "$demo" ] || { [ -n "$drive" ] && [ -z "$cycles_given" ]; }; then cycles=0; fi
+if [ -n "$demo" ] && [ "$demo_cycles" = 0 ]; then
+  echo "run.sh: --demo drives --cycles N cycles per segment; N must be at least 1" >&2; exit 2
+fi
 case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
 if [ -n "$port" ] && [ ! -e "$port" ]; then
   echo "run.sh: serial device '$port' does not exist (check the cable, or omit --port to simulate)" >&2
@@ -121,7 +125,7 @@ planner_pid=${pids[-1]}
 watch_pid=$planner_pid
 echo "  servo_driver, kinematics, gait_planner, recorder started"
 if [ -n "$demo" ]; then
-  start drive_demo drive_demo "${ros[@]}"
+  start drive_demo drive_demo --cycles "$demo_cycles" "${ros[@]}"
   watch_pid=${pids[-1]}
   echo "Driving the scripted drive (drive_demo: straight, left, right, stop) ..."
 elif [ -n "$drive" ]; then

@@ -214,3 +214,31 @@ def test_driven_by_cmd_vel_turns_as_the_map_predicts_and_holds(graph):
     assert log.count('cannot crawl backwards') == 1, log[-3000:]
     assert 'Traceback' not in g.logs()
     print('turns (measured°, predicted°):', report)
+
+
+def test_run_sh_demo_drives_and_records_cmd_vel(tmp_path):
+    import subprocess
+    from pathlib import Path
+
+    from bag_contents import decoded, topic_counts_rosbags
+    repo = Path(__file__).resolve().parents[1]
+    bag = tmp_path / 'demo'
+    proc = subprocess.run(
+        ['bash', str(repo / 'scripts' / 'run.sh'), '--demo', '--cycles', '1', '--bag', str(bag),
+         '--no-report'], env=isolated_env(), capture_output=True, text=True, timeout=300)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert 'Run complete: the scripted drive' in out
+    counts = topic_counts_rosbags(bag)
+    assert counts['/snake/cmd_vel'] == ('geometry_msgs/msg/Twist', counts['/snake/cmd_vel'][1])
+    assert counts['/snake/cmd_vel'][1] > 0
+    twists = decoded(bag, '/snake/cmd_vel')
+    turns = {math.copysign(1, t.angular.z) for t in twists if t.angular.z != 0.0}
+    assert turns == {1.0, -1.0} and any(t.linear.x == 0.0 for t in twists)
+    # Rows of three steered gaits (straight, left, right) went out.
+    steering = steering_map_for(load_gait(DEFAULT_GAIT))
+    rows = {tuple(round(math.degrees(p), 6) for p in m.position)
+            for m in decoded(bag, '/snake/joint_targets')}
+    for t in {(t.linear.x, t.angular.z) for t in twists if t.linear.x > 0}:
+        gait = plan_twist(steering, *t).gait
+        assert {tuple(round(v, 6) for v in r) for r in gait.poses_deg} & rows, t

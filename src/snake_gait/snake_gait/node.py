@@ -286,7 +286,7 @@ class GaitPlannerNode(Node):
             self._planner.measure(now, contract.rad_to_deg(state.positions))
         except (ContractError, SnakeGaitError) as err:
             self._bad_states += 1
-            self._last_error = f'joint_states rejected: {err}'
+            self._last_error = contract.cap_reason(f'joint_states rejected: {err}')
             self.get_logger().warning(self._last_error, throttle_duration_sec=1.0)
             return
         if self._started and not self._finished:

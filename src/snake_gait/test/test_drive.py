@@ -296,3 +296,29 @@ def test_a_rejected_twist_is_counted_with_a_capped_reason():
     assert status.rejected == 2 and len(status.last_reject) <= MAX_REASON_CHARS + 40
     assert status.commands == 0
     assert MAX_ABS_LINEAR_M_S > 10 * TOP_M_S
+
+
+def test_scripted_drive_from_the_shipped_map_is_never_clamped():
+    from snake_gait.drive_demo import scripted_drive
+    from snake_gait.steering import steering_map_for
+    steering = steering_map_for(KHAN)
+    assert steering is not None
+    segments = scripted_drive(steering, cycles=2.0)
+    assert [s.name for s in segments] == ['straight', 'left', 'right', 'stop']
+    assert segments[1].angular_z_rad_s > 0 > segments[2].angular_z_rad_s
+    assert segments[-1].linear_x_m_s == 0.0 and segments[-1].angular_z_rad_s == 0.0
+    for seg in segments[:3]:
+        plan = plan_twist(steering, seg.linear_x_m_s, seg.angular_z_rad_s)
+        assert not plan.speed_clamped and not plan.curvature_clamped, seg
+        assert seg.duration_s == pytest.approx(2.0 * plan.gait.cycle_time_s(plan.speed_deg_s))
+        assert all(abs(a) <= JOINT_LIMIT_DEG for row in plan.gait.poses_deg for a in row)
+
+
+def test_the_shipped_map_drives_the_planner_within_the_limits():
+    from snake_gait.steering import steering_map_for
+    steering = steering_map_for(KHAN)
+    low, high = steering.curvature_range_per_m()
+    robot = Robot(steering=steering)
+    for curvature in (0.0, high, 2 * low, 0.3 * high):
+        robot.run(4.0, (0.02, curvature * 0.02))   # Robot checks every target's limits
+    assert robot.planner.rows_published > 10

@@ -123,13 +123,27 @@ def cycle_ends(targets, start_pose) -> list[int]:
 
 
 def heading_at(driver: Driver, index: int, start_pose) -> float:
-    """Odom yaw (rad) at the joint_states sample closest to start_pose while target ``index`` was reached."""
+    """Odom yaw (rad) where the body had the shape start_pose while target ``index`` was reached.
+
+    joint_states come every ~40 ms, a few degrees apart at full speed: the shape closest to
+    start_pose lies on the segment between two consecutive samples, and the yaw is taken
+    at the same fraction of that segment.
+    """
     targets, states, odom = driver.snapshot()
     t0, t1 = targets[index][0], targets[index + 1][0] + 0.2
     window = [s for s in states if t0 <= s[0] <= t1 and s[1] in odom]
-    assert window, 'no joint_states with odom while the cycle ended'
-    best = min(window, key=lambda s: max(abs(p - q) for p, q in zip(s[2], start_pose)))
-    return odom[best[1]]
+    assert len(window) >= 2, 'no joint_states with odom while the cycle ended'
+    best = None
+    for a, b in zip(window, window[1:]):
+        d = [q - p for p, q in zip(a[2], b[2])]
+        e = [g - p for p, g in zip(a[2], start_pose)]
+        dd = sum(x * x for x in d)
+        lam = min(max(sum(x * y for x, y in zip(d, e)) / dd, 0.0), 1.0) if dd else 0.0
+        miss = sum((p + lam * x - g) ** 2 for p, x, g in zip(a[2], d, start_pose))
+        if best is None or miss < best[0]:
+            ya, yb = odom[a[1]], odom[b[1]]
+            best = (miss, ya + lam * unwrap(ya, yb))
+    return best[1]
 
 
 def drive_segment(driver: Driver, command, gait, cycles: int, timeout_s: float) -> tuple[int, int]:

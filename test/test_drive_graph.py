@@ -28,8 +28,10 @@ from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
 NS = '/drive'
 # Issue 10 item 4: each turn within 15 % of the map's prediction.
 TOLERANCE = 0.15
-# Cycles measured per segment, between two cycle ends of the same steered gait.
-MEASURED_CYCLES = 1
+# Cycles measured per segment, between two cycle ends of the same steered gait. One cycle
+# varies by about ±1° around the map's 16.5° in this graph (closed-loop timing, the model's
+# gripping state) and once in six runs was 22 % off; two cycles average that out.
+MEASURED_CYCLES = 2
 # Share of the curvature range commanded in the turns.
 CURVATURE_SHARE = 0.5
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
@@ -28,7 +28,10 @@ from snake_gait.errors import DriveError, SnakeGaitError
 from snake_gait.gaits import DEFAULT_GAIT, builtin_names, load_gait
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, Target
 from snake_gait.serpenoid import SerpenoidParams
-from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S
+from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S, GaitTable
+
+if TYPE_CHECKING:
+    from snake_gait.steering import SteeringMap
 
 _LEVELS = {Level.OK: diagnostics.OK, Level.WARN: diagnostics.WARN, Level.ERROR: diagnostics.ERROR}
 _SEVERITY = {Level.OK: 0, Level.WARN: 1, Level.ERROR: 2}
@@ -194,7 +197,7 @@ class GaitPlannerNode(Node):
             f' (ideal cycle {gait.cycle_time_s(config.max_speed_deg_s):.3f} s), cycles'
             f' {config.cycles or "forever"}, control {self._control}')
 
-    def _steering_map(self, gait):
+    def _steering_map(self, gait: 'GaitTable') -> 'SteeringMap':
         """The shipped steering map of a gait; SnakeGaitError if it has none (cmd_vel needs one)."""
         from snake_gait.steering import steering_map_for
         steering = steering_map_for(gait)
@@ -310,6 +313,10 @@ class GaitPlannerNode(Node):
             targets = drive.command(now, (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z))
         except DriveError as err:
             self._reject_cmd_vel(str(err), counted=True)
+            return
+        except SnakeGaitError as err:
+            # A valid twist the planner could not take (a steering or planner limit).
+            self._report_error(contract.cap_reason(f'cmd_vel not applied: {err}'))
             return
         try:
             self._publish_targets(targets)

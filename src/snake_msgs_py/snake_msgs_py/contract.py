@@ -106,6 +106,11 @@ TOPIC_TYPES: dict[str, str] = {
     CMD_VEL: 'geometry_msgs/msg/Twist',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+# Topics that may carry another type than TOPIC_TYPES names (the planner's cmd_vel_stamped
+# takes nav2's TwistStamped): a reader takes the type its publishers offer.
+TOPIC_TYPE_ALTERNATIVES: dict[str, tuple[str, ...]] = {
+    CMD_VEL: ('geometry_msgs/msg/TwistStamped',),
+}
 
 
 def deg_to_rad(values_deg: Iterable[float]) -> list[float]:

@@ -175,7 +175,9 @@ class Recorder(Node):
                 self._want(name, None)
         else:
             for name, type_name in contract.TOPIC_TYPES.items():
-                self._want(name, type_name)
+                # A topic of more than one possible type is subscribed once its publishers
+                # say which (discovery), with a QoS matched to theirs.
+                self._want(name, None if name in contract.TOPIC_TYPE_ALTERNATIVES else type_name)
         self._discover()
         self._diagnostics = self.create_publisher(
             diagnostics.DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)

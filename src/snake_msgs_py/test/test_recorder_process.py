@@ -380,3 +380,28 @@ def test_topic_with_a_publisher_but_no_message_is_listed(graph, tmp_path: Path) 
     assert reader.topics[f'{NAMESPACE}/odom'].offered_qos_profiles[0].reliability == 'reliable'
     with AnyReader([bag]) as other:
         assert {c.topic: c.msgcount for c in other.connections}[f'{NAMESPACE}/odom'] == 0
+
+
+@pytest.mark.parametrize('stamped', [False, True], ids=['Twist', 'TwistStamped'])
+def test_cmd_vel_is_recorded_by_default_in_the_type_it_is_offered(graph, tmp_path: Path,
+                                                                  stamped: bool) -> None:
+    from geometry_msgs.msg import Twist, TwistStamped
+
+    g, env = graph
+    bag = tmp_path / 'cmd_vel'
+    kind = TwistStamped if stamped else Twist
+    pub = g.node.create_publisher(kind, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+    with _recorder(env, bag, tmp_path, '-p', 'discovery_period_s:=0.2') as proc:
+        def delivered() -> bool:
+            msg = kind()
+            (msg.twist if stamped else msg).linear.x = 0.02
+            pub.publish(msg)   # best effort: publish until some are recorded
+            g.spin_a_little()
+            return g.recorded(f'{NAMESPACE}/cmd_vel') >= 3 or not proc.alive()
+        wait_until(delivered, TIMEOUT_S, 'the recorder to record cmd_vel')
+        assert proc.stop(signal.SIGINT) == 0, proc.stderr()
+    reader = BagReader(bag)
+    topic = reader.topics[f'{NAMESPACE}/cmd_vel']
+    assert topic.type == f'geometry_msgs/msg/{kind.__name__}' and topic.message_count >= 3
+    assert {round(getattr(m, 'twist', m).linear.x, 6)
+            for _, m in reader.decoded([f'{NAMESPACE}/cmd_vel'])} == {0.02}

@@ -13,5 +13,9 @@ class PlannerError(SnakeGaitError, ValueError):
     """A planner setting or request is invalid (names the bad value and what was expected)."""
 
 
+class DriveError(SnakeGaitError, ValueError):
+    """A velocity command or a cmd_vel setting is invalid (names the value and what was expected)."""
+
+
 class SteeringMapError(SnakeGaitError, ValueError):
     """A steering map file is malformed, or a steering request is outside the map's range."""

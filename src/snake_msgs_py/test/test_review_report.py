@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
-import re
 import math
+import re
+import shlex
 import shutil
 from pathlib import Path
 
@@ -20,6 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_msgs_py import contract, messages
 from snake_msgs_py.bag import BagReader, BagWriter
+from snake_msgs_py.errors import BagError
 from snake_msgs_py.review import analysis, cli
 
 NS = '/snake_x'
@@ -191,22 +194,68 @@ def test_report_default_directory_is_beside_the_bag(run_bag: Path, tmp_path: Pat
 
 
 @pytest.mark.parametrize('command', ['info', 'export', 'plot', 'report'])
-@pytest.mark.parametrize('problem', ['missing', 'truncated', 'not_mcap'])
+@pytest.mark.parametrize('problem', ['missing', 'empty', 'not_mcap'])
 def test_bad_bags_give_one_line_and_exit_2(run_bag: Path, tmp_path: Path, command: str,
                                            problem: str, capsys: pytest.CaptureFixture) -> None:
     bag = tmp_path / 'bad'
     if problem != 'missing':
         bag.mkdir()
-        data = (run_bag / 'run_0.mcap').read_bytes()
-        (bag / 'bad_0.mcap').write_bytes(data[:len(data) // 2] if problem == 'truncated'
+        (bag / 'bad_0.mcap').write_bytes(b'\x89MC' if problem == 'empty'
                                          else b'PK\x03\x04 this is a zip file, not MCAP')
     assert cli.main([command, str(bag), '--out', str(tmp_path / 'o')]
                     if command != 'info' else [command, str(bag)]) == cli.EXIT_BAG_ERROR
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
-    expected = {'missing': 'does not exist', 'truncated': 'truncated',
+    expected = {'missing': 'does not exist', 'empty': 'nothing to read or recover',
                 'not_mcap': 'not an MCAP file'}[problem]
     assert expected in err[0] and str(bag) in err[0]
+
+
+def _cut_mid_chunk(source: Path, target: Path, chunk: int) -> int:
+    """Copy a finished bag's file cut in the middle of its chunk ``chunk``; messages before it."""
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    data = (source / f'{source.name}_0.mcap').read_bytes()
+    with open(source / f'{source.name}_0.mcap', 'rb') as stream:
+        index = sorted(make_reader(stream).get_summary().chunk_indexes,
+                       key=lambda c: c.chunk_start_offset)
+    assert len(index) > chunk + 1, 'the bag needs more chunks for this test'
+    cut = index[chunk].chunk_start_offset + index[chunk].chunk_length // 2
+    target.mkdir()
+    (target / f'{target.name}_0.mcap').write_bytes(data[:cut])  # no footer, no metadata.yaml
+    chunks = [r for r in StreamReader(io.BytesIO(data), emit_chunks=True).records
+              if isinstance(r, Chunk)][:chunk]
+    return sum(isinstance(r, Message) for c in chunks for r in breakup_chunk(c))
+
+
+def test_every_verb_reads_a_bag_cut_mid_chunk_and_names_the_recover_command(
+        run_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    killed = tmp_path / 'killed run'  # a space: the printed command must quote it
+    expected = _cut_mid_chunk(run_bag, killed, chunk=3)
+    assert 0 < expected < BagReader(run_bag).message_count
+    command = f"snake_bag recover '{killed}' --out '{tmp_path / 'killed run_recovered'}'"
+    assert cli.main(['info', str(killed)]) == 0
+    captured = capsys.readouterr()
+    assert 'TRUNCATED' in captured.out and f'messages:  {expected}\n' in captured.out
+    assert f'recover:   {command}' in captured.out
+    assert command in captured.err and f'read {expected} messages' in captured.err
+    for verb in ('export', 'plot', 'report'):
+        assert cli.main([verb, str(killed), '--out', str(tmp_path / verb)]) == 0, verb
+        assert command in capsys.readouterr().err, verb
+    assert cli.main(['info', '--json', str(killed)]) == 0
+    assert json.loads(capsys.readouterr().out)['recover_command'] == command
+    # The printed command, run as printed, makes a finished bag with every readable message.
+    argv = shlex.split(command)
+    assert argv[0] == 'snake_bag' and cli.main(argv[1:]) == 0
+    fixed = BagReader(tmp_path / 'killed run_recovered')
+    assert fixed.finished and fixed.message_count == expected
+    original = list(BagReader(run_bag).messages())[:expected]
+    assert [(m.topic, m.log_time_ns, m.data) for m in fixed.messages()] == [
+        (m.topic, m.log_time_ns, m.data) for m in original]
+    with pytest.raises(BagError, match=re.escape(command)):
+        BagReader(killed)  # the library's refusal names the same command
 
 
 def test_recover_a_killed_bag(run_bag: Path, tmp_path: Path,

@@ -1,9 +1,11 @@
 """rosbag2-compatible MCAP bags without rclpy: schemas, metadata, writer, reader (SPEC §5)."""
 
 from snake_msgs_py.bag.metadata import QosProfile, TopicRecord, parse_metadata
-from snake_msgs_py.bag.reader import BagMessage, BagReader, TopicSummary
+from snake_msgs_py.bag.reader import (BagMessage, BagReader, TopicSummary, recover_command,
+                                      recovered_path)
 from snake_msgs_py.bag.schema import Schema, full_text, type_hash
 from snake_msgs_py.bag.writer import BagWriter, bag_file_name
 
 __all__ = ['BagMessage', 'BagReader', 'BagWriter', 'QosProfile', 'Schema', 'TopicRecord',
-           'TopicSummary', 'bag_file_name', 'full_text', 'parse_metadata', 'type_hash']
+           'TopicSummary', 'bag_file_name', 'full_text', 'parse_metadata', 'recover_command',
+           'recovered_path', 'type_hash']

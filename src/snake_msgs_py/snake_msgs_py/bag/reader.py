@@ -2,12 +2,14 @@
 
 A bag is a directory with metadata.yaml and one .mcap file, or a bare .mcap file. A file
 without its summary (the writer was killed) is refused unless ``allow_truncated``; then its
-records are scanned in file order up to the last complete chunk.
+records are scanned in file order up to the last complete chunk. Either way the caller is told
+the exact command that rewrites it as a finished bag (``recover_command``).
 """
 
 from __future__ import annotations
 
 import os
+import shlex
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,12 +53,28 @@ class TopicSummary:
     channel_id: int = 0
 
 
+def recovered_path(bag_dir: Path) -> Path:
+    """Where ``snake_bag recover`` writes the finished copy by default: <bag>_recovered beside it."""
+    return bag_dir.parent / f'{bag_dir.name}_recovered'
+
+
+def recover_command(source: str | os.PathLike, bag_dir: str | os.PathLike | None = None) -> str:
+    """The shell command that rewrites an unfinished bag (dir or .mcap) as a finished copy."""
+    source = Path(source)
+    bag_dir = Path(bag_dir) if bag_dir is not None else source
+    return (f'snake_bag recover {shlex.quote(str(source))}'
+            f' --out {shlex.quote(str(recovered_path(bag_dir)))}')
+
+
 def _check_magic(path: Path) -> bool:
     """True when the file ends with the MCAP magic (finished); BagError if it is not MCAP."""
     try:
         size = path.stat().st_size
         with open(path, 'rb') as stream:
             head = stream.read(len(MCAP_MAGIC))
+            if len(head) < len(MCAP_MAGIC) and MCAP_MAGIC.startswith(head):
+                raise BagError(f'{path}: {size} bytes, shorter than the MCAP magic; the writer'
+                               ' stopped before writing anything, nothing to read or recover')
             if head != MCAP_MAGIC:
                 raise BagError(f'{path}: not an MCAP file (no MCAP magic at the start)')
             if size < 2 * len(MCAP_MAGIC):
@@ -113,12 +131,13 @@ class BagReader:
 
     def __init__(self, path: str | os.PathLike, *, allow_truncated: bool = False,
                  validate_crcs: bool = True) -> None:
+        self.source = Path(path)
         self.bag_dir, self.file_path, self.info = resolve_bag(path)
         self.finished = _check_magic(self.file_path)
         self.truncated = not self.finished
         if self.truncated and not allow_truncated:
             raise BagError(f'{self.file_path}: truncated MCAP file (no summary; the writer did'
-                           ' not finish it)')
+                           f' not finish it); recover it with: {self.recover_command}')
         self._validate_crcs = validate_crcs
         self._scanned_chunks = 0
         self.profile = ''
@@ -254,6 +273,11 @@ class BagReader:
                 summary.type_hash = record.type_description_hash
 
     # -- access -------------------------------------------------------------------------
+    @property
+    def recover_command(self) -> str:
+        """The exact ``snake_bag recover`` command for this bag (useful when truncated)."""
+        return recover_command(self.source, self.bag_dir)
+
     @property
     def duration_ns(self) -> int:
         """Time from the first to the last message (log time), ns."""

@@ -1,7 +1,9 @@
 """``snake_bag``: review a recorded bag: info, export (CSV), plot (PNG), report (one page).
 
-Any problem with the bag itself (missing, truncated, not MCAP) is reported as one line
-naming the file and the problem, with exit code 2.
+Any problem with the bag itself (missing, not MCAP, corrupt) is reported as one line
+naming the file and the problem, with exit code 2. An unfinished bag (the recorder was
+killed: no summary) is read up to its last complete chunk by every verb, which says so on
+stderr with the exact ``snake_bag recover`` command that makes a finished copy.
 """
 
 from __future__ import annotations
@@ -12,11 +14,22 @@ import sys
 from pathlib import Path
 from typing import Sequence, TextIO
 
-from snake_msgs_py.bag.reader import BagReader
+from snake_msgs_py.bag.reader import BagReader, recovered_path
 from snake_msgs_py.errors import BagError, SnakeMsgsError
 
 EXIT_BAG_ERROR = 2
 NS_PER_S = 1e9
+
+
+def open_bag(path: str, err: TextIO | None = None) -> BagReader:
+    """Open a bag for review; an unfinished one is read as far as it goes, with a warning."""
+    reader = BagReader(path, allow_truncated=True)
+    if reader.truncated:
+        print(f'snake_bag: warning: {reader.file_path} is unfinished (no summary: the recorder'
+              f' was killed?); read {reader.message_count} messages in {reader.chunk_count}'
+              f' complete chunks, the rest is lost. Make a finished copy with:'
+              f' {reader.recover_command}', file=err or sys.stderr)
+    return reader
 
 
 def format_info(reader: BagReader) -> str:
@@ -26,6 +39,7 @@ def format_info(reader: BagReader) -> str:
         f'bag:       {reader.bag_dir}',
         f'file:      {reader.file_path.name} ({reader.file_path.stat().st_size} bytes,'
         f' {reader.chunk_count} chunks{", TRUNCATED" if reader.truncated else ""})',
+        *([f'recover:   {reader.recover_command}'] if reader.truncated else []),
         f'metadata:  version {reader.info.version}' if reader.info else 'metadata:  none',
         f'duration:  {duration_s:.3f} s',
         f'messages:  {reader.message_count}',
@@ -42,12 +56,13 @@ def format_info(reader: BagReader) -> str:
 
 def cmd_info(args: argparse.Namespace, out: TextIO) -> int:
     """Print the summary of a bag."""
-    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    reader = open_bag(args.bag)
     if args.json:
         duration_s = reader.duration_ns / NS_PER_S
         print(json.dumps({
             'bag': str(reader.bag_dir), 'file': str(reader.file_path),
             'truncated': reader.truncated, 'duration_s': duration_s,
+            'recover_command': reader.recover_command if reader.truncated else None,
             'messages': reader.message_count,
             'topics': {t.name: {'type': t.type, 'messages': t.message_count,
                                 'rate_hz': t.message_count / duration_s if duration_s else 0.0}
@@ -68,7 +83,7 @@ def _out_dir(args: argparse.Namespace, reader: BagReader, suffix: str) -> Path:
 def cmd_export(args: argparse.Namespace, out: TextIO) -> int:
     """One CSV per topic; prints the files written."""
     from snake_msgs_py.review.export import export_csv
-    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    reader = open_bag(args.bag)
     for topic, path in export_csv(reader, _out_dir(args, reader, 'csv')).items():
         print(f'{topic}: {path}', file=out)
     return 0
@@ -78,7 +93,7 @@ def cmd_plot(args: argparse.Namespace, out: TextIO) -> int:
     """The PNG figures; prints their paths."""
     from snake_msgs_py.review.analysis import summarise
     from snake_msgs_py.review.plots import plot_all
-    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    reader = open_bag(args.bag)
     figures = plot_all(summarise(reader), _out_dir(args, reader, 'plots'))
     for path in figures.values():
         print(path, file=out)
@@ -92,7 +107,7 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     """Figures, numbers and one page; prints the page's path."""
     from snake_msgs_py.review.analysis import summarise
     from snake_msgs_py.review.report import write_report
-    reader = BagReader(args.bag, allow_truncated=args.allow_truncated)
+    reader = open_bag(args.bag)
     path = write_report(summarise(reader), _out_dir(args, reader, 'report'), args.format)
     print(path, file=out)
     return 0
@@ -118,8 +133,7 @@ def recover(source: BagReader, target: Path) -> BagReader:
 def cmd_recover(args: argparse.Namespace, out: TextIO) -> int:
     """Rewrite a bag the recorder could not finish (SIGKILL) as a finished copy; prints it."""
     reader = BagReader(args.bag, allow_truncated=True)
-    target = Path(args.out) if args.out else (
-        reader.bag_dir.parent / f'{reader.bag_dir.name}_recovered')
+    target = Path(args.out) if args.out else recovered_path(reader.bag_dir)
     copy = recover(reader, target)
     print(f'{copy.bag_dir} ({copy.message_count} messages'
           f'{"; the source was truncated" if reader.truncated else ""})', file=out)
@@ -133,7 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
     info = commands.add_parser('info', help='topics, types, counts, duration, rates')
     info.add_argument('bag', help='bag directory or .mcap file')
     info.add_argument('--allow-truncated', action='store_true',
-                      help='read a file the recorder did not finish, up to its last chunk')
+                      help='accepted for old scripts: an unfinished bag is always read up to'
+                           ' its last chunk, with a warning')
     info.add_argument('--json', action='store_true', help='machine-readable output')
     info.set_defaults(func=cmd_info)
     for name, func, help_text, suffix in (
@@ -146,7 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument('--out', help=f'output directory (default: <bag>_{suffix} beside'
                                        ' the bag)')
         sub.add_argument('--allow-truncated', action='store_true',
-                         help='read a file the recorder did not finish, up to its last chunk')
+                         help='accepted for old scripts: an unfinished bag is always read up to'
+                              ' its last chunk, with a warning')
         if name == 'report':
             sub.add_argument('--format', choices=['md', 'html'], default='md',
                              help='Markdown (default) or HTML')

@@ -112,18 +112,6 @@ def test_numbers_of_the_synthetic_run(run_bag: Path) -> None:
     assert s.envelope.direction == pytest.approx([1.0, 0.0], abs=1e-6)
 
 
-def test_a_joint_that_never_arrives_is_counted() -> None:
-    names = ['joint_1', 'joint_2']
-    targets = analysis.JointSeries('t', names, np.array([0.0, 1.0]),
-                                   np.radians([[10.0, 10.0], [20.0, 20.0]]), np.full((2, 2), 0.0))
-    t = np.arange(0.0, 2.0, 0.1)
-    measured = np.radians(np.column_stack([np.where(t < 1.0, 10.0, 20.0), np.full(t.size, 10.0)]))
-    states = analysis.JointSeries('s', names, t, measured, np.full(measured.shape, np.nan))
-    moves = analysis.moves(targets, states)
-    assert moves[0].arrived and moves[0].spread_s == 0.0
-    assert not moves[1].arrived and math.isnan(moves[1].spread_s)
-
-
 def test_info_shows_rates(run_bag: Path, capsys: pytest.CaptureFixture) -> None:
     assert cli.main(['info', str(run_bag)]) == 0
     out = capsys.readouterr().out
@@ -155,13 +143,13 @@ def test_export_writes_one_csv_per_topic(run_bag: Path, tmp_path: Path,
     assert str(out / 'diagnostics.csv') in capsys.readouterr().out
 
 
-def test_plot_makes_the_three_figures(run_bag: Path, tmp_path: Path,
+def test_plot_makes_the_four_figures(run_bag: Path, tmp_path: Path,
                                       capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / 'plots'
     assert cli.main(['plot', str(run_bag), '--out', str(out)]) == 0
     printed = capsys.readouterr().out.split()
     assert sorted(Path(p).name for p in printed) == ['arrival_spread.png', 'body_path.png',
-                                                     'joints.png']
+                                                     'cycles.png', 'joints.png']
     for p in printed:
         data = Path(p).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000

@@ -1,35 +1,72 @@
-"""The numbers of a recorded run, from a bag (no rclpy): joints, moves, cycles, body motion.
+"""The numbers of a recorded run, from one pass over a bag (no rclpy): moves, cycles, motion.
 
 Topics are found by their last name component (``/snake/joint_states`` is ``joint_states``),
 so a run recorded under any namespace is reviewed the same way. Times are seconds since the
 first message of the bag; a message's time is its header stamp when it has one, else the
 log (receive) time.
 
-Definitions (the review issue):
-- a *move* starts at each joint_targets message; its *arrival spread* is the time between
-  the first and the last moving joint reaching within ARRIVAL_TOLERANCE_DEG of the new
-  target, from joint_states (a joint moves when its target changes by more than the
-  tolerance);
-- a *cycle* is one pass through the gait's rows: a target equal to the first row starts one;
-- *displacement per cycle* is how far the body's centroid (mean of the link positions in
-  body_poses, else odom) travels between consecutive cycle starts;
+Definitions (the review issue, #12):
+- a *move* starts at each joint_targets message; a joint *moves* when its target changes by
+  more than MOVING_TOLERANCE_DEG;
+- a joint's *arrival* is estimated, not thresholded (``estimate_arrival``): servos run at the
+  constant speed their frame commands (joint_targets velocity), so each measured sample still
+  on its way gives ``t + distance_left / speed``; the estimate is the mean over the last
+  APPROACH_SAMPLES such samples, kept inside the bracket (last sample on the way, first sample
+  at the target], with an uncertainty from their scatter and the position resolution. Without
+  a usable sample on the way the bracket's middle is used, uncertainty width/√12;
+- the *arrival spread* of a move is the time between its first and last moving joint arriving,
+  uncertainty the two arrivals' combined in quadrature;
+- a *cycle* is one pass through the gait's rows. The planner publishes the start pose (row 1),
+  then per cycle rows 2..n+1, row n+1 being row 1 again: a cycle starts with the target that
+  follows a first-row target, and ends where the next one starts, or, for the last, when the
+  joints arrive at the closing first-row target. A cycle the record cuts off is *partial*;
+- per cycle: *displacement* of the body's centroid (mean link position of body_poses, else
+  odom), *turn* (change of link 0's heading: at cycle boundaries the body has the same shape,
+  so this is the rotation of the whole body), *body speed* (displacement / duration) and the
+  *path heading* (direction of the displacement);
 - the *lateral envelope* is the width, across the overall direction of travel, of the region
-  the links sweep (max minus min of their perpendicular offsets).
+  the links sweep (max minus min of their perpendicular offsets);
+- *tracking error*: per moving joint, mean |measured - target| over the samples after its
+  arrival until the next move;
+- joint_states *lost*: samples missing from gaps longer than LOST_GAP_FACTOR nominal periods;
+  *late*: received more than LATE_S after their stamp.
+
+Memory is bounded: moves are resolved as the pass goes (only the samples of the moves still
+open are held, at most MAX_SAMPLES_PER_MOVE each); the traces kept for the figures are
+decimated to at most TRACE_POINTS points; per message only the body centroid and heading
+(24 bytes) and per move its result are kept.
 """
 
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from snake_msgs_py.bag.reader import BagReader
 
-ARRIVAL_TOLERANCE_DEG = 2.0
+MOVING_TOLERANCE_DEG = 2.0
 ROW_MATCH_TOLERANCE_DEG = 0.1
+# A sample this close to the target counts as there: above the servo's position resolution
+# (0.09-0.2° per position value over Table 2) so the last step is not taken for arrival.
+AT_TARGET_DEG = 0.3
+# Samples on the way used for the speed fit: the last few before arrival.
+APPROACH_SAMPLES = 3
+# Position resolution assumed for the uncertainty (deg): one position value of Table 2.
+POSITION_RESOLUTION_DEG = 0.2
+MAX_SAMPLES_PER_MOVE = 20_000
+TRACE_POINTS = 20_000
+# A move is resolved when states this much newer than its end (s) have been seen.
+MOVE_SETTLE_S = 0.5
+LATE_S = 0.1
+LOST_GAP_FACTOR = 1.8
 NS_PER_S = 1e9
+ARRIVAL_METHOD = ('commanded-speed fit: t + distance left / commanded speed over the last'
+                  f' {APPROACH_SAMPLES} samples before arrival, bracketed by the samples;'
+                  ' bracket middle when no sample was on the way')
 
 
 def topic_for(reader: BagReader, name: str) -> str | None:
@@ -39,12 +76,11 @@ def topic_for(reader: BagReader, name: str) -> str | None:
     return matches[0] if matches else None
 
 
-def _stamp_s(msg: Any, log_time_ns: int, origin_ns: int) -> float:
-    header = getattr(msg, 'header', None)
-    stamp = getattr(header, 'stamp', None)
+def _stamp_ns(msg: Any, log_time_ns: int) -> int:
+    stamp = getattr(getattr(msg, 'header', None), 'stamp', None)
     if stamp is not None and (stamp.sec or stamp.nanosec):
-        return (stamp.sec * NS_PER_S + stamp.nanosec - origin_ns) / NS_PER_S
-    return (log_time_ns - origin_ns) / NS_PER_S
+        return stamp.sec * 1_000_000_000 + stamp.nanosec
+    return log_time_ns
 
 
 def _joint_order(name: str) -> tuple[int, str]:
@@ -52,9 +88,56 @@ def _joint_order(name: str) -> tuple[int, str]:
     return (int(tail), name) if tail.isdigit() else (1 << 30, name)
 
 
+def _yaw(qz: float, qw: float) -> float:
+    # Planar poses: the quaternion is a rotation about z only.
+    return 2.0 * math.atan2(qz, qw)
+
+
+def wrap(angle_rad: float) -> float:
+    """An angle wrapped into [-π, π) (rad)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Trace:
+    """A time series decimated as it grows: at most ``limit`` rows kept, evenly thinned (s, values)."""
+
+    def __init__(self, width: int, limit: int = TRACE_POINTS) -> None:
+        self.width = width
+        self.limit = max(2, limit)
+        self.stride = 1
+        self._seen = 0
+        self._t: list[float] = []
+        self._rows: list[Sequence[float]] = []
+
+    def add(self, t: float, row: Sequence[float]) -> None:
+        """Offer one sample; every stride-th is kept, the stride doubling when full."""
+        if self._seen % self.stride == 0:
+            if len(self._t) >= self.limit:
+                self._t, self._rows = self._t[::2], self._rows[::2]
+                self.stride *= 2
+            if self._seen % self.stride == 0:
+                self._t.append(t)
+                self._rows.append(row)
+        self._seen += 1
+
+    @property
+    def t(self) -> np.ndarray:
+        """Kept times (s)."""
+        return np.asarray(self._t, dtype=float)
+
+    @property
+    def values(self) -> np.ndarray:
+        """Kept rows (samples × width), NaN where a row was shorter."""
+        out = np.full((len(self._rows), self.width), np.nan)
+        for k, row in enumerate(self._rows):
+            n = min(len(row), self.width)
+            out[k, :n] = row[:n]
+        return out
+
+
 @dataclass
 class JointSeries:
-    """JointState messages as arrays: t (s), position/velocity (rad, NaN if absent), per joint."""
+    """Joint vectors over time: t (s), position/velocity (rad, rad/s; NaN if absent) per joint."""
 
     topic: str
     names: list[str]
@@ -64,40 +147,171 @@ class JointSeries:
 
     @property
     def count(self) -> int:
-        """Number of messages."""
+        """Number of rows."""
         return len(self.t)
 
 
-def joint_series(reader: BagReader, topic: str | None, origin_ns: int) -> JointSeries | None:
-    """All JointStates of a topic, columns in joint order (joint_1, joint_2, ...)."""
-    if topic is None:
-        return None
-    rows = []
-    names: list[str] = []
-    for message, msg in reader.decoded([topic]):
-        for name in msg.name:
-            if name not in names:
-                names.append(name)
-        rows.append((_stamp_s(msg, message.log_time_ns, origin_ns), list(msg.name),
-                     list(msg.position), list(msg.velocity)))
-    names.sort(key=_joint_order)
-    index = {n: i for i, n in enumerate(names)}
-    t = np.array([r[0] for r in rows], dtype=float)
-    position = np.full((len(rows), len(names)), np.nan)
-    velocity = np.full((len(rows), len(names)), np.nan)
-    for k, (_, row_names, pos, vel) in enumerate(rows):
-        for j, name in enumerate(row_names):
-            if j < len(pos):
-                position[k, index[name]] = pos[j]
-            if j < len(vel):
-                velocity[k, index[name]] = vel[j]
-    order = np.argsort(t, kind='stable')
-    return JointSeries(topic, names, t[order], position[order], velocity[order])
+@dataclass
+class Arrival:
+    """When a joint reached its target (s, NaN if it never did), its 1σ uncertainty (s), how."""
+
+    t: float
+    sigma: float
+    method: str
+
+
+def estimate_arrival(t: np.ndarray, position: np.ndarray, target: float, speed: float,
+                     start: float | None = None, end: float = math.inf) -> Arrival:
+    """Arrival time (s) of one joint at ``target`` (rad) from samples t (s), position (rad).
+
+    ``speed`` is the commanded speed (rad/s; NaN or ≤ 0 if unknown: the slope is then fitted),
+    ``start`` where the joint was when the move began, ``end`` when the next move began (the
+    samples may go one past it, to close the bracket when none reached the target in time).
+    """
+    at = math.radians(AT_TARGET_DEG)
+    finite = np.isfinite(position)
+    t, position = t[finite], position[finite]
+    distance = np.abs(target - position)
+    inside = t < end
+    there = np.flatnonzero((distance <= at) & inside)
+    after = np.flatnonzero(~inside)
+    if there.size:
+        first = int(there[0])
+        if first == 0:
+            # Already there at the first sample of the move: no information on when.
+            return Arrival(float(t[0]), math.nan, 'there at the first sample')
+        before = np.arange(first)
+    else:
+        before = np.flatnonzero(inside)
+        if before.size == 0:
+            return Arrival(math.nan, math.nan, 'no samples')
+        first = -1
+    moving = before
+    if start is not None:
+        moving = before[np.abs(position[before] - start) > at]  # left the start
+    moving = moving[-APPROACH_SAMPLES:]
+    resolution = math.radians(POSITION_RESOLUTION_DEG)
+    estimate = sigma = math.nan
+    method = ''
+    usable_speed = math.isfinite(speed) and speed > 0.0
+    rate = speed if usable_speed else 0.0  # rad/s, for the bracket's margin
+    if moving.size and usable_speed:
+        estimates = t[moving] + distance[moving] / speed
+        estimate = float(np.mean(estimates))
+        scatter = float(np.std(estimates, ddof=1)) if moving.size > 1 else 0.0
+        sigma = math.hypot(scatter / math.sqrt(moving.size),
+                           resolution / speed / math.sqrt(12.0 * moving.size))
+        method = 'speed fit'
+    elif moving.size >= 2:
+        slope, intercept = np.polyfit(t[moving], position[moving], 1)
+        if abs(slope) > 1e-9:
+            estimate = float((target - intercept) / slope)
+            residual = position[moving] - (slope * t[moving] + intercept)
+            spread = float(np.sqrt(np.mean(residual ** 2))) + resolution / math.sqrt(12.0)
+            sigma = spread / abs(slope)
+            rate = abs(slope)
+            method = 'line fit'
+    # The bracket: after the last sample on the way, and no later than the first sample
+    # at the target (plus the time to cover the "at the target" margin at that speed).
+    lo = float(t[before[-1]]) if before.size else float(t[0])
+    if first >= 0:
+        hi = float(t[first]) + (at / rate if rate > 0.0 else 0.0)
+    elif after.size and math.isfinite(estimate):
+        hi = float(t[after[0]])  # the move was cut by the next one: the next sample bounds it
+        method += ', no sample at the target'
+    else:
+        return Arrival(math.nan, math.nan, 'not arrived')
+    if math.isfinite(estimate) and lo <= estimate <= hi:
+        return Arrival(estimate, sigma, method)
+    if math.isfinite(estimate):
+        if first < 0 and estimate > hi:
+            return Arrival(math.nan, math.nan, 'not arrived')
+        # Outside the bracket the samples disagree with the model: trust the samples.
+        clipped = min(max(estimate, lo), hi)
+        return Arrival(clipped, max(sigma, abs(estimate - clipped)), method + ', clipped')
+    lo = float(t[first - 1])
+    return Arrival(0.5 * (lo + float(t[first])), (float(t[first]) - lo) / math.sqrt(12.0),
+                   'bracket')
+
+
+@dataclass
+class Move:
+    """One joint_targets row: start time (s), target (rad), speeds (rad/s), moving joints, arrivals."""
+
+    index: int
+    t: float
+    target: np.ndarray
+    speed: np.ndarray
+    moving: list[int]
+    arrivals: list[Arrival] = field(default_factory=list)
+    tracking_error_rad: list[float] = field(default_factory=list)
+
+    @property
+    def arrival(self) -> list[float]:
+        """Arrival time of each moving joint (s), NaN where it never arrived."""
+        return [a.t for a in self.arrivals]
+
+    @property
+    def arrived(self) -> bool:
+        """True when every moving joint reached its target before the next move."""
+        return all(math.isfinite(a.t) for a in self.arrivals)
+
+    @property
+    def spread_s(self) -> float:
+        """Time between the first and last moving joint arriving (s); NaN if one never did."""
+        if not self.moving:
+            return 0.0
+        if not self.arrived:
+            return math.nan
+        values = self.arrival
+        return float(max(values) - min(values))
+
+    @property
+    def spread_sigma_s(self) -> float:
+        """1σ uncertainty of spread_s (s): the first and last arrivals' in quadrature."""
+        if not self.moving or not self.arrived:
+            return math.nan
+        first = min(self.arrivals, key=lambda a: a.t)
+        last = max(self.arrivals, key=lambda a: a.t)
+        if first is last:
+            return 0.0
+        return math.hypot(first.sigma, last.sigma)
+
+    @property
+    def end_s(self) -> float:
+        """When the last moving joint arrived (s); NaN if one never did or none moved."""
+        if not self.moving or not self.arrived:
+            return math.nan
+        return float(max(self.arrival))
+
+
+@dataclass
+class Cycle:
+    """One pass through the gait's rows, with the body's motion over it (m, rad, s)."""
+
+    index: int
+    start_s: float
+    end_s: float
+    rows: int
+    complete: bool
+    displacement_m: float = math.nan
+    turn_rad: float = math.nan
+    heading_rad: float = math.nan
+
+    @property
+    def duration_s(self) -> float:
+        """End minus start (s)."""
+        return self.end_s - self.start_s
+
+    @property
+    def speed_m_s(self) -> float:
+        """Displacement over duration (m/s)."""
+        return self.displacement_m / self.duration_s if self.duration_s > 0 else math.nan
 
 
 @dataclass
 class BodyPath:
-    """Link positions over time from body_poses: t (s), xy (messages × links × 2, m)."""
+    """Link positions over time (decimated for the figures): t (s), xy (samples × links × 2, m)."""
 
     topic: str
     t: np.ndarray
@@ -105,109 +319,10 @@ class BodyPath:
 
     @property
     def centroid(self) -> np.ndarray:
-        """Mean link position per message (messages × 2, m)."""
+        """Mean link position per sample (samples × 2, m)."""
+        if self.xy.size == 0:
+            return np.zeros((0, 2))
         return np.nanmean(self.xy, axis=1)
-
-
-def body_path(reader: BagReader, origin_ns: int) -> BodyPath | None:
-    """Link positions from body_poses; else the single odom position as a one-link body."""
-    topic = topic_for(reader, 'body_poses')
-    samples = []
-    if topic is not None:
-        for message, msg in reader.decoded([topic]):
-            samples.append((_stamp_s(msg, message.log_time_ns, origin_ns),
-                            [(p.position.x, p.position.y) for p in msg.poses]))
-    else:
-        topic = topic_for(reader, 'odom')
-        if topic is None:
-            return None
-        for message, msg in reader.decoded([topic]):
-            p = msg.pose.pose.position
-            samples.append((_stamp_s(msg, message.log_time_ns, origin_ns), [(p.x, p.y)]))
-    if not samples:
-        return None
-    links = max(len(s[1]) for s in samples)
-    xy = np.full((len(samples), links, 2), np.nan)
-    for k, (_, points) in enumerate(samples):
-        if points:
-            xy[k, :len(points)] = points
-    t = np.array([s[0] for s in samples])
-    order = np.argsort(t, kind='stable')
-    return BodyPath(topic, t[order], xy[order])
-
-
-@dataclass
-class Move:
-    """One joint_targets row: start time (s), target (rad), moving joints, arrival times (s)."""
-
-    index: int
-    t: float
-    target: np.ndarray
-    moving: list[int]
-    arrival: list[float]  # per moving joint, NaN if it never got within the tolerance
-
-    @property
-    def spread_s(self) -> float:
-        """Time between the first and last moving joint arriving (s); NaN if one never did."""
-        if not self.moving:
-            return 0.0
-        values = np.array(self.arrival)
-        if np.isnan(values).any():
-            return math.nan
-        return float(values.max() - values.min())
-
-    @property
-    def arrived(self) -> bool:
-        """True when every moving joint got within the tolerance before the next move."""
-        return not np.isnan(np.array(self.arrival, dtype=float)).any()
-
-
-def moves(targets: JointSeries, states: JointSeries | None,
-          tolerance_deg: float = ARRIVAL_TOLERANCE_DEG) -> list[Move]:
-    """The moves of the run with the arrival of each moving joint, from the measured states."""
-    tolerance = math.radians(tolerance_deg)
-    result = []
-    state_index = {n: i for i, n in enumerate(states.names)} if states is not None else {}
-    for k in range(targets.count):
-        start = targets.t[k]
-        end = targets.t[k + 1] if k + 1 < targets.count else math.inf
-        target = targets.position[k]
-        previous = targets.position[k - 1] if k > 0 else None
-        moving = [j for j in range(len(targets.names))
-                  if not np.isnan(target[j]) and (
-                      previous is None or np.isnan(previous[j])
-                      or abs(target[j] - previous[j]) > tolerance)]
-        arrival = []
-        if states is not None:  # the states inside [start, end), states.t being sorted
-            lo = int(np.searchsorted(states.t, start, side='left'))
-            hi = int(np.searchsorted(states.t, end, side='left'))
-        for j in moving:
-            column = state_index.get(targets.names[j])
-            if states is None or column is None:
-                arrival.append(math.nan)
-                continue
-            first, last = lo, hi
-            close = np.abs(states.position[first:last, column] - target[j]) <= tolerance
-            hits = np.flatnonzero(close)
-            arrival.append(float(states.t[first + hits[0]]) if hits.size else math.nan)
-        result.append(Move(k, float(start), target, moving, arrival))
-    return result
-
-
-def cycle_starts(targets: JointSeries,
-                 tolerance_deg: float = ROW_MATCH_TOLERANCE_DEG) -> list[int]:
-    """Indices of the targets equal to the first row (each starts a cycle)."""
-    if targets.count == 0:
-        return []
-    first = targets.position[0]
-    tolerance = math.radians(tolerance_deg)
-    return [k for k in range(targets.count)
-            if np.all(np.abs(targets.position[k] - first) <= tolerance)]
-
-
-def _position_at(path: BodyPath, t: float) -> np.ndarray:
-    centroid = path.centroid
-    return np.array([np.interp(t, path.t, centroid[:, 0]), np.interp(t, path.t, centroid[:, 1])])
 
 
 @dataclass
@@ -266,6 +381,44 @@ def envelope(path: BodyPath, bins: int = 40) -> Envelope:
 
 
 @dataclass
+class StreamStats:
+    """Arrival regularity of one topic: count, lost (from gaps) and late messages."""
+
+    count: int = 0
+    lost: int = 0
+    late: int = 0
+    first_s: float = math.nan
+    last_s: float = math.nan
+    _gaps: list[float] = field(default_factory=list)
+
+    def add(self, t: float, delay_s: float) -> None:
+        """One message at stamp t (s), received delay_s after its stamp."""
+        if self.count:
+            self._gaps.append(t - self.last_s)
+            if len(self._gaps) >= 4096:
+                self._fold()
+        else:
+            self.first_s = t
+        self.last_s = t
+        self.count += 1
+        if delay_s > LATE_S:
+            self.late += 1
+
+    def _fold(self) -> None:
+        # Gaps are judged against the nominal period so far; only their count is kept.
+        if self.count > 1:
+            period = (self.last_s - self.first_s) / (self.count - 1)
+            if period > 0:
+                self.lost += sum(int(round(g / period)) - 1 for g in self._gaps
+                                 if g > LOST_GAP_FACTOR * period)
+        self._gaps.clear()
+
+    def finish(self) -> None:
+        """Judge the remaining gaps."""
+        self._fold()
+
+
+@dataclass
 class RunSummary:
     """Everything the report shows about one run."""
 
@@ -276,26 +429,66 @@ class RunSummary:
     targets: JointSeries | None = None
     states: JointSeries | None = None
     moves: list[Move] = field(default_factory=list)
-    cycle_start_times: list[float] = field(default_factory=list)
-    rows_per_cycle: int = 0
+    cycle_list: list[Cycle] = field(default_factory=list)
     path: BodyPath | None = None
     envelope: Envelope | None = None
-    displacement_per_cycle_m: list[float] = field(default_factory=list)
+    heading_rad: float = math.nan
+    total_displacement_m: float = 0.0
+    total_turn_rad: float = math.nan
+    state_stats: StreamStats = field(default_factory=StreamStats)
+    truncated: bool = False
+    arrival_method: str = ARRIVAL_METHOD
+
+    @property
+    def complete_cycle_list(self) -> list[Cycle]:
+        """The cycles that ran to their end."""
+        return [c for c in self.cycle_list if c.complete]
+
+    @property
+    def partial_cycle(self) -> Cycle | None:
+        """The last cycle if the record cut it off, else None."""
+        return next((c for c in self.cycle_list if not c.complete), None)
 
     @property
     def cycles(self) -> int:
         """Cycles started in the run."""
-        return len(self.cycle_start_times)
+        return len(self.cycle_list)
 
     @property
     def complete_cycles(self) -> int:
-        """Cycles followed by the start of another (so known to be complete)."""
-        return max(0, len(self.cycle_start_times) - 1)
+        """Cycles that ran to their end."""
+        return len(self.complete_cycle_list)
+
+    @property
+    def rows_per_cycle(self) -> int:
+        """Rows of a complete cycle (0 if none completed)."""
+        rows = [c.rows for c in self.complete_cycle_list]
+        return int(np.median(rows)) if rows else 0
+
+    @property
+    def cycle_start_times(self) -> list[float]:
+        """Start of each cycle (s)."""
+        return [c.start_s for c in self.cycle_list]
 
     @property
     def cycle_times_s(self) -> list[float]:
-        """Time between consecutive cycle starts (s)."""
-        return list(np.diff(self.cycle_start_times))
+        """Duration of each complete cycle (s)."""
+        return [c.duration_s for c in self.complete_cycle_list]
+
+    @property
+    def displacement_per_cycle_m(self) -> list[float]:
+        """Centroid displacement of each complete cycle (m)."""
+        return [c.displacement_m for c in self.complete_cycle_list]
+
+    @property
+    def turn_per_cycle_rad(self) -> list[float]:
+        """Turn of each complete cycle (rad, counter-clockwise positive)."""
+        return [c.turn_rad for c in self.complete_cycle_list]
+
+    @property
+    def speed_per_cycle_m_s(self) -> list[float]:
+        """Body speed of each complete cycle (m/s)."""
+        return [c.speed_m_s for c in self.complete_cycle_list]
 
     @property
     def spreads_s(self) -> list[float]:
@@ -303,43 +496,297 @@ class RunSummary:
         return [m.spread_s for m in self.moves if m.arrived and m.moving]
 
     @property
+    def spread_sigmas_s(self) -> list[float]:
+        """Uncertainty (1σ) of each of spreads_s (s)."""
+        return [m.spread_sigma_s for m in self.moves if m.arrived and m.moving]
+
+    @property
     def missed_moves(self) -> int:
-        """Moves where some moving joint never got within the tolerance."""
+        """Moves where some moving joint never reached its target."""
         return sum(1 for m in self.moves if not m.arrived)
 
     @property
-    def total_displacement_m(self) -> float:
-        """Straight-line centroid travel from the first to the last body pose (m)."""
-        if self.path is None or len(self.path.t) < 2:
-            return 0.0
-        c = self.path.centroid
-        return float(np.linalg.norm(c[-1] - c[0]))
+    def tracking_errors_rad(self) -> list[float]:
+        """Per move and moving joint, the mean |measured - target| after arrival (rad)."""
+        return [e for m in self.moves for e in m.tracking_error_rad if math.isfinite(e)]
+
+
+class _OpenMove:
+    """A move whose samples are still arriving."""
+
+    def __init__(self, move: Move, columns: list[int | None]) -> None:
+        self.move = move
+        self.columns = columns  # state column of each target joint
+        self.end = math.inf
+        self.t: list[float] = []
+        self.rows: list[Sequence[float]] = []
+        self.dropped = 0
+        self.start_pos: np.ndarray | None = None
+
+    def add(self, t: float, row: Sequence[float]) -> None:
+        if t >= self.end:
+            if self.t and self.t[-1] >= self.end:
+                return  # one sample past the end closes the bracket; more are not needed
+        if len(self.t) < MAX_SAMPLES_PER_MOVE:
+            self.t.append(t)
+            self.rows.append(row)
+        else:
+            self.dropped += 1
+
+
+class _Analyser:
+    """Consumes the run's messages in one pass and keeps only what the summary needs."""
+
+    def __init__(self, origin_ns: int) -> None:
+        self.origin_ns = origin_ns
+        self.target_names: list[str] = []
+        self.state_names: list[str] = []
+        self.state_index: dict[str, int] = {}
+        self.target_t: list[float] = []
+        self.target_rows: list[np.ndarray] = []
+        self.target_speeds: list[np.ndarray] = []
+        self.moves: list[Move] = []
+        self.open: list[_OpenMove] = []
+        self.state_trace: Trace | None = None
+        self.last_state: np.ndarray | None = None
+        self.newest_state_s = -math.inf
+        self.stats = StreamStats()
+        self.body_t = array('d')
+        self.body_x = array('d')
+        self.body_y = array('d')
+        self.body_yaw = array('d')
+        self.link_trace: Trace | None = None
+        self.links = 0
+        self.body_topic = ''
+
+    def seconds(self, ns: int) -> float:
+        return (ns - self.origin_ns) / NS_PER_S
+
+    # -- inputs ---------------------------------------------------------------------------
+    def on_target(self, t: float, names: Sequence[str], position: Sequence[float],
+                  velocity: Sequence[float]) -> None:
+        if not self.target_names:
+            self.target_names = sorted(names, key=_joint_order)
+        order = {n: i for i, n in enumerate(self.target_names)}
+        target = np.full(len(self.target_names), np.nan)
+        speed = np.full(len(self.target_names), np.nan)
+        for j, name in enumerate(names):
+            i = order.get(name)
+            if i is None:
+                continue
+            if j < len(position):
+                target[i] = position[j]
+            if j < len(velocity):
+                speed[i] = abs(velocity[j])
+        previous = self.target_rows[-1] if self.target_rows else None
+        tolerance = math.radians(MOVING_TOLERANCE_DEG)
+        moving = [j for j in range(len(target)) if np.isfinite(target[j]) and (
+            previous is None or not np.isfinite(previous[j])
+            or abs(target[j] - previous[j]) > tolerance)]
+        self.target_t.append(t)
+        self.target_rows.append(target)
+        self.target_speeds.append(speed)
+        move = Move(len(self.moves), t, target, speed, moving)
+        self.moves.append(move)
+        if self.open:
+            self.open[-1].end = t
+        columns = [self.state_index.get(n) for n in self.target_names]
+        opened = _OpenMove(move, columns)
+        if self.last_state is not None:
+            opened.start_pos = self.last_state
+        self.open.append(opened)
+
+    def on_state(self, t: float, delay_s: float, names: Sequence[str],
+                 position: Sequence[float]) -> None:
+        self.stats.add(t, delay_s)
+        for name in names:
+            if name not in self.state_index:
+                self.state_index[name] = len(self.state_names)
+                self.state_names.append(name)
+                for opened in self.open:
+                    opened.columns = [self.state_index.get(n) for n in self.target_names]
+        row = [math.nan] * len(self.state_names)
+        for j, name in enumerate(names):
+            if j < len(position):
+                row[self.state_index[name]] = position[j]
+        if self.state_trace is None:
+            # The figure's columns are the joints of the first message (our driver always
+            # sends all of them); later extra joints still count for the moves.
+            self.state_trace = Trace(max(len(row), 1))
+        self.state_trace.add(t, row)
+        self.last_state = np.asarray(row)
+        for opened in self.open:
+            if opened.move.t <= t:
+                opened.add(t, row)
+        if t > self.newest_state_s:
+            self.newest_state_s = t
+        while self.open and self.open[0].end + MOVE_SETTLE_S < self.newest_state_s:
+            self._resolve(self.open.pop(0))
+
+    def on_body(self, topic: str, t: float, xy: Sequence[tuple[float, float]],
+                yaw: float) -> None:
+        self.body_topic = topic
+        if not xy:
+            return
+        cx = sum(p[0] for p in xy) / len(xy)
+        cy = sum(p[1] for p in xy) / len(xy)
+        self.body_t.append(t)
+        self.body_x.append(cx)
+        self.body_y.append(cy)
+        self.body_yaw.append(yaw)
+        if self.link_trace is None or len(xy) > self.links:
+            self.links = max(self.links, len(xy))
+            if self.link_trace is None:
+                self.link_trace = Trace(2 * self.links)
+        self.link_trace.add(t, [v for p in xy for v in p])
+
+    # -- resolution -----------------------------------------------------------------------
+    def _resolve(self, opened: _OpenMove) -> None:
+        move = opened.move
+        t = np.asarray(opened.t, dtype=float)
+        width = len(self.state_names)
+        rows = np.full((len(opened.rows), width), np.nan)
+        for k, row in enumerate(opened.rows):
+            rows[k, :len(row)] = row
+        for j in move.moving:
+            column = opened.columns[j] if j < len(opened.columns) else None
+            if column is None or column >= width or t.size == 0:
+                move.arrivals.append(Arrival(math.nan, math.nan, 'no joint_states'))
+                move.tracking_error_rad.append(math.nan)
+                continue
+            start = None
+            if opened.start_pos is not None and column < len(opened.start_pos) and \
+                    np.isfinite(opened.start_pos[column]):
+                start = float(opened.start_pos[column])
+            arrival = estimate_arrival(t, rows[:, column], float(move.target[j]),
+                                       float(move.speed[j]), start, opened.end)
+            move.arrivals.append(arrival)
+            settled = (t > arrival.t) & (t < opened.end)
+            after = rows[settled, column] if math.isfinite(arrival.t) else np.array([])
+            after = after[np.isfinite(after)]
+            move.tracking_error_rad.append(
+                float(np.mean(np.abs(after - move.target[j]))) if after.size else math.nan)
+
+    def finish(self) -> None:
+        while self.open:
+            self._resolve(self.open.pop(0))
+        self.stats.finish()
+
+    # -- outputs --------------------------------------------------------------------------
+    def joint_series(self, topic: str, targets: bool) -> JointSeries | None:
+        if targets:
+            if not self.target_t:
+                return None
+            rows = np.vstack(self.target_rows)
+            return JointSeries(topic, list(self.target_names), np.asarray(self.target_t),
+                               rows, np.vstack(self.target_speeds))
+        if self.state_trace is None:
+            return None
+        values = self.state_trace.values
+        order = sorted(range(len(self.state_names)), key=lambda i: _joint_order(
+            self.state_names[i]))
+        return JointSeries(topic, [self.state_names[i] for i in order], self.state_trace.t,
+                           values[:, order], np.full((len(values), len(order)), np.nan))
+
+    def body_at(self, t: float) -> tuple[np.ndarray, float]:
+        """Centroid (m) and link 0 heading (rad, unwrapped) at t, interpolated."""
+        times = np.frombuffer(self.body_t)
+        yaw = np.unwrap(np.frombuffer(self.body_yaw))
+        point = np.array([np.interp(t, times, np.frombuffer(self.body_x)),
+                          np.interp(t, times, np.frombuffer(self.body_y))])
+        return point, float(np.interp(t, times, yaw))
+
+    def cycles(self) -> list[Cycle]:
+        rows = self.target_rows
+        if not rows:
+            return []
+        tolerance = math.radians(ROW_MATCH_TOLERANCE_DEG)
+        first = rows[0]
+        is_first = [bool(np.all(np.abs(r - first) <= tolerance)) for r in rows]
+        starts = [k for k in range(1, len(rows)) if is_first[k - 1] and not is_first[k]]
+        end_of_record = max(self.newest_state_s,
+                            self.body_t[-1] if len(self.body_t) else -math.inf)
+        result = []
+        for n, s in enumerate(starts):
+            if n + 1 < len(starts):
+                nxt = starts[n + 1]
+                cycle = Cycle(n, self.target_t[s], self.target_t[nxt], nxt - s, True)
+            else:
+                closing = next((k for k in range(s + 1, len(rows)) if is_first[k]), None)
+                end = self.moves[closing].end_s if closing is not None else math.nan
+                if closing is not None and math.isfinite(end):
+                    cycle = Cycle(n, self.target_t[s], end, closing - s + 1, True)
+                else:
+                    last = closing if closing is not None else len(rows) - 1
+                    cycle = Cycle(n, self.target_t[s], float(end_of_record), last - s + 1,
+                                  False)
+            result.append(cycle)
+        if len(self.body_t) >= 1:
+            for cycle in result:
+                a, yaw_a = self.body_at(cycle.start_s)
+                b, yaw_b = self.body_at(cycle.end_s)
+                cycle.displacement_m = float(np.linalg.norm(b - a))
+                cycle.turn_rad = yaw_b - yaw_a
+                cycle.heading_rad = (math.atan2(b[1] - a[1], b[0] - a[0])
+                                     if cycle.displacement_m > 1e-9 else math.nan)
+        return result
+
+    def path(self) -> BodyPath | None:
+        if self.link_trace is None:
+            return None
+        values = self.link_trace.values
+        return BodyPath(self.body_topic, self.link_trace.t,
+                        values.reshape(len(values), -1, 2))
+
+
+def _positions(msg: Any) -> list[tuple[float, float]]:
+    return [(p.position.x, p.position.y) for p in msg.poses]
 
 
 def summarise(reader: BagReader) -> RunSummary:
-    """Compute the run's numbers from a bag."""
+    """Compute the run's numbers from a bag, reading it once."""
     origin = reader.start_ns
     summary = RunSummary(bag=str(reader.bag_dir), duration_s=reader.duration_ns / NS_PER_S,
-                         topic_counts={t.name: t.message_count for t in reader.topics.values()})
-    summary.targets = joint_series(reader, topic_for(reader, 'joint_targets'), origin)
-    summary.states = joint_series(reader, topic_for(reader, 'joint_states'), origin)
+                         topic_counts={t.name: t.message_count for t in reader.topics.values()},
+                         truncated=reader.truncated)
+    targets_topic = topic_for(reader, 'joint_targets')
+    states_topic = topic_for(reader, 'joint_states')
+    poses_topic = topic_for(reader, 'body_poses')
+    odom_topic = None if poses_topic else topic_for(reader, 'odom')
+    wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic) if t]
+    analyser = _Analyser(origin)
+    for message, msg in reader.decoded(wanted):
+        stamp_ns = _stamp_ns(msg, message.log_time_ns)
+        t = analyser.seconds(stamp_ns)
+        if message.topic == states_topic:
+            analyser.on_state(t, (message.log_time_ns - stamp_ns) / NS_PER_S, msg.name,
+                              msg.position)
+        elif message.topic == targets_topic:
+            analyser.on_target(t, msg.name, msg.position, msg.velocity)
+        elif message.topic == poses_topic:
+            head = msg.poses[0].orientation if len(msg.poses) else None
+            analyser.on_body(message.topic, t, _positions(msg),
+                             _yaw(head.z, head.w) if head is not None else math.nan)
+        else:
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            analyser.on_body(message.topic, t, [(p.x, p.y)], _yaw(q.z, q.w))
+    analyser.finish()
+    summary.targets = analyser.joint_series(targets_topic or '', True)
+    summary.states = analyser.joint_series(states_topic or '', False)
     named = summary.targets or summary.states
     summary.joint_names = list(named.names) if named else []
-    if summary.targets is not None and summary.targets.count:
-        summary.moves = moves(summary.targets, summary.states)
-        starts = cycle_starts(summary.targets)
-        summary.cycle_start_times = [float(summary.targets.t[k]) for k in starts]
-        if len(starts) > 1:
-            summary.rows_per_cycle = int(round(float(np.median(np.diff(starts)))))
-        else:
-            summary.rows_per_cycle = summary.targets.count
-    summary.path = body_path(reader, origin)
-    if summary.path is not None:
+    summary.moves = analyser.moves
+    summary.state_stats = analyser.stats
+    summary.cycle_list = analyser.cycles()
+    summary.path = analyser.path()
+    if summary.path is not None and len(analyser.body_t):
         summary.envelope = envelope(summary.path)
-        if len(summary.cycle_start_times) > 1:
-            points = [_position_at(summary.path, t) for t in summary.cycle_start_times]
-            summary.displacement_per_cycle_m = [
-                float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:])]
+        a, yaw_a = analyser.body_at(analyser.body_t[0])
+        b, yaw_b = analyser.body_at(analyser.body_t[-1])
+        summary.total_displacement_m = float(np.linalg.norm(b - a))
+        summary.total_turn_rad = yaw_b - yaw_a
+        summary.heading_rad = (math.atan2(b[1] - a[1], b[0] - a[0])
+                               if summary.total_displacement_m > 1e-9 else math.nan)
     return summary
 
 

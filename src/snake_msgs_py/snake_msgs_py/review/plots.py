@@ -53,24 +53,58 @@ def plot_joints(summary: RunSummary, path: Path) -> Path | None:
 
 
 def plot_spread(summary: RunSummary, path: Path) -> Path | None:
-    """Arrival spread of each move (ms), moves where a joint never arrived marked in red."""
+    """Arrival spread of each move (ms) with its 1σ uncertainty; moves not arrived in red."""
     if not summary.moves:
         return None
     fig, ax = plt.subplots(figsize=(10, 3.6))
-    index = [m.index for m in summary.moves]
-    spread = [m.spread_s * 1e3 if m.arrived else 0.0 for m in summary.moves]
-    colors = ['tab:green' if m.arrived else 'tab:red' for m in summary.moves]
-    # Stems as one collection: a long run has thousands of moves.
-    ax.vlines(index, 0, spread, colors=colors,
-              lw=6.0 if len(index) < 50 else 2.0 if len(index) < 200 else 0.6)
+    done = [m for m in summary.moves if m.arrived and m.moving]
+    index = np.array([m.index for m in done])
+    spread = np.array([m.spread_s * 1e3 for m in done])
+    sigma = np.array([m.spread_sigma_s * 1e3 for m in done])
+    sigma = np.where(np.isfinite(sigma), sigma, 0.0)
+    if done:
+        ax.errorbar(index, spread, yerr=sigma, fmt='o', ms=3 if len(done) < 200 else 1,
+                    lw=0.8, color='tab:green', ecolor='0.4', capsize=2 if len(done) < 100 else 0,
+                    label='spread ± 1σ')
     missed = [m.index for m in summary.moves if not m.arrived]
     if missed:
         ax.plot(missed, [0] * len(missed), 'rx', label='a joint never arrived')
-        ax.legend(loc='upper right', fontsize='small')
+    ax.legend(loc='upper right', fontsize='small')
     ax.set_xlabel('move (joint_targets message)')
     ax.set_ylabel('arrival spread (ms)')
-    ax.set_title('Time between the first and last moving joint within 2° of the target')
+    ax.set_title('Time between the first and last moving joint reaching the target'
+                 ' (arrivals estimated from the commanded speed)', fontsize='medium')
     ax.grid(True, axis='y', alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def plot_cycles(summary: RunSummary, path: Path) -> Path | None:
+    """Displacement (m), body speed (m/s) and turn (°) per cycle; a partial cycle hatched."""
+    cycles = [c for c in summary.cycle_list if math.isfinite(c.displacement_m)]
+    if not cycles:
+        return None
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    x = [c.index + 1 for c in cycles]
+    colors = ['tab:blue' if c.complete else 'none' for c in cycles]
+    hatches = ['' if c.complete else '//' for c in cycles]
+    for ax, values, label in (
+            (axes[0], [c.displacement_m * 100 for c in cycles], 'displacement (cm)'),
+            (axes[1], [c.speed_m_s * 100 for c in cycles], 'body speed (cm/s)'),
+            (axes[2], [math.degrees(c.turn_rad) for c in cycles], 'turn (°, CCW +)')):
+        bars = ax.bar(x, values, color=colors, edgecolor='tab:blue')
+        for bar, hatch in zip(bars, hatches):
+            bar.set_hatch(hatch)
+        ax.set_xlabel('cycle')
+        ax.set_ylabel(label)
+        ax.set_xticks(x)
+        ax.grid(True, axis='y', alpha=0.3)
+        ax.axhline(0.0, color='0.5', lw=0.6)
+    partial = ' (hatched: partial, cut off by the end of the record)' if any(
+        not c.complete for c in cycles) else ''
+    fig.suptitle(f'Per cycle{partial}', fontsize='medium')
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -101,7 +135,10 @@ def plot_body_path(summary: RunSummary, path: Path) -> Path | None:
     ax.set_xlabel('x (m, odom)')
     ax.set_ylabel('y (m, odom)')
     width = summary.envelope.width_m if summary.envelope is not None else math.nan
-    ax.set_title(f'Body from above ({body.topic}); lateral envelope {width * 100:.1f} cm')
+    heading = math.degrees(summary.heading_rad) if math.isfinite(summary.heading_rad) \
+        else math.nan
+    ax.set_title(f'Body from above ({body.topic}); lateral envelope {width * 100:.1f} cm,'
+                 f' path heading {heading:.1f}°', fontsize='medium')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize='small')
     fig.tight_layout()
@@ -116,6 +153,7 @@ def plot_all(summary: RunSummary, out_dir: Path) -> dict[str, Path]:
     made = {
         'joints': plot_joints(summary, out_dir / 'joints.png'),
         'arrival_spread': plot_spread(summary, out_dir / 'arrival_spread.png'),
+        'cycles': plot_cycles(summary, out_dir / 'cycles.png'),
         'body_path': plot_body_path(summary, out_dir / 'body_path.png'),
     }
     return {name: p for name, p in made.items() if p is not None}

@@ -9,11 +9,12 @@ the exact command that rewrites it as a finished bag (``recover_command``).
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -89,6 +90,58 @@ def _check_magic(path: Path) -> bool:
         raise BagError(f'{path}: cannot read ({err.strerror})') from err
 
 
+def _installed_decoder(schema: schema_mod.Schema) -> Callable[[bytes], Any] | None:
+    """rclpy's deserializer for a schema whose type is installed with the same definition."""
+    try:
+        import importlib
+
+        from rclpy.serialization import deserialize_message
+        package, namespace, name = schema_mod.split_type(schema.name)
+        cls = getattr(importlib.import_module(f'{package}.{namespace}'), name)
+        if schema_mod.full_text(schema.name).text != schema.text:
+            return None  # another version of the type: only the bag's own schema is right
+    except (ImportError, AttributeError, BagError, OSError):
+        return None
+    return lambda data: deserialize_message(data, cls)
+
+
+def parseable_schema(schema: schema_mod.Schema) -> schema_mod.Schema:
+    """The schema with underscores dropped from its type names (service events: Name_Event).
+
+    mcap_ros2's parser refuses message names outside ``[A-Z][A-Za-z0-9]*``, which rosbag2's
+    service-event types (``pkg/srv/Name_Event``, ``Name_Request``) are; names do not enter
+    the CDR bytes, so renaming them consistently changes nothing in what is decoded.
+    """
+    parts = schema_mod.split_full_text(schema.text)
+    names = [schema.name] + [part.name for part in parts[1:]]
+    taken = {n.rsplit('/', 1)[-1] for n in names}
+    renames = {}
+    for name in names:
+        base = name.rsplit('/', 1)[-1]
+        if '_' in base and base not in renames:
+            new = base.replace('_', '')
+            while new in taken:
+                new += 'X'
+            taken.add(new)
+            renames[base] = new
+    if not renames:
+        return schema
+    pattern = re.compile(r'(?m)^(\s*(?:[A-Za-z0-9_]+/)?)(' + '|'.join(
+        re.escape(b) for b in sorted(renames, key=len, reverse=True)) + r')(?=[\[\s<])')
+
+    def fix_text(text: str) -> str:
+        return pattern.sub(lambda m: m.group(1) + renames[m.group(2)], text)
+
+    def fix_name(name: str) -> str:
+        head, _, base = name.rpartition('/')
+        return f'{head}/{renames.get(base, base)}' if head else renames.get(base, base)
+
+    pieces = [fix_text(parts[0].text)]
+    pieces += [f'MSG: {fix_name(part.name)}\n{fix_text(part.text)}' for part in parts[1:]]
+    return schema_mod.Schema(fix_name(schema.name), schema.encoding,
+                             ('\n' + schema_mod.DELIMITER).join(pieces))
+
+
 def resolve_bag(path: str | os.PathLike) -> tuple[Path, Path, meta.BagInfo | None]:
     """(bag directory, .mcap file, parsed metadata.yaml or None) for a bag dir or .mcap file."""
     path = Path(path)
@@ -139,6 +192,8 @@ class BagReader:
             raise BagError(f'{self.file_path}: truncated MCAP file (no summary; the writer did'
                            f' not finish it); recover it with: {self.recover_command}')
         self._validate_crcs = validate_crcs
+        self._decoders: dict[str, Callable[[bytes], Any]] = {}
+        self.decoder_names: dict[str, str] = {}
         self._scanned_chunks = 0
         self.profile = ''
         self.library = ''
@@ -309,26 +364,50 @@ class BagReader:
         except (McapError, CRCValidationError, struct.error, ValueError, EOFError) as err:
             raise BagError(f'{self.file_path}: corrupt MCAP data ({err})') from err
 
-    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
-        """(message, decoded object) pairs; decoding from the embedded schemas (mcap_ros2)."""
-        from mcap_ros2.decoder import DecoderFactory
+    def decoder_for(self, topic: str) -> Callable[[bytes], Any]:
+        """A function CDR bytes -> message object for a topic; BagError saying why if none.
 
-        factory = DecoderFactory()
-        decoders: dict[str, Any] = {}
-        for message in self.messages(topics):
-            decoder = decoders.get(message.topic)
+        The fastest correct decoder at hand: rclpy's C deserializer when the type is installed
+        and its definition is the one in the bag (same schema text), else mcap_ros2's decoder
+        built from the bag's own schema. ``decoder_names`` records which one each topic got.
+        """
+        decoder = self._decoders.get(topic)
+        if decoder is not None:
+            return decoder
+        summary = self.topics.get(topic)
+        if summary is None:
+            raise BagError(f'{self.file_path}: no topic {topic}')
+        if summary.schema is None:
+            raise BagError(f'{topic}: the bag holds no schema for {summary.type or "its type"}')
+        if summary.schema.encoding != 'ros2msg':
+            raise BagError(f'{topic}: schema encoding {summary.schema.encoding!r}; only ros2msg'
+                           ' schemas are decoded')
+        decoder = _installed_decoder(summary.schema)
+        name = 'rclpy'
+        if decoder is None:
+            from mcap_ros2.decoder import DecoderFactory
+
+            try:
+                usable = parseable_schema(summary.schema)
+                record = McapSchema(id=summary.channel_id, name=usable.name,
+                                    encoding=usable.encoding, data=usable.data)
+                decoder = DecoderFactory().decoder_for('cdr', record)
+            except Exception as err:  # mcap_ros2's schema parser raises bare Exceptions
+                raise BagError(f'{topic}: its {summary.type} schema does not parse'
+                               f' ({type(err).__name__}: {str(err)[:120]})') from err
             if decoder is None:
-                summary = self.topics[message.topic]
-                if summary.schema is None:
-                    raise BagError(f'{self.file_path}: topic {message.topic} has no schema')
-                record = McapSchema(id=summary.channel_id, name=summary.schema.name,
-                                    encoding=summary.schema.encoding, data=summary.schema.data)
-                decoder = factory.decoder_for('cdr', record)
-                if decoder is None:
-                    raise BagError(f'{self.file_path}: cannot decode {summary.schema.encoding}'
-                                   f' schema of {message.topic}')
-                decoders[message.topic] = decoder
-            yield message, decoder(message.data)
+                raise BagError(f'{topic}: no decoder for its {summary.schema.encoding} schema')
+            name = 'mcap_ros2'
+        self._decoders[topic] = decoder
+        self.decoder_names[topic] = name
+        return decoder
+
+    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
+        """(message, decoded object) pairs in one pass (decoder: see decoder_for)."""
+        wanted = sorted(self.topics) if topics is None else list(topics)
+        decoders = {t: self.decoder_for(t) for t in wanted}
+        for message in self.messages(wanted):
+            yield message, decoders[message.topic](message.data)
 
     def __enter__(self) -> 'BagReader':
         return self

@@ -18,6 +18,7 @@ from snake_msgs_py.bag.reader import BagReader, recovered_path
 from snake_msgs_py.errors import BagError, SnakeMsgsError
 
 EXIT_BAG_ERROR = 2
+EXIT_NOTHING_WRITTEN = 1
 NS_PER_S = 1e9
 
 
@@ -81,11 +82,19 @@ def _out_dir(args: argparse.Namespace, reader: BagReader, suffix: str) -> Path:
 
 
 def cmd_export(args: argparse.Namespace, out: TextIO) -> int:
-    """One CSV per topic; prints the files written."""
+    """One CSV per topic; prints the files written and, on stderr, the topics not exported."""
     from snake_msgs_py.review.export import export_csv
     reader = open_bag(args.bag)
-    for topic, path in export_csv(reader, _out_dir(args, reader, 'csv')).items():
-        print(f'{topic}: {path}', file=out)
+    result = export_csv(reader, _out_dir(args, reader, 'csv'))
+    for topic, path in result.written.items():
+        print(f'{topic}: {path} ({result.rows.get(topic, 0)} rows,'
+              f' {reader.decoder_names.get(topic, "?")})', file=out)
+    for topic, reason in result.skipped.items():
+        print(f'snake_bag: not exported: {topic}: {reason}', file=sys.stderr)
+    if not result.written:
+        print(f'snake_bag: error: nothing exported from {reader.file_path}'
+              f' ({len(reader.topics)} topics, none exportable)', file=sys.stderr)
+        return EXIT_NOTHING_WRITTEN
     return 0
 
 

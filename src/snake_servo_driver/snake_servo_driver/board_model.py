@@ -5,6 +5,11 @@ line is busy); a frame acts when its last byte has arrived. Each servo moves at 
 its frame commands (Table 3 read backwards) towards its target, within the servo's range
 0–1463; arrival times are computed exactly, not sampled. Replies go out on the return wire
 with the same byte timing. Faults (no reply, garbage, truncated replies) are switches.
+
+Memory is bounded whatever the run's length: the model keeps only a recent history of what
+it received (``history`` frames, moves and requests, ``rx_history_bytes`` bytes); whoever
+needs everything (board_sim's event log and arrivals file) takes each event from
+``listener`` as it happens and streams it out.
 """
 
 from __future__ import annotations
@@ -12,14 +17,17 @@ from __future__ import annotations
 import random
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Callable
 
 from snake_servo_driver import protocol
 from snake_servo_driver.calibration import JointCalibration, joint_calibration
 
 POSITION_INITIAL = 811  # 0° by Table 2
+HISTORY = 1000               # frames, moves and requests a model keeps by default
+RX_HISTORY_BYTES = 1 << 16   # received bytes a model keeps by default
 
 
-@dataclass
+@dataclass(slots=True)
 class Move:
     """One commanded move of a servo (times in the model's clock, seconds)."""
 
@@ -32,6 +40,12 @@ class Move:
     speed_deg_s: float
     t_arrival: float       # when the servo reaches target_deg at that speed
     superseded: bool = False
+
+
+# What the model tells its listener, as it happens: ('rx', (t, bytes)), ('frame', (t, frame)),
+# ('move', Move), ('request', (t, channel)), and ('arrival', Move) once a move is over: when
+# time passes its t_arrival, or when a newer frame supersedes it first (superseded=True).
+Listener = Callable[[str, object], None]
 
 
 @dataclass
@@ -72,24 +86,35 @@ class Faults:
 
 @dataclass
 class BoardModel:
-    """The board: byte timing, decoder, servos, replies and a record of everything."""
+    """The board: byte timing, decoder, servos, replies and a bounded recent history."""
 
     baud: int = 9600
     initial_deg: float = 0.0
     calibration: JointCalibration = field(default_factory=lambda: joint_calibration('servo'))
     faults: Faults = field(default_factory=Faults)
     seed: int = 0
+    history: int = HISTORY
+    rx_history_bytes: int = RX_HISTORY_BYTES
+    listener: Listener | None = None
 
     def __post_init__(self) -> None:
+        if self.history < 1 or self.rx_history_bytes < 1:
+            raise ValueError(f'history {self.history} and rx_history_bytes {self.rx_history_bytes} '
+                             'must be at least 1')
         self.byte_s = protocol.byte_time_s(self.baud)
         self.decoder = protocol.CommandDecoder()
         self.servos: dict[int, SimServo] = {}
-        self.rx = bytearray()          # every byte received, in order
-        self.rx_log: list[tuple[float, bytes]] = []   # (time the chunk was fed, bytes)
-        self.moves: list[Move] = []
-        self.frames: list[tuple[float, protocol.PositionFrame]] = []   # (t last byte, frame)
-        self.requests: list[tuple[float, int]] = []
+        # The latest bytes received, in order (between rx_history_bytes and twice that, so
+        # that trimming costs O(1) per byte); rx_total counts every byte ever received.
+        self.rx = bytearray()
+        self.rx_total = 0
+        self.rx_log: deque[tuple[float, bytes]] = deque(maxlen=self.history)   # (t fed, chunk)
+        self.moves: deque[Move] = deque(maxlen=self.history)
+        self.frames: deque[tuple[float, protocol.PositionFrame]] = deque(maxlen=self.history)  # (t last byte, frame)
+        self.requests: deque[tuple[float, int]] = deque(maxlen=self.history)
+        self.counts = {'frames': 0, 'moves': 0, 'requests': 0, 'arrivals': 0, 'superseded': 0}
         self.replies_sent = 0
+        self._running: dict[int, Move] = {}   # channel -> its move, until it arrives or is superseded
         self._rx_pending: deque[tuple[float, int]] = deque()   # (t byte complete, byte)
         self._rx_free = float('-inf')
         self._tx_pending: deque[tuple[float, int]] = deque()   # (t byte complete, byte)
@@ -101,8 +126,13 @@ class BoardModel:
         """Bytes that reached the board's UART input at ``t`` (each then takes its wire time)."""
         if not data:
             return
+        data = bytes(data)
         self.rx.extend(data)
-        self.rx_log.append((t, bytes(data)))
+        self.rx_total += len(data)
+        if len(self.rx) > 2 * self.rx_history_bytes:
+            del self.rx[:len(self.rx) - self.rx_history_bytes]
+        self.rx_log.append((t, data))
+        self._emit('rx', (t, data))
         start = max(t, self._rx_free)
         for i, b in enumerate(data):
             self._rx_pending.append((start + (i + 1) * self.byte_s, b))
@@ -117,6 +147,7 @@ class BoardModel:
                 self._command(item, t_byte)
             elif isinstance(item, protocol.PositionRequest):
                 self._request(item.channel, t_byte)
+        self._report_arrivals(t)
         out = bytearray()
         while self._tx_pending and self._tx_pending[0][0] <= t:
             out.append(self._tx_pending.popleft()[1])
@@ -127,6 +158,10 @@ class BoardModel:
         times = [q[0][0] for q in (self._rx_pending, self._tx_pending) if q]
         return min(times) if times else None
 
+    def rx_backlog_s(self, t: float) -> float:
+        """Wire time (s) still needed at ``t`` for the bytes received so far (0 when idle)."""
+        return max(0.0, self._rx_free - t)
+
     # ---- behaviour -----------------------------------------------------------------------
     def servo(self, channel: int) -> SimServo:
         """The servo on ``channel`` (created at the initial angle on first use)."""
@@ -134,12 +169,28 @@ class BoardModel:
             self.servos[channel] = SimServo(channel, self.calibration, self.initial_deg)
         return self.servos[channel]
 
+    def _emit(self, kind: str, item: object) -> None:
+        if self.listener is not None:
+            self.listener(kind, item)
+
+    def _report_arrivals(self, t: float) -> None:
+        for ch in [ch for ch, mv in self._running.items() if mv.t_arrival <= t]:
+            self._finish_move(self._running.pop(ch))
+
+    def _finish_move(self, move: Move) -> None:
+        self.counts['superseded' if move.superseded else 'arrivals'] += 1
+        self._emit('arrival', move)
+
     def _command(self, frame: protocol.PositionFrame, t: float) -> None:
         self.frames.append((t, frame))
+        self.counts['frames'] += 1
+        self._emit('frame', (t, frame))
         servo = self.servo(frame.channel)
         start = servo.angle_at(t)
-        if servo.move is not None and servo.move.t_arrival > t:
-            servo.move.superseded = True
+        previous = self._running.pop(frame.channel, None)
+        if previous is not None:
+            previous.superseded = previous.t_arrival > t
+            self._finish_move(previous)
         target = self.calibration.angle_deg(frame.position)
         # Speed 0 is "no speed control": the servo runs flat out (and would oscillate).
         speed_deg_s = self.calibration.speed_deg_s(frame.speed if frame.speed else protocol.SPEED_MAX)
@@ -147,9 +198,14 @@ class BoardModel:
                     t + abs(target - start) / speed_deg_s)
         servo.move = move
         self.moves.append(move)
+        self.counts['moves'] += 1
+        self._emit('move', move)
+        self._running[frame.channel] = move
 
     def _request(self, channel: int, t: float) -> None:
         self.requests.append((t, channel))
+        self.counts['requests'] += 1
+        self._emit('request', (t, channel))
         if self.faults.mute:
             return
         reply = bytearray(protocol.encode_reply(channel, self.servo(channel).value_at(t)))

@@ -2,8 +2,15 @@
 
 Prints the slave device path alone on stdout line 1, then serves until SIGINT/SIGTERM
 (exit 0). The behaviour is BoardModel's; this module only moves bytes between the
-pseudo-terminal and the model at the right moments, injects port faults, and writes an
-optional JSON-lines event log that tests read (every byte received, frames, moves, replies).
+pseudo-terminal and the model at the right moments, injects port faults, and streams two
+optional files, each flushed per line so that its memory stays bounded however long it runs:
+a JSON-lines event log that tests read (every byte received, frames, moves, replies), and an
+arrivals CSV, the ground truth of when each servo reached its target (ARRIVALS_HEADER; times
+in CLOCK_REALTIME ns since the epoch, as bag timestamps).
+
+Like a real line, the board reads no more from the host while more than
+_MAX_RX_BACKLOG_S of wire time is queued: a host that writes faster than the baud rate
+fills the pseudo-terminal and blocks, instead of growing the board's queue.
 
 Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
 seconds, then opens a new one; SIGUSR2 toggles --mute.
@@ -12,6 +19,7 @@ seconds, then opens a new one; SIGUSR2 toggles --mute.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import select
@@ -22,18 +30,66 @@ import tty
 from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
-from snake_servo_driver.board_model import BoardModel, Faults
+from snake_servo_driver.board_model import BoardModel, Faults, Move
 
 # Longest the loop sleeps without checking for a stop request or a scheduled fault (s).
 _MAX_WAIT_S = 0.05
+# Wire time (s) of received bytes the board queues before it stops reading the host.
+_MAX_RX_BACKLOG_S = 1.0
+
+ARRIVALS_HEADER = ('channel', 'position', 'speed', 'command_time_ns', 'arrival_time_ns', 'superseded')
+
+
+def epoch_offset_ns(clock: Callable[[], float]) -> int:
+    """CLOCK_REALTIME ns minus ``clock()`` in ns, now (add it to a clock reading to get epoch ns)."""
+    before = clock()
+    now_ns = time.time_ns()
+    after = clock()
+    return now_ns - round((before + after) / 2 * 1e9)
+
+
+class ArrivalsWriter:
+    """Writes one ARRIVALS_HEADER row per finished move to ``out``, flushed per row."""
+
+    def __init__(self, out: TextIO, offset_ns: int) -> None:
+        self.out = out
+        self.offset_ns = offset_ns
+        self.rows = 0
+        self._csv = csv.writer(out, lineterminator='\n')
+        self._csv.writerow(ARRIVALS_HEADER)
+        out.flush()
+
+    def epoch_ns(self, t: float) -> int:
+        """Model time ``t`` (s of the board's clock) as CLOCK_REALTIME ns since the epoch."""
+        return round(t * 1e9) + self.offset_ns
+
+    def write(self, move: Move) -> None:
+        """One row: the move's command and, unless it was superseded first, its exact arrival."""
+        arrival = '' if move.superseded else self.epoch_ns(move.t_arrival)
+        self._csv.writerow((move.channel, move.position, move.speed, self.epoch_ns(move.t_command),
+                            arrival, int(move.superseded)))
+        self.out.flush()
+        self.rows += 1
+
+
+def read_arrivals(path: str | Path) -> list[dict]:
+    """The arrivals CSV a board_sim process wrote, as dicts of ints (arrival_time_ns None if superseded)."""
+    rows = []
+    with open(path, newline='') as f:
+        for row in csv.DictReader(f):
+            if None in row.values() or row.get('superseded') in (None, ''):
+                break   # a line still being written
+            rows.append({k: (int(v) if v != '' else None) for k, v in row.items()})
+    return rows
 
 
 class PtyBoard:
     """A BoardModel served on a pseudo-terminal; run() in a thread or as the process main loop."""
 
     def __init__(self, model: BoardModel, link: str | None = None, events: TextIO | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, arrivals: TextIO | None = None) -> None:
         self.model = model
+        model.listener = self._on_model_event
         self.link = Path(link) if link else None
         self.clock = clock
         self.lock = threading.RLock()   # guards model and pty state for readers in other threads
@@ -45,7 +101,7 @@ class PtyBoard:
         self._stop = threading.Event()
         self._drop_down_s: float | None = None
         self._events = events
-        self._logged = {'frames': 0, 'moves': 0, 'requests': 0}
+        self.arrivals = ArrivalsWriter(arrivals, epoch_offset_ns(clock)) if arrivals is not None else None
         self.open_port()
 
     # ---- port ----------------------------------------------------------------------------
@@ -109,9 +165,10 @@ class PtyBoard:
                 continue
             with self.lock:
                 nxt = self.model.next_event_time()
+                backlogged = self.model.rx_backlog_s(self.clock()) > _MAX_RX_BACKLOG_S
             wait = _MAX_WAIT_S if nxt is None else min(_MAX_WAIT_S, max(0.0, nxt - self.clock()))
             try:
-                ready, _, _ = select.select([master], [], [], wait)
+                ready, _, _ = select.select([] if backlogged else [master], [], [], wait)
             except (OSError, ValueError):
                 continue   # the port was closed by another thread
             with self.lock:
@@ -133,32 +190,37 @@ class PtyBoard:
                     except OSError:
                         pass
                     self._log({'kind': 'tx', 't': self.clock(), 'hex': out.hex()})
-                self._log_model()
 
-    # ---- event log -----------------------------------------------------------------------
+    # ---- event log and arrivals ----------------------------------------------------------
     def _log(self, event: dict) -> None:
         if self._events is not None:
             self._events.write(json.dumps(event) + '\n')
             self._events.flush()
 
-    def _log_model(self) -> None:
+    def _on_model_event(self, kind: str, item: object) -> None:
+        """Stream the model's events out as they happen (the model keeps only recent ones)."""
+        if kind == 'arrival':
+            if self.arrivals is not None:
+                self.arrivals.write(item)
+            return
         if self._events is None:
             return
-        m = self.model
-        for t, f in m.frames[self._logged['frames']:]:
+        if kind == 'frame':
+            t, f = item
             self._log({'kind': 'frame', 't': t, 'channel': f.channel, 'position': f.position, 'speed': f.speed})
-        self._logged['frames'] = len(m.frames)
-        for mv in m.moves[self._logged['moves']:]:
-            self._log({'kind': 'move', 'channel': mv.channel, 't_command': mv.t_command,
-                       't_arrival': mv.t_arrival, 'start_deg': mv.start_deg,
-                       'target_deg': mv.target_deg, 'speed': mv.speed})
-        self._logged['moves'] = len(m.moves)
-        for t, ch in m.requests[self._logged['requests']:]:
+        elif kind == 'move':
+            self._log({'kind': 'move', 'channel': item.channel, 't_command': item.t_command,
+                       't_arrival': item.t_arrival, 'start_deg': item.start_deg,
+                       'target_deg': item.target_deg, 'speed': item.speed})
+        elif kind == 'request':
+            t, ch = item
             self._log({'kind': 'request', 't': t, 'channel': ch})
-        self._logged['requests'] = len(m.requests)
+        # 'rx' is logged by run(), which knows the chunk as read from the port.
 
     def close(self) -> None:
-        """Release the pseudo-terminal and the link."""
+        """Report the moves that arrived by now, then release the pseudo-terminal and the link."""
+        with self.lock:
+            self.model.advance(self.clock())   # replies still on the wire are dropped with the port
         if self.is_open:
             self.close_port()
 
@@ -180,6 +242,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--initial-deg', type=float, default=0.0, help='initial servo angle (deg)')
     p.add_argument('--link', help='keep a symlink at this path to the current pseudo-terminal')
     p.add_argument('--events', help='write a JSON-lines event log here')
+    p.add_argument('--arrivals', metavar='FILE',
+                   help='write one CSV line per servo move when it arrives or is superseded: '
+                        + ','.join(ARRIVALS_HEADER) + ' (times CLOCK_REALTIME ns since the epoch)')
     p.add_argument('--mute', action='store_true', help='fault: never reply to position requests')
     p.add_argument('--garbage-rate', type=float, default=0.0, help='fault: P(random bytes before a reply)')
     p.add_argument('--truncate-rate', type=float, default=0.0, help='fault: P(a reply loses its tail)')
@@ -200,9 +265,10 @@ def main(args: Sequence[str] | None = None) -> None:
     if opts.baud <= 0:
         parser.error(f'--baud must be positive, got {opts.baud}')
     events = open(opts.events, 'w') if opts.events else None
+    arrivals = open(opts.arrivals, 'w', newline='') if opts.arrivals else None
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
                        faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))
-    board = PtyBoard(model, link=opts.link, events=events)
+    board = PtyBoard(model, link=opts.link, events=events, arrivals=arrivals)
     # Handlers first: a client may signal us as soon as it has read the path.
     signal.signal(signal.SIGINT, lambda *_: board.stop())
     signal.signal(signal.SIGTERM, lambda *_: board.stop())
@@ -227,8 +293,9 @@ def main(args: Sequence[str] | None = None) -> None:
         for t in timers:
             t.cancel()
         board.close()
-        if events is not None:
-            events.close()
+        for f in (events, arrivals):
+            if f is not None:
+                f.close()
 
 
 if __name__ == '__main__':

@@ -179,7 +179,7 @@ def test_emergency_stop_writes_no_frame_and_does_not_replay(make_board):
     deadline = time.monotonic() + 0.3
     pump_until(core, lambda: time.monotonic() > deadline, what='a while enabled')
     with board.lock:
-        assert board.model.frames == []          # the target sent while disabled never went out
+        assert not board.model.frames            # the target sent while disabled never went out
         assert len(board.model.requests) > 0     # polling went on
     assert core.submit_target(NAMES, [0.1] * 4, [], time.monotonic()) == ''
     pump_until(core, lambda: len(board.model.frames) == 4, what='frames after enabling')

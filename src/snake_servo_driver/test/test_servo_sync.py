@@ -167,7 +167,7 @@ def test_next_move_planned_mid_move_from_the_previous_plan():
         m.advance(t_next + t)
         m.feed(frame, t_next + t)
     m.advance(100.0)
-    last = {mv.channel: mv for mv in m.moves[n:]}
+    last = {mv.channel: mv for mv in list(m.moves)[n:]}
     arrivals = [last[k].t_arrival - t_next for k in range(1, 5)]
     assert max(arrivals) - min(arrivals) == pytest.approx(second.spread_s, abs=1e-9)
     assert second.spread_s < 1e-3

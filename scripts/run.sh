@@ -5,11 +5,12 @@
 #
 # Without --port the board simulator is started on a pseudo-terminal; with --port the
 # servo driver opens that serial device (a real SC16A board). Every node runs as its own
-# process; Ctrl-C stops them all and still finalises the bag.
+# process; Ctrl-C stops them all and still finalises the bag. If the recorder dies (killed,
+# or a write error), run.sh recovers what it wrote into <bag>_recovered and says so.
 set -euo pipefail
 
 usage() {
-  sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'
   cat <<'TXT'
 Options:
   --cycles N      gait cycles to run (default 3; 0 = until Ctrl-C)
@@ -53,7 +54,7 @@ bag=$(cd "$(dirname "$bag")" && pwd)/$(basename "$bag")
 logdir="$SNAKE_ROOT/log/run_$stamp"
 mkdir -p "$logdir"
 
-names=() pids=()
+names=() pids=() codes=()
 start() {  # start NAME CMD...: one node process, its output in the log folder
   local name=$1; shift
   "$@" >"$logdir/$name.log" 2>&1 &
@@ -66,12 +67,45 @@ stop_all() {
     alive "${pids[$i]}" && kill -INT "${pids[$i]}" 2>/dev/null || true
   done
   deadline=$((SECONDS + 10))
-  for pid in "${pids[@]}"; do
+  for i in "${!pids[@]}"; do
+    pid=${pids[$i]}
     while alive "$pid" && [ $SECONDS -lt $deadline ]; do sleep 0.1; done
     if alive "$pid"; then kill -KILL "$pid" 2>/dev/null || true; fi
-    wait "$pid" 2>/dev/null || true
+    codes[$i]=0
+    wait "$pid" 2>/dev/null || codes[$i]=$?   # also the status of one that died earlier
   done
   pids=()
+}
+exit_code_of() {  # exit_code_of NAME: its exit status once stop_all has run (empty if unknown)
+  local i
+  for i in "${!names[@]}"; do
+    if [ "${names[$i]}" = "$1" ]; then echo "${codes[$i]:-}"; return; fi
+  done
+}
+recovered=
+recover_bag() {  # the recorder did not finish the bag: copy what is readable into a new one
+  local rc desc mcap target n line
+  rc=$(exit_code_of recorder)
+  if [ -z "$rc" ] || [ "$rc" = 0 ]; then return 0; fi
+  if [ "$rc" -gt 128 ]; then desc="was killed (signal $((rc - 128)))"; else desc="exited with code $rc"; fi
+  echo
+  echo "The recorder $desc, so its bag is unfinished; see $logdir/recorder.log."
+  mcap="$bag/$(basename "$bag")_0.mcap"
+  if [ ! -s "$mcap" ]; then
+    echo "Nothing to recover: $mcap is missing or empty."
+    return 0
+  fi
+  target=${bag}_recovered n=2
+  while [ -e "$target" ]; do target=${bag}_recovered_$n; n=$((n + 1)); done
+  echo "Recovering what it wrote (all but the last second or so) with: snake_bag recover $bag --out $target"
+  if line=$(snake_bag recover "$bag" --out "$target" 2>&1); then
+    echo "Saved: $line"
+    echo "Recovered bag: $target   (the unfinished original stays in $bag)"
+    recovered=$target
+  else
+    echo "run.sh: the recovery failed: $line" >&2
+    echo "The unfinished bag stays in $bag." >&2
+  fi
 }
 trap stop_all EXIT
 interrupted=
@@ -136,7 +170,13 @@ stop_all
 
 if [ -n "$interrupted" ]; then
   echo
-  echo "Interrupted: the graph is stopped and the bag finalised."
+  recover_bag
+  if [ -n "$recovered" ]; then
+    echo "Interrupted: the graph is stopped; the bag was recovered."
+    bag=$recovered
+  else
+    echo "Interrupted: the graph is stopped and the bag finalised."
+  fi
   if [ -f "$bag/metadata.yaml" ]; then
     snake_bag info "$bag" || true
     echo "Bag:  $bag"
@@ -152,10 +192,19 @@ if [ -n "$failed" ] || [ "$planner_rc" != 0 ] || [ -z "$done_line" ]; then
   for f in "$logdir"/*.log; do
     echo "--- last lines of ${f#$SNAKE_ROOT/}" >&2; tail -n 8 "$f" >&2
   done
+  recover_bag
+  if [ -n "$recovered" ]; then
+    echo
+    snake_bag info "$recovered" || true
+    echo "Bag:  $recovered"
+  fi
+  echo "Logs: $logdir"
   exit 1
 fi
 
 echo "Run complete: ${done_line#gait done: }"
+recover_bag   # the gait finished, but the recorder may not have finished its bag
+if [ -n "$recovered" ]; then bag=$recovered; fi
 echo
 snake_bag info "$bag"
 if [ "$report" = 1 ]; then

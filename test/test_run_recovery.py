@@ -1,0 +1,71 @@
+"""scripts/run.sh recovers the bag itself when the recorder is killed mid-run (issue 11 item 5)."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+from pathlib import Path
+
+from bag_contents import NS, decoded, topic_counts_rosbags
+from snake_msgs_py.testing import NodeProcess, wait_until
+
+
+def children(pid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of the direct children of process ``pid``."""
+    found = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        for child in (task / 'children').read_text().split():
+            try:
+                cmdline = Path(f'/proc/{child}/cmdline').read_bytes().replace(b'\0', b' ').decode()
+            except FileNotFoundError:
+                continue   # it exited meanwhile
+            found.append((int(child), cmdline))
+    return found
+
+
+def recorder_pid(run_pid: int) -> int | None:
+    """The recorder node run.sh started (its console script on the command line), if running."""
+    for pid, cmdline in children(run_pid):
+        if re.search(r'(^|/)recorder\s', cmdline.split(' --ros-args')[0] + ' '):
+            return pid
+    return None
+
+
+def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):
+    bag = tmp_path / 'killed'
+    mcap = bag / f'{bag.name}_0.mcap'
+    run = NodeProcess(['bash', str(repo / 'scripts' / 'run.sh'), '--cycles', '0', '--bag', str(bag),
+                       '--no-report'], ros_env, name='run_sh', workdir=tmp_path)
+    try:
+        wait_until(lambda: 'until Ctrl-C' in run.stdout() or not run.alive(), 120, 'the graph to start')
+        assert run.alive(), run.stdout() + run.stderr()
+        pid = recorder_pid(run.proc.pid)
+        assert pid is not None, children(run.proc.pid)
+        # The recorder closes a chunk at least every second: let a few reach the disk, with
+        # joint_states in them, before killing it.
+        for _ in range(3):
+            size = mcap.stat().st_size if mcap.exists() else 0
+            wait_until(lambda: mcap.exists() and mcap.stat().st_size > size or not run.alive(), 120,
+                       'another chunk of the bag on disk')
+        assert run.alive(), run.stdout() + run.stderr()
+        os.kill(pid, signal.SIGKILL)
+        code = run.proc.wait(120)
+    finally:
+        run.stop()
+    out = run.stdout() + run.stderr()
+    assert code == 1, out   # the run did not complete: the recording stopped
+    assert 'The recorder was killed (signal 9)' in out
+    recovered = Path(f'{bag}_recovered')
+    assert f'Recovered bag: {recovered}' in out
+    assert f'Bag:  {recovered}' in out
+    # The recovered bag is finished and reads with an independent reader; the original stays.
+    assert (recovered / 'metadata.yaml').is_file() and mcap.is_file()
+    counts = topic_counts_rosbags(recovered)
+    assert counts[f'{NS}/joint_states'][1] > 0, counts
+    assert len(decoded(recovered, f'{NS}/joint_states')) == counts[f'{NS}/joint_states'][1]
+    try:
+        os.killpg(run.proc.pid, 0)
+        raise AssertionError('a node of the run is still alive')
+    except ProcessLookupError:
+        pass   # no node left behind

@@ -9,6 +9,13 @@ their publishers (reliable or transient-local only when every publisher offers i
 rosbag2 does). Ctrl-C and SIGTERM finalise the bag (summary, statistics, metadata.yaml); a
 write failure (unwritable directory, full disk) stops the node with a clear error and a
 non-zero exit code.
+
+Bounded work whatever arrives: a message is never deserialised or inspected, only its
+bytes appended to the open chunk (so a 1 MB message costs a copy and its share of the
+chunk's compression; a flood is dropped by DDS once the subscription queue is full, and the
+timers and signals still get their turn). Texts that carry names from the graph or the
+parameters are capped (contract.quote, quote_names, cap_reason), and /diagnostics lists at
+most MAX_TOPIC_VALUES per-topic counts.
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ from snake_msgs_py.errors import BagError
 
 NODE_NAME = 'recorder'
 DIAGNOSTIC_NAME = 'recorder'
+MAX_TOPIC_VALUES = 100   # per-topic counts in one /diagnostics report (the contract's come first)
+FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph, not of any graph
+LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's cap is 240 characters)
 
 
 def message_class(type_name: str) -> Any:
@@ -141,8 +151,8 @@ class Recorder(Node):
 
         self.executor_kind = self.get_parameter('executor').value
         if self.executor_kind not in ('events', 'python'):
-            raise BagError(f'parameter executor is {self.executor_kind!r}; expected events'
-                           ' or python')
+            raise BagError(f'parameter executor is {contract.quote(self.executor_kind)}; expected'
+                           ' events or python')
         output = self.get_parameter('output').value
         if not output:
             raise BagError('parameter output (the bag directory) is empty; set it with'
@@ -206,8 +216,9 @@ class Recorder(Node):
             try:
                 patterns.append(re.compile(text))
             except re.error as err:
-                raise BagError(f'parameter {name}: {text!r} is not a regular expression'
-                               f' ({err})') from err
+                raise BagError(contract.cap_reason(
+                    f'parameter {name}: {contract.quote(text)} is not a regular expression'
+                    f' ({err})')) from err
         return patterns
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
@@ -226,8 +237,9 @@ class Recorder(Node):
         try:
             resolved = self.resolve_topic_name(name)
         except RuntimeError as err:  # rclpy's RCLError for an invalid name
-            raise BagError(f'parameter topics: {name!r} is not a valid topic name'
-                           f' ({str(err).split(", at ")[0]})') from err
+            raise BagError(contract.cap_reason(
+                f'parameter topics: {contract.quote(name)} is not a valid topic name'
+                f' ({str(err).split(", at ")[0]})')) from err
         if resolved in self._topics:
             return
         entry = _Recorded(resolved, type_name or '')
@@ -280,7 +292,8 @@ class Recorder(Node):
                     self._subscribe(entry, wanted)
                 except BagError as err:
                     entry.skipped = True
-                    self.get_logger().warning(f'{entry.name}: not recorded: {err}')
+                    self.get_logger().warning(
+                        contract.cap_reason(f'{entry.name}: not recorded: {err}'))
                     continue
             if entry.channel is None and entry.subscription is not None:
                 # Listed in the bag as soon as it has a publisher, even if nothing comes.
@@ -325,7 +338,7 @@ class Recorder(Node):
 
     def _fail(self, err: BagError) -> None:
         self._failure = err
-        self.get_logger().error(f'recording stopped: {err}')
+        self.get_logger().error(contract.cap_reason(f'recording stopped: {err}'))
         raise err
 
     # -- timers -------------------------------------------------------------------------
@@ -339,20 +352,26 @@ class Recorder(Node):
         """Publish the recorder's state on /diagnostics: counts per topic, waiting, skipped."""
         values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count,
                   'log_time_raised': self._writer.reordered}
-        values.update({name: e.count for name, e in self._topics.items()})
+        for i, (name, e) in enumerate(self._topics.items()):
+            if i == MAX_TOPIC_VALUES:
+                values['topics_not_listed'] = len(self._topics) - MAX_TOPIC_VALUES
+                break
+            values[name] = e.count
         waiting = [name for name, e in self._topics.items()
                    if e.subscription is None and not e.skipped]
         skipped = [name for name, e in self._topics.items() if e.skipped]
         message = f'recording {self._writer.message_count} messages'
         if waiting:
-            message += f'; waiting for publishers on {", ".join(waiting)}'
+            message += (f'; waiting for publishers on {len(waiting)} topics'
+                        f' {contract.quote_names(waiting, LISTED_TOPICS)}')
         level = diagnostics.OK
         if skipped:
             level = diagnostics.WARN
-            message += f'; not recordable (no message definition): {", ".join(skipped)}'
+            message += (f'; {len(skipped)} topics not recordable (no message definition):'
+                        f' {contract.quote_names(skipped, LISTED_TOPICS)}')
         self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
-            diagnostics.status(f'{self.get_fully_qualified_name()}: {DIAGNOSTIC_NAME}', level, message,
-                               values=values)]))
+            diagnostics.status(f'{self.get_fully_qualified_name()}: {DIAGNOSTIC_NAME}', level,
+                               contract.cap_reason(message), values=values)]))
 
     # -- shutdown -----------------------------------------------------------------------
     @property
@@ -367,8 +386,9 @@ class Recorder(Node):
         with _signals_ignored():
             self._writer.close()
         counts = ', '.join(f'{t.name}: {t.message_count}' for t in self._writer.topics())
-        text = (f'bag finished: {self._writer.message_count} messages in'
-                f' {self._writer.file_path}' + (f' ({counts})' if counts else ''))
+        text = contract.cap_reason(f'bag finished: {self._writer.message_count} messages in'
+                                   f' {self._writer.file_path}' + (f' ({counts})' if counts else ''),
+                                   FINISHED_LINE_CHARS)
         if self.context.ok():
             self.get_logger().info(text)
         else:  # after Ctrl-C/SIGTERM the context is gone and /rosout cannot take the line

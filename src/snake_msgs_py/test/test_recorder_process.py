@@ -380,3 +380,88 @@ def test_topic_with_a_publisher_but_no_message_is_listed(graph, tmp_path: Path) 
     assert reader.topics[f'{NAMESPACE}/odom'].offered_qos_profiles[0].reliability == 'reliable'
     with AnyReader([bag]) as other:
         assert {c.topic: c.msgcount for c in other.connections}[f'{NAMESPACE}/odom'] == 0
+
+
+FLOOD_BYTES = 1 << 20   # one message's position array
+STOP_BOUND_S = 2.0      # issue 11: SIGTERM during a burst still exits within 2 s
+
+
+def test_flood_of_large_messages_keeps_it_recording_reporting_and_stoppable(graph, tmp_path: Path) -> None:
+    import subprocess
+    import threading
+    g, env = graph
+    bag = tmp_path / 'flood'
+    reports: list[int] = []   # the recorder's 'messages' value, one per /diagnostics report
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('recorder') and values.get('bag', '').startswith(str(tmp_path)):
+                reports.append(int(values['messages']))
+                assert len(status.message) <= contract.MAX_REASON_CHARS
+    g.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, on_diag, qos.DIAGNOSTICS)
+    states = g.node.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
+    big = messages.joint_state(Time(sec=1), contract.JOINT_NAMES, [0.25] * (FLOOD_BYTES // 8))
+    stop = threading.Event()
+    sent = [0]
+
+    def flood() -> None:
+        while not stop.is_set():
+            states.publish(big)
+            sent[0] += 1
+    with _recorder(env, bag, tmp_path) as proc:
+        wait_until(lambda: g.spin_a_little() or states.get_subscription_count() > 0 or not proc.alive(),
+                   TIMEOUT_S, 'the recorder to subscribe')
+        assert proc.alive(), proc.stderr()
+        flooder = threading.Thread(target=flood, daemon=True)
+        flooder.start()
+        try:
+            # While the flood goes on, the recorder keeps recording and keeps reporting.
+            wait_until(lambda: g.spin_a_little() or len(reports) >= 2 and reports[-1] >= 20,
+                       TIMEOUT_S, 'the recorder to record 20 large messages and report it')
+            seen = len(reports)
+            wait_until(lambda: g.spin_a_little() or len(reports) >= seen + 3, TIMEOUT_S,
+                       'three more reports during the flood')
+            assert reports[-1] > reports[seen - 1], reports   # still recording
+            assert proc.alive(), proc.stderr()
+            proc.proc.send_signal(signal.SIGTERM)   # in the middle of the flood
+            try:
+                code = proc.proc.wait(STOP_BOUND_S)
+            except subprocess.TimeoutExpired:
+                pytest.fail(f'recorder still running {STOP_BOUND_S} s after SIGTERM in a flood'
+                            f' ({sent[0]} messages of {FLOOD_BYTES} bytes sent)')
+        finally:
+            stop.set()
+            flooder.join(10)
+        assert code == 0, proc.stderr()
+        assert 'bag finished' in proc.stderr() and 'Traceback' not in proc.stderr()
+    reader = BagReader(bag)   # finalised: summary and metadata.yaml, not truncated
+    assert not reader.truncated and (bag / 'metadata.yaml').is_file()
+    topic = reader.topics[f'{NAMESPACE}/joint_states']
+    assert reader.message_count >= reports[-1] and 0 < topic.message_count <= sent[0]
+    sizes = {len(m.data) for m in reader.messages() if m.topic == topic.name}
+    assert min(sizes) > FLOOD_BYTES   # stored whole
+
+
+def test_many_topics_give_capped_diagnostics(graph, tmp_path: Path) -> None:
+    from snake_msgs_py.recorder import MAX_TOPIC_VALUES
+    g, env = graph
+    names = [f'silent_topic_{i:04d}' for i in range(300)]   # requested, never published
+    latest = []
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.endswith('recorder') and values.get('bag', '').startswith(str(tmp_path)):
+                latest.append((status.message, values))
+    g.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, on_diag, qos.DIAGNOSTICS)
+    with _recorder(env, tmp_path / 'many', tmp_path, '-p', f'topics:=[{",".join(names)}]') as proc:
+        wait_until(lambda: g.spin_a_little() or latest or not proc.alive(), TIMEOUT_S,
+                   'a report of the recorder')
+        assert proc.alive(), proc.stderr()
+        assert proc.stop(signal.SIGTERM) == 0, proc.stderr()
+    message, values = latest[-1]
+    assert 'waiting for publishers on 300 topics' in message and '… 297 more]' in message, message
+    assert len(message) <= contract.MAX_REASON_CHARS + 40, message
+    listed = [k for k in values if k.startswith(f'{NAMESPACE}/silent_topic_')]
+    assert len(listed) == MAX_TOPIC_VALUES and values['topics_not_listed'] == str(300 - MAX_TOPIC_VALUES)

@@ -8,12 +8,18 @@ log (receive) time.
 Definitions (the review issue, #12):
 - a *move* starts at each joint_targets message; a joint *moves* when its target changes by
   more than MOVING_TOLERANCE_DEG;
-- a joint's *arrival* is estimated, not thresholded (``estimate_arrival``): servos run at the
-  constant speed their frame commands (joint_targets velocity), so each measured sample still
-  on its way gives ``t + distance_left / speed``; the estimate is the mean over the last
-  APPROACH_SAMPLES such samples, kept inside the bracket (last sample on the way, first sample
-  at the target], with an uncertainty from their scatter and the position resolution. Without
-  a usable sample on the way the bracket's middle is used, uncertainty width/√12;
+- a joint's *arrival* is estimated, not thresholded (``estimate_arrival``): servos run at a
+  constant speed (the one their frame commands), so the samples on the way lie on a line.
+  Each sample's time is when the board sampled it: the latest position request for that
+  joint's channel (channel i = joint_i) in servo_commands whose reply could have come back
+  before the joint_states stamp (at the baud rate the driver reports on /diagnostics).
+  After the move's last frame (which may switch the speed), a Theil-Sen line through the
+  last APPROACH_SAMPLES samples is intersected with the target (median of the samples'
+  own estimates); uncertainty from their spread, the position resolution, and the
+  difference from the estimate with the commanded speed (a starved driver's late stamps
+  bend the line). One sample on the way: its distance over the commanded speed; none: the
+  bracket's middle, uncertainty width/√12. Always kept between the last sample on the way
+  and the first at the target;
 - the *arrival spread* of a move is the time between its first and last moving joint arriving,
   uncertainty the two arrivals' combined in quadrature;
 - a *cycle* is one pass through the gait's rows. The planner publishes the start pose (row 1),
@@ -39,8 +45,10 @@ decimated to at most TRACE_POINTS points; per message only the body centroid and
 
 from __future__ import annotations
 
+import bisect
 import math
 from array import array
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
@@ -54,19 +62,28 @@ ROW_MATCH_TOLERANCE_DEG = 0.1
 # (0.09-0.2° per position value over Table 2) so the last step is not taken for arrival.
 AT_TARGET_DEG = 0.3
 # Samples on the way used for the speed fit: the last few before arrival.
-APPROACH_SAMPLES = 3
+APPROACH_SAMPLES = 12
+MIN_FIT_SAMPLES = 3
 # Position resolution assumed for the uncertainty (deg): one position value of Table 2.
 POSITION_RESOLUTION_DEG = 0.2
 MAX_SAMPLES_PER_MOVE = 20_000
 TRACE_POINTS = 20_000
 # A move is resolved when states this much newer than its end (s) have been seen.
-MOVE_SETTLE_S = 0.5
+MOVE_SETTLE_S = 1.0
 LATE_S = 0.1
 LOST_GAP_FACTOR = 1.8
 NS_PER_S = 1e9
-ARRIVAL_METHOD = ('commanded-speed fit: t + distance left / commanded speed over the last'
-                  f' {APPROACH_SAMPLES} samples before arrival, bracketed by the samples;'
-                  ' bracket middle when no sample was on the way')
+# SC16A position requests (SPEC §3): 0x40, 0x40|channel; the reply is 3 bytes.
+REQUEST_MARKER = 0x40
+REPLY_BYTES = 3
+REPLY_MARGIN = 0.75
+BITS_PER_BYTE = 10  # 8N1
+DEFAULT_BAUD = 9600.0
+REQUESTS_KEPT = 256
+ARRIVAL_METHOD = (f'constant-speed fit: a line through the last {APPROACH_SAMPLES} samples'
+                  ' on the way (sample times from the position requests in servo_commands),'
+                  ' intersected with the target; one sample: its distance over the commanded'
+                  ' speed; bracketed by the samples; bracket middle when none was on the way')
 
 
 def topic_for(reader: BagReader, name: str) -> str | None:
@@ -161,20 +178,27 @@ class Arrival:
 
 
 def estimate_arrival(t: np.ndarray, position: np.ndarray, target: float, speed: float,
-                     start: float | None = None, end: float = math.inf) -> Arrival:
+                     start: float | None = None, end: float = math.inf,
+                     last_frame: float = -math.inf) -> Arrival:
     """Arrival time (s) of one joint at ``target`` (rad) from samples t (s), position (rad).
 
     ``speed`` is the commanded speed (rad/s; NaN or ≤ 0 if unknown: the slope is then fitted),
     ``start`` where the joint was when the move began, ``end`` when the next move began (the
-    samples may go one past it, to close the bracket when none reached the target in time).
+    samples may go one past it, to close the bracket when none reached the target in time),
+    ``last_frame`` when the last frame of the move (which may switch the speed) was sent.
     """
     at = math.radians(AT_TARGET_DEG)
     finite = np.isfinite(position)
     t, position = t[finite], position[finite]
     distance = np.abs(target - position)
     inside = t < end
-    there = np.flatnonzero((distance <= at) & inside)
     after = np.flatnonzero(~inside)
+    # The first sample after the next move began still shows this target if the joint had
+    # not left it yet (it leaves only once the next frame reaches it).
+    counted = inside.copy()
+    if after.size:
+        counted[after[0]] = True
+    there = np.flatnonzero((distance <= at) & counted)
     if there.size:
         first = int(there[0])
         if first == 0:
@@ -189,28 +213,43 @@ def estimate_arrival(t: np.ndarray, position: np.ndarray, target: float, speed: 
     moving = before
     if start is not None:
         moving = before[np.abs(position[before] - start) > at]  # left the start
+    # At one speed from the last frame on: fit only the samples after it, when enough are.
+    steady = moving[t[moving] > last_frame]
+    if steady.size >= MIN_FIT_SAMPLES:
+        moving = steady
     moving = moving[-APPROACH_SAMPLES:]
     resolution = math.radians(POSITION_RESOLUTION_DEG)
     estimate = sigma = math.nan
     method = ''
     usable_speed = math.isfinite(speed) and speed > 0.0
     rate = speed if usable_speed else 0.0  # rad/s, for the bracket's margin
-    if moving.size and usable_speed:
-        estimates = t[moving] + distance[moving] / speed
-        estimate = float(np.mean(estimates))
-        scatter = float(np.std(estimates, ddof=1)) if moving.size > 1 else 0.0
-        sigma = math.hypot(scatter / math.sqrt(moving.size),
-                           resolution / speed / math.sqrt(12.0 * moving.size))
-        method = 'speed fit'
-    elif moving.size >= 2:
-        slope, intercept = np.polyfit(t[moving], position[moving], 1)
-        if abs(slope) > 1e-9:
-            estimate = float((target - intercept) / slope)
-            residual = position[moving] - (slope * t[moving] + intercept)
-            spread = float(np.sqrt(np.mean(residual ** 2))) + resolution / math.sqrt(12.0)
-            sigma = spread / abs(slope)
+    if moving.size >= MIN_FIT_SAMPLES:
+        # The servo's actual speed is the slope of its samples on the way (its speed value
+        # is quantised). Theil-Sen: a sample whose time is off (a late process) is outvoted.
+        tm, pm = t[moving], position[moving]
+        pairs = [(pm[b] - pm[a]) / (tm[b] - tm[a]) for a in range(tm.size)
+                 for b in range(a + 1, tm.size) if tm[b] > tm[a]]
+        slope = float(np.median(pairs)) if pairs else 0.0
+        towards = math.copysign(1.0, target - pm[-1])
+        if slope * towards > 1e-9:
+            # Each sample's own arrival estimate along that slope; their median.
+            each = tm + (target - pm) / slope
+            estimate = float(np.median(each))
+            mad = 1.4826 * float(np.median(np.abs(each - estimate)))
+            floor = resolution / abs(slope) / math.sqrt(12.0)
+            sigma = math.hypot(mad, floor) * math.sqrt(math.pi / 2.0 / each.size)
+            if usable_speed:
+                # Times distorted (a starved driver stamps late) bend the fitted slope away
+                # from the commanded speed: the two estimates' difference joins the error.
+                commanded = float(np.median(tm + np.abs(target - pm) / speed))
+                sigma = math.hypot(sigma, commanded - estimate)
             rate = abs(slope)
             method = 'line fit'
+    if not method and moving.size and usable_speed:
+        estimates = t[moving] + distance[moving] / speed
+        estimate = float(np.mean(estimates))
+        sigma = resolution / speed / math.sqrt(12.0)
+        method = 'speed fit'
     # The bracket: after the last sample on the way, and no later than the first sample
     # at the target (plus the time to cover the "at the target" margin at that speed).
     lo = float(t[before[-1]]) if before.size else float(t[0])
@@ -224,7 +263,7 @@ def estimate_arrival(t: np.ndarray, position: np.ndarray, target: float, speed: 
     if math.isfinite(estimate) and lo <= estimate <= hi:
         return Arrival(estimate, sigma, method)
     if math.isfinite(estimate):
-        if first < 0 and estimate > hi:
+        if first < 0 and estimate > hi + (hi - lo):
             return Arrival(math.nan, math.nan, 'not arrived')
         # Outside the bracket the samples disagree with the model: trust the samples.
         clipped = min(max(estimate, lo), hi)
@@ -438,6 +477,10 @@ class RunSummary:
     state_stats: StreamStats = field(default_factory=StreamStats)
     truncated: bool = False
     arrival_method: str = ARRIVAL_METHOD
+    sample_times_from: str = 'joint_states stamps'
+    # The servo driver's worst lateness of a timed frame (its /diagnostics): how far its
+    # own timestamps can be trusted.
+    driver_late_max_s: float = math.nan
 
     @property
     def complete_cycle_list(self) -> list[Cycle]:
@@ -558,6 +601,11 @@ class _Analyser:
         self.link_trace: Trace | None = None
         self.links = 0
         self.body_topic = ''
+        self.requests: dict[int, list[float]] = {}
+        self.frames: dict[int, deque] = {}
+        self.byte_s = BITS_PER_BYTE / DEFAULT_BAUD
+        self.sample_times_from = 'joint_states stamps'
+        self.driver_late_max_s = math.nan
 
     def seconds(self, ns: int) -> float:
         return (ns - self.origin_ns) / NS_PER_S
@@ -623,6 +671,45 @@ class _Analyser:
         while self.open and self.open[0].end + MOVE_SETTLE_S < self.newest_state_s:
             self._resolve(self.open.pop(0))
 
+    def on_command(self, t: float, data: bytes) -> None:
+        """servo_commands bytes sent at t (s): note when each position request went out."""
+        for i in range(len(data) - 1):
+            # Only a request starts with 0x40 itself; frames start 0x40|channel (SPEC §3).
+            if data[i] == REQUEST_MARKER and data[i + 1] & REQUEST_MARKER:
+                channel = data[i + 1] & 0x3F
+                sent = self.requests.setdefault(channel, [])
+                bisect.insort(sent, t + (i + 2) * self.byte_s)
+                if len(sent) > 2 * REQUESTS_KEPT:
+                    del sent[:REQUESTS_KEPT]
+                self.sample_times_from = 'servo_commands'
+            elif data[i] & REQUEST_MARKER and data[i] != REQUEST_MARKER and (
+                    i == 0 or data[i - 1] != REQUEST_MARKER):
+                # A position+speed frame 0x40|channel, pos_hi, pos_lo, speed.
+                frames = self.frames.setdefault(data[i] & 0x3F, deque(maxlen=REQUESTS_KEPT))
+                frames.append(t + (i + 4) * self.byte_s)
+
+    def on_baudrate(self, baud: float) -> None:
+        """The serial line's rate (from the driver's /diagnostics)."""
+        if baud > 0:
+            self.byte_s = BITS_PER_BYTE / baud
+
+    def sample_time(self, name: str, stamp: float) -> float:
+        """When the board sampled joint ``name``'s position that a joint_states at stamp holds.
+
+        The driver publishes a joint_states once every joint has answered; each position is
+        the reply to that joint's latest request whose reply (request and reply bytes) can
+        have come back by then. Without servo_commands, the stamp.
+        """
+        tail = name.rsplit('_', 1)[-1]
+        sent = self.requests.get(int(tail)) if tail.isdigit() else None
+        if not sent:
+            return stamp
+        # A request (stored as the time its last byte reached the board, when the board
+        # samples) is answered REPLY_BYTES later; publish times lag the writes a little.
+        latest = stamp - REPLY_MARGIN * REPLY_BYTES * self.byte_s
+        k = bisect.bisect_right(sent, latest)
+        return sent[k - 1] if k else stamp
+
     def on_body(self, topic: str, t: float, xy: Sequence[tuple[float, float]],
                 yaw: float) -> None:
         self.body_topic = topic
@@ -646,8 +733,13 @@ class _Analyser:
         t = np.asarray(opened.t, dtype=float)
         width = len(self.state_names)
         rows = np.full((len(opened.rows), width), np.nan)
+        times = np.full((len(opened.rows), width), np.nan)
+        # Sample times only now: servo_commands may be received (logged) after the
+        # joint_states that used their replies, so the requests are looked up late.
         for k, row in enumerate(opened.rows):
             rows[k, :len(row)] = row
+        for column, name in enumerate(self.state_names):
+            times[:, column] = [self.sample_time(name, stamp) for stamp in opened.t]
         for j in move.moving:
             column = opened.columns[j] if j < len(opened.columns) else None
             if column is None or column >= width or t.size == 0:
@@ -658,8 +750,12 @@ class _Analyser:
             if opened.start_pos is not None and column < len(opened.start_pos) and \
                     np.isfinite(opened.start_pos[column]):
                 start = float(opened.start_pos[column])
-            arrival = estimate_arrival(t, rows[:, column], float(move.target[j]),
-                                       float(move.speed[j]), start, opened.end)
+            tail = self.target_names[j].rsplit('_', 1)[-1]
+            sent = [f for f in self.frames.get(int(tail), ()) if move.t <= f < opened.end] \
+                if tail.isdigit() else []
+            arrival = estimate_arrival(times[:, column], rows[:, column],
+                                       float(move.target[j]), float(move.speed[j]), start,
+                                       opened.end, max(sent, default=-math.inf))
             move.arrivals.append(arrival)
             settled = (t > arrival.t) & (t < opened.end)
             after = rows[settled, column] if math.isfinite(arrival.t) else np.array([])
@@ -753,9 +849,32 @@ def summarise(reader: BagReader) -> RunSummary:
     states_topic = topic_for(reader, 'joint_states')
     poses_topic = topic_for(reader, 'body_poses')
     odom_topic = None if poses_topic else topic_for(reader, 'odom')
-    wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic) if t]
+    commands_topic = topic_for(reader, 'servo_commands')
+    diagnostics_topic = topic_for(reader, 'diagnostics')
+    wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic, commands_topic,
+                          diagnostics_topic) if t]
     analyser = _Analyser(origin)
     for message, msg in reader.decoded(wanted):
+        if message.topic == commands_topic:
+            analyser.on_command(analyser.seconds(message.publish_time_ns), bytes(msg.data))
+            continue
+        if message.topic == diagnostics_topic:
+            for status in msg.status:
+                for kv in status.values:
+                    if 'servo' not in status.name or kv.key not in (
+                            'baudrate', 'followup_late_max_ms'):
+                        continue
+                    try:
+                        value = float(kv.value)
+                    except ValueError:
+                        continue
+                    if kv.key == 'baudrate':
+                        analyser.on_baudrate(value)
+                    else:
+                        late = analyser.driver_late_max_s
+                        analyser.driver_late_max_s = (value / 1e3 if math.isnan(late)
+                                                      else max(late, value / 1e3))
+            continue
         stamp_ns = _stamp_ns(msg, message.log_time_ns)
         t = analyser.seconds(stamp_ns)
         if message.topic == states_topic:
@@ -776,6 +895,8 @@ def summarise(reader: BagReader) -> RunSummary:
     named = summary.targets or summary.states
     summary.joint_names = list(named.names) if named else []
     summary.moves = analyser.moves
+    summary.sample_times_from = analyser.sample_times_from
+    summary.driver_late_max_s = analyser.driver_late_max_s
     summary.state_stats = analyser.stats
     summary.cycle_list = analyser.cycles()
     summary.path = analyser.path()

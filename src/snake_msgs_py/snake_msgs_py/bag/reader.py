@@ -204,6 +204,7 @@ class BagReader:
         self.end_ns = 0
         self.message_count = 0
         self.chunk_count = 0
+        self.file_order_is_time_order = False
         try:
             if self.finished:
                 self._load_summary()
@@ -245,6 +246,11 @@ class BagReader:
                 raise BagError(f'{self.file_path}: MCAP file has no summary section')
             for channel in summary.channels.values():
                 self._add_channel(channel, summary.schemas)
+            chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            # Chunks that follow each other in time (every writer that appends in log-time
+            # order): file order is log-time order, and no merge of chunks is needed.
+            self.file_order_is_time_order = all(
+                b.message_start_time >= a.message_end_time for a, b in zip(chunks, chunks[1:]))
             stats = summary.statistics
             if stats is not None:
                 for channel_id, count in stats.channel_message_counts.items():
@@ -347,7 +353,7 @@ class BagReader:
                     reader = make_reader(stream, validate_crcs=self._validate_crcs)
                     for _, channel, message in reader.iter_messages(
                             topics=None if wanted is None else sorted(wanted),
-                            log_time_order=True):
+                            log_time_order=not self.file_order_is_time_order):
                         summary = self._by_channel.get(channel.id)
                         yield BagMessage(channel.topic, summary.type if summary else '',
                                          message.log_time, message.publish_time,

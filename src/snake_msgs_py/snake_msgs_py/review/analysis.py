@@ -55,6 +55,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from snake_msgs_py.bag.reader import BagReader
+from snake_msgs_py.review.fast import review_decoder
 
 MOVING_TOLERANCE_DEG = 2.0
 ROW_MATCH_TOLERANCE_DEG = 0.1
@@ -854,7 +855,9 @@ def summarise(reader: BagReader) -> RunSummary:
     wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic, commands_topic,
                           diagnostics_topic) if t]
     analyser = _Analyser(origin)
-    for message, msg in reader.decoded(wanted):
+    decoders = {topic: review_decoder(reader, topic) for topic in wanted}
+    for message in reader.messages(wanted):
+        msg = decoders[message.topic](message.data)
         if message.topic == commands_topic:
             analyser.on_command(analyser.seconds(message.publish_time_ns), bytes(msg.data))
             continue

@@ -22,6 +22,7 @@ import csv
 import json
 import math
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator, TextIO
@@ -29,6 +30,7 @@ from typing import Any, Callable, Iterator, TextIO
 from snake_msgs_py.bag.reader import BagMessage, BagReader
 from snake_msgs_py.bag.schema import split_full_text
 from snake_msgs_py.errors import BagError
+from snake_msgs_py.review.fast import review_decoder
 
 NS_PER_S = 1e9
 ARRAY_COLUMNS = 16
@@ -299,7 +301,7 @@ def export_csv(reader: BagReader, out_dir: Path) -> ExportResult:
             result.skipped[name] = 'no messages'
             continue
         try:
-            decoders[name] = reader.decoder_for(name)
+            decoders[name] = review_decoder(reader, name)
             rows_of = FRIENDLY.get(topic.type)
             flattener = None
             if rows_of is None:
@@ -322,7 +324,7 @@ def export_csv(reader: BagReader, out_dir: Path) -> ExportResult:
                 msg = decoders[name](message.data)
                 count = outputs[name].write(message, msg, origin)
             except (BagError, ValueError, TypeError, AttributeError, IndexError, KeyError,
-                    UnicodeDecodeError, EOFError, RuntimeError) as err:
+                    UnicodeDecodeError, EOFError, RuntimeError, struct.error) as err:
                 # A message that does not decode against its own schema: the topic stops
                 # here, with the reason; the others go on.
                 failed.add(name)

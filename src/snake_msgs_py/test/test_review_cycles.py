@@ -238,3 +238,24 @@ def test_estimate_arrival_cases() -> None:
     late[30] += 0.02
     robust = analysis.estimate_arrival(late, position, speed * true, speed, 0.0)
     assert abs(robust.t - true) < 1e-3
+
+
+def test_compare_two_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    write_gait_run(tmp_path / 'slow', plan(2), speed_m_s=0.02)
+    write_gait_run(tmp_path / 'fast', plan(2), speed_m_s=0.03, turn_deg_per_s=5.0)
+    out = tmp_path / 'cmp'
+    assert cli.main(['compare', str(tmp_path / 'slow'), str(tmp_path / 'fast'),
+                     '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    line = next(x for x in text.splitlines() if x.startswith('body speed per cycle'))
+    a, b, diff = (float(v) for v in line.split()[-3:])
+    # B turns, so its chord per cycle is a little shorter than its arc.
+    assert (a, b, diff) == (pytest.approx(0.02, rel=0.01), pytest.approx(0.03, rel=0.01),
+                            pytest.approx(b - a, abs=1e-4)), line
+    turn = next(x for x in text.splitlines() if x.startswith('turn per cycle'))
+    assert float(turn.split()[-2]) == pytest.approx(5.0 * 2.75, abs=0.5)  # 5°/s, 2.75 s
+    assert 'arrival spread (ms)' in text and 'joint_states lost' in text
+    assert 'tracking error after arrival' in text
+    assert (out / 'compare.png').read_bytes()[:4] == b'\x89PNG'
+    numbers = __import__('json').loads((out / 'compare.json').read_text())
+    assert numbers['A']['cycles_complete'] == numbers['B']['cycles_complete'] == 2

@@ -1,4 +1,5 @@
-"""``snake_bag``: review a recorded bag: info, export (CSV), plot (PNG), report (one page).
+"""``snake_bag``: review a recorded bag: info, export (CSV), plot (PNG), report (one page),
+compare (two runs side by side), recover (finish a killed recorder's bag).
 
 Any problem with the bag itself (missing, not MCAP, corrupt) is reported as one line
 naming the file and the problem, with exit code 2. An unfinished bag (the recorder was
@@ -122,6 +123,21 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
+    """Two runs side by side: prints the table; writes compare.md, .json and .png."""
+    from snake_msgs_py.review.analysis import summarise
+    from snake_msgs_py.review.compare import format_table, write_compare
+    first, second = open_bag(args.a), open_bag(args.b)
+    a, b = summarise(first), summarise(second)
+    target = Path(args.out) if args.out else (
+        first.bag_dir.parent / f'{first.bag_dir.name}_vs_{second.bag_dir.name}')
+    files = write_compare(a, b, target)
+    print(format_table(a, b), file=out)
+    print(f'figure: {files["figure"]}', file=out)
+    print(f'page:   {files["page"]}', file=out)
+    return 0
+
+
 def recover(source: BagReader, target: Path) -> BagReader:
     """Copy every readable message of a (truncated) bag into a new, finished bag at target."""
     from snake_msgs_py.bag.writer import BagWriter
@@ -176,6 +192,13 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument('--format', choices=['md', 'html'], default='md',
                              help='Markdown (default) or HTML')
         sub.set_defaults(func=func)
+    cmp = commands.add_parser(
+        'compare', help='two runs side by side: numbers, both paths and both joint traces')
+    cmp.add_argument('a', help='first bag (A)')
+    cmp.add_argument('b', help='second bag (B)')
+    cmp.add_argument('--out', help='output directory (default: <A>_vs_<B> beside A)')
+    cmp.add_argument('--allow-truncated', action='store_true', help=argparse.SUPPRESS)
+    cmp.set_defaults(func=cmd_compare)
     rec = commands.add_parser(
         'recover', help='copy what a killed recorder left (up to its last chunk) into a'
                         ' finished bag that every reader opens')

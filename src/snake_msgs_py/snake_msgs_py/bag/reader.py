@@ -277,8 +277,9 @@ class BagReader:
         self.end_ns = max(self.end_ns, log_time_ns)
         self.message_count += 1
 
-    def _scan_records(self) -> Iterator[Any]:
-        """Records in file order, stopping quietly at the torn end of a truncated file.
+    def _scan_records(self, tolerant: bool = True) -> Iterator[Any]:
+        """Records in file order, one chunk in memory at a time; ``tolerant``: stop quietly
+        at the torn end of a truncated file (else a bad record raises).
 
         Chunks are opened here (CRC-checked when validate_crcs) so they can be counted; the
         chunk the writer was filling when it died is incomplete and ends the scan.
@@ -294,6 +295,8 @@ class BagReader:
                 except StopIteration:
                     return
                 except (McapError, struct.error, EOFError, ValueError, CRCValidationError):
+                    if not tolerant:
+                        raise
                     return  # a torn record at the end: everything before it is intact
                 if isinstance(record, Chunk):
                     self._scanned_chunks += 1
@@ -348,7 +351,7 @@ class BagReader:
         """Stored messages in log-time order (file order for a truncated file), raw bytes."""
         wanted = None if topics is None else set(topics)
         try:
-            if self.finished:
+            if self.finished and not self.file_order_is_time_order:
                 with open(self.file_path, 'rb') as stream:
                     reader = make_reader(stream, validate_crcs=self._validate_crcs)
                     for _, channel, message in reader.iter_messages(
@@ -359,11 +362,16 @@ class BagReader:
                                          message.log_time, message.publish_time,
                                          message.sequence, bytes(message.data))
             else:
-                for record in self._scan_records():
-                    if not isinstance(record, Message):
+                # File order is log-time order (or the file is unfinished): stream the
+                # records, one chunk at a time (mcap's unordered iter_messages holds far
+                # more: 800 MB for a one-hour bag).
+                channels = {cid: t for cid, t in self._by_channel.items()
+                            if wanted is None or t.name in wanted}
+                for record in self._scan_records(tolerant=not self.finished):
+                    if type(record) is not Message:
                         continue
-                    summary = self._by_channel.get(record.channel_id)
-                    if summary is None or (wanted is not None and summary.name not in wanted):
+                    summary = channels.get(record.channel_id)
+                    if summary is None:
                         continue
                     yield BagMessage(summary.name, summary.type, record.log_time,
                                      record.publish_time, record.sequence, bytes(record.data))

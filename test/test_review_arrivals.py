@@ -107,3 +107,22 @@ def test_reported_spread_matches_board_sim_truth(table1_run, tmp_path: Path,
                            round(sigma * 1e3, 2)))
     assert not misses, f'(move, reported ms, true ms, sigma ms): {misses}'
     assert 'constant-speed fit' in numbers['arrival_method']
+
+
+def test_per_cycle_figures_and_compare_on_the_run_sh_bag(table1_run, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    bag, _ = table1_run
+    summary = analysis.summarise(BagReader(bag))
+    # run.sh --cycles 1: start pose, rows 2..7 of Table 1, row 7 = row 1 closing the cycle.
+    assert (summary.cycles, summary.complete_cycles, summary.partial_cycle) == (1, 1, None)
+    assert summary.rows_per_cycle == 6
+    cycle = summary.cycle_list[0]
+    assert cycle.displacement_m > 0.01 and cycle.speed_m_s > 0.0
+    assert math.isfinite(cycle.turn_rad) and math.isfinite(summary.heading_rad)
+    # The same run twice: every number of the comparison is there and differs by zero.
+    assert cli.main(['compare', str(bag), str(bag), '--out', str(tmp_path / 'cmp')]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()
+            if line.startswith(('cycle time', 'body speed', 'arrival spread (ms)',
+                                'tracking error', 'joint_states lost'))]
+    assert len(rows) == 5 and all(float(r[-1]) == 0.0 for r in rows), rows
+    assert (tmp_path / 'cmp' / 'compare.png').exists()

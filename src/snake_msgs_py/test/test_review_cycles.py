@@ -259,3 +259,14 @@ def test_compare_two_runs(tmp_path: Path, capsys: pytest.CaptureFixture) -> None
     assert (out / 'compare.png').read_bytes()[:4] == b'\x89PNG'
     numbers = __import__('json').loads((out / 'compare.json').read_text())
     assert numbers['A']['cycles_complete'] == numbers['B']['cycles_complete'] == 2
+
+
+def test_total_turn_and_heading_over_the_complete_cycles(tmp_path: Path) -> None:
+    run = write_gait_run(tmp_path / 'run', plan(3), turn_deg_per_s=4.0)
+    s = analysis.summarise(BagReader(tmp_path / 'run'))
+    start, end = s.cycle_list[0].start_s, s.cycle_list[-1].end_s
+    assert math.degrees(s.total_turn_rad) == pytest.approx(4.0 * (end - start), abs=0.3)
+    assert math.degrees(s.total_turn_rad) == pytest.approx(
+        sum(math.degrees(c.turn_rad) for c in s.cycle_list), abs=1e-6)
+    chord = run.centroid(end) - run.centroid(start)
+    assert s.heading_rad == pytest.approx(math.atan2(chord[1], chord[0]), abs=0.005)

@@ -30,6 +30,8 @@ Definitions (the review issue, #12):
   odom), *turn* (change of link 0's heading: at cycle boundaries the body has the same shape,
   so this is the rotation of the whole body), *body speed* (displacement / duration) and the
   *path heading* (direction of the displacement);
+- the run's *turn* and *path heading*: the same, from the first complete cycle's start to the
+  last one's end (heading from the first to the last pose when no cycle completed);
 - the *lateral envelope* is the width, across the overall direction of travel, of the region
   the links sweep (max minus min of their perpendicular offsets);
 - *tracking error*: per moving joint, mean |measured - target| over the samples after its
@@ -905,12 +907,18 @@ def summarise(reader: BagReader) -> RunSummary:
     summary.path = analyser.path()
     if summary.path is not None and len(analyser.body_t):
         summary.envelope = envelope(summary.path)
-        a, yaw_a = analyser.body_at(analyser.body_t[0])
-        b, yaw_b = analyser.body_at(analyser.body_t[-1])
+        a, _ = analyser.body_at(analyser.body_t[0])
+        b, _ = analyser.body_at(analyser.body_t[-1])
         summary.total_displacement_m = float(np.linalg.norm(b - a))
-        summary.total_turn_rad = yaw_b - yaw_a
-        summary.heading_rad = (math.atan2(b[1] - a[1], b[0] - a[0])
-                               if summary.total_displacement_m > 1e-9 else math.nan)
+        complete = summary.complete_cycle_list
+        if complete:
+            # Heading and turn between cycle boundaries, where the body has the same shape
+            # (from the first pose to the last, the shape change would count as a turn).
+            a, yaw_a = analyser.body_at(complete[0].start_s)
+            b, yaw_b = analyser.body_at(complete[-1].end_s)
+            summary.total_turn_rad = yaw_b - yaw_a
+        if float(np.linalg.norm(b - a)) > 1e-9:
+            summary.heading_rad = math.atan2(b[1] - a[1], b[0] - a[0])
     return summary
 
 

@@ -111,7 +111,7 @@ def _rows(n: dict[str, Any]) -> list[tuple[str, str]]:
         ('turn per cycle', _fmt(n['turn_per_cycle_deg'], '°', 1)),
         ('path heading', _fmt(n['path_heading_deg'], '°', 1)),
         ('total displacement', _fmt(n['total_displacement_m'], 'm', 4)),
-        ('total turn', _fmt(n['total_turn_deg'], '°', 1)),
+        ('total turn (over the complete cycles)', _fmt(n['total_turn_deg'], '°', 1)),
         ('lateral envelope', _fmt(n['lateral_envelope_m'], 'm', 4)),
         ('joint_states lost / late', f'{n["joint_states_lost"]} / {n["joint_states_late"]}'),
     ]

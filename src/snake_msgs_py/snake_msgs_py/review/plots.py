@@ -73,7 +73,7 @@ def plot_spread(summary: RunSummary, path: Path) -> Path | None:
     ax.set_xlabel('move (joint_targets message)')
     ax.set_ylabel('arrival spread (ms)')
     ax.set_title('Time between the first and last moving joint reaching the target'
-                 ' (arrivals estimated from the commanded speed)', fontsize='medium')
+                 ' (arrivals from a constant-speed fit)', fontsize='medium')
     ax.grid(True, axis='y', alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)

@@ -36,10 +36,11 @@ def test_arrivals_file_gives_exact_arrival_in_epoch_ns(processes, tmp_path):
     assert abs(one['arrival_time_ns'] - (one['command_time_ns'] + 45 / 95 * 1e9)) <= 2
     assert one['superseded'] == 0
     assert slow['superseded'] == 1 and slow['arrival_time_ns'] is None
-    # Frames follow each other on the wire by 4 bytes; the servo turned back after 13 °/s × 4 τ.
-    assert abs(slow['command_time_ns'] - one['command_time_ns'] - 4 * TAU_NS) <= 2
-    assert abs(back['command_time_ns'] - slow['command_time_ns'] - 4 * TAU_NS) <= 2
-    travelled_deg = 13 * 4 * TAU_NS / 1e9
+    # Frames follow each other by at least their 4 bytes of wire time (more if the board read
+    # the write in two pieces); the servo turned back from where 13 °/s had taken it by then.
+    assert slow['command_time_ns'] - one['command_time_ns'] >= 4 * TAU_NS - 2
+    assert back['command_time_ns'] - slow['command_time_ns'] >= 4 * TAU_NS - 2
+    travelled_deg = 13 * (back['command_time_ns'] - slow['command_time_ns']) / 1e9
     assert abs(back['arrival_time_ns'] - back['command_time_ns'] - travelled_deg / 95 * 1e9) <= 2
     assert back['superseded'] == 0
     assert sim.stop() == 0

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Bring up the whole snake graph under one namespace, run the gait, record a bag.
 #
-#   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS]
+#   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS] [--arrivals FILE]
 #
 # Without --port the board simulator is started on a pseudo-terminal; with --port the
 # servo driver opens that serial device (a real SC16A board). Every node runs as its own
@@ -19,10 +19,11 @@ Options:
   --baud BAUD     serial baud rate (default 9600)
   --ns NS         ROS namespace of the graph (default /snake)
   --no-report     do not write the bag report at the end
+  --arrivals FILE the simulator writes each servo move's exact arrival here (CSV, epoch ns)
 TXT
 }
 
-cycles=3 bag= port= baud=9600 ns=/snake report=1
+cycles=3 bag= port= baud=9600 ns=/snake report=1 arrivals=
 while [ $# -gt 0 ]; do
   case "$1" in
     --cycles) cycles=${2:?--cycles needs a number}; shift 2 ;;
@@ -31,12 +32,17 @@ while [ $# -gt 0 ]; do
     --baud) baud=${2:?--baud needs a number}; shift 2 ;;
     --ns) ns=${2:?--ns needs a namespace}; shift 2 ;;
     --no-report) report=0; shift ;;
+    --arrivals) arrivals=${2:?--arrivals needs a file path}; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
 case "$cycles" in ''|*[!0-9]*) echo "run.sh: --cycles wants a whole number >= 0, got '$cycles'" >&2; exit 2 ;; esac
 case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
+if [ -n "$port" ] && [ -n "$arrivals" ]; then
+  echo "run.sh: --arrivals is the simulator's ground truth; a real board (--port) has none" >&2
+  exit 2
+fi
 if [ -n "$port" ] && [ ! -e "$port" ]; then
   echo "run.sh: serial device '$port' does not exist (check the cable, or omit --port to simulate)" >&2
   exit 2
@@ -118,7 +124,13 @@ start recorder recorder "${ros[@]}" -p "output:=$bag"
 
 if [ -z "$port" ]; then
   simout="$logdir/board_sim.out"
-  board_sim --baud "$baud" >"$simout" 2>"$logdir/board_sim.log" &
+  simargs=(--baud "$baud")
+  if [ -n "$arrivals" ]; then
+    mkdir -p "$(dirname "$arrivals")"
+    arrivals=$(cd "$(dirname "$arrivals")" && pwd)/$(basename "$arrivals")
+    simargs+=(--arrivals "$arrivals")
+  fi
+  board_sim "${simargs[@]}" >"$simout" 2>"$logdir/board_sim.log" &
   names+=(board_sim); pids+=($!)
   deadline=$((SECONDS + 15))
   until [ -s "$simout" ] && head -n 1 "$simout" | grep -q '^/'; do
@@ -130,6 +142,7 @@ if [ -z "$port" ]; then
   done
   port=$(head -n 1 "$simout")
   echo "  board_sim      simulated SC16A board on $port at $baud baud"
+  if [ -n "$arrivals" ]; then echo "                 servo arrivals to $arrivals"; fi
 else
   echo "  hardware       SC16A board on $port at $baud baud"
 fi
@@ -211,9 +224,10 @@ if [ "$report" = 1 ]; then
   echo
   echo "Report: $(snake_bag report "$bag")   (figures and the run's numbers)"
 fi
+echo
+echo "Bag:  $bag"
+if [ -n "$arrivals" ]; then echo "Arrivals: $arrivals   (board_sim's exact servo arrivals)"; fi
 cat <<TXT
-
-Bag:  $bag
 Logs: $logdir
 Next: snake_bag info|export|plot|report $bag   (in .venv/bin; source scripts/env.sh first)
       ros2 bag info $bag                    (from a ROS 2 Jazzy install)

@@ -88,6 +88,7 @@ def test_garbage_and_truncated_replies(ros_probe, processes):
                               w.level(b'\x01', resyncs=5, garbage_bytes=5, replies=40), 60,
                               'replies through the noise, counted')
     assert int(values['timeouts']) > 0          # truncated replies never complete
-    assert w.last_state is not None
+    # The probe may match the driver's joint_states after its /diagnostics: wait for one.
+    wait_until(lambda: w.last_state is not None, 30, 'joint_states through the noise')
     assert all(abs(math.degrees(p) + 20.0) < 0.2 for p in w.last_state)
     assert drv.stop(signal.SIGINT) == 0 and sim.stop(signal.SIGINT) == 0

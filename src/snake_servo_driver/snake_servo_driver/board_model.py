@@ -104,13 +104,15 @@ class BoardModel:
         self.byte_s = protocol.byte_time_s(self.baud)
         self.decoder = protocol.CommandDecoder()
         self.servos: dict[int, SimServo] = {}
-        # The latest bytes received, in order (between rx_history_bytes and twice that, so
-        # that trimming costs O(1) per byte); rx_total counts every byte ever received.
+        # The latest bytes received, in order: at most twice rx_history_bytes, cut back to
+        # rx_history_bytes when full, so that trimming costs O(1) per byte. rx_total counts
+        # every byte ever received.
         self.rx = bytearray()
         self.rx_total = 0
         self.rx_log: deque[tuple[float, bytes]] = deque(maxlen=self.history)   # (t fed, chunk)
         self.moves: deque[Move] = deque(maxlen=self.history)
-        self.frames: deque[tuple[float, protocol.PositionFrame]] = deque(maxlen=self.history)  # (t last byte, frame)
+        # (t last byte, frame)
+        self.frames: deque[tuple[float, protocol.PositionFrame]] = deque(maxlen=self.history)
         self.requests: deque[tuple[float, int]] = deque(maxlen=self.history)
         self.counts = {'frames': 0, 'moves': 0, 'requests': 0, 'arrivals': 0, 'superseded': 0}
         self.replies_sent = 0

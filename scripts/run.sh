@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Bring up the whole snake graph under one namespace, run the gait, record a bag.
 #
-#   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS]
+#   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS] [--arrivals FILE]
 #   scripts/run.sh --drive [--demo] [--cycles N] ...   (driven by cmd_vel)
 #
 # Without --port the board simulator is started on a pseudo-terminal; with --port the
@@ -24,10 +24,11 @@ Options:
                   node; records until Ctrl-C, or until --cycles N gait cycles were driven
   --demo          with --drive: drive_demo publishes a scripted drive (straight, left,
                   right, stop; --cycles N per segment, default 3); the run ends with it
+  --arrivals FILE the simulator writes each servo move's exact arrival here (CSV, epoch ns)
 TXT
 }
 
-cycles=3 bag= port= baud=9600 ns=/snake report=1 drive= demo= cycles_given=
+cycles=3 bag= port= baud=9600 ns=/snake report=1 drive= demo= cycles_given= arrivals=
 while [ $# -gt 0 ]; do
   case "$1" in
     --cycles) cycles=${2:?--cycles needs a number}; cycles_given=1; shift 2 ;;
@@ -38,6 +39,7 @@ while [ $# -gt 0 ]; do
     --baud) baud=${2:?--baud needs a number}; shift 2 ;;
     --ns) ns=${2:?--ns needs a namespace}; shift 2 ;;
     --no-report) report=0; shift ;;
+    --arrivals) arrivals=${2:?--arrivals needs a file path}; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -50,6 +52,10 @@ if [ -n "$demo" ] && [ "$demo_cycles" = 0 ]; then
   echo "run.sh: --demo drives --cycles N cycles per segment; N must be at least 1" >&2; exit 2
 fi
 case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
+if [ -n "$port" ] && [ -n "$arrivals" ]; then
+  echo "run.sh: --arrivals is the simulator's ground truth; a real board (--port) has none" >&2
+  exit 2
+fi
 if [ -n "$port" ] && [ ! -e "$port" ]; then
   echo "run.sh: serial device '$port' does not exist (check the cable, or omit --port to simulate)" >&2
   exit 2
@@ -131,7 +137,13 @@ start recorder recorder "${ros[@]}" -p "output:=$bag"
 
 if [ -z "$port" ]; then
   simout="$logdir/board_sim.out"
-  board_sim --baud "$baud" >"$simout" 2>"$logdir/board_sim.log" &
+  simargs=(--baud "$baud")
+  if [ -n "$arrivals" ]; then
+    mkdir -p "$(dirname "$arrivals")"
+    arrivals=$(cd "$(dirname "$arrivals")" && pwd)/$(basename "$arrivals")
+    simargs+=(--arrivals "$arrivals")
+  fi
+  board_sim "${simargs[@]}" >"$simout" 2>"$logdir/board_sim.log" &
   names+=(board_sim); pids+=($!)
   deadline=$((SECONDS + 15))
   until [ -s "$simout" ] && head -n 1 "$simout" | grep -q '^/'; do
@@ -143,6 +155,7 @@ if [ -z "$port" ]; then
   done
   port=$(head -n 1 "$simout")
   echo "  board_sim      simulated SC16A board on $port at $baud baud"
+  if [ -n "$arrivals" ]; then echo "                 servo arrivals to $arrivals"; fi
 else
   echo "  hardware       SC16A board on $port at $baud baud"
 fi
@@ -239,9 +252,10 @@ if [ "$report" = 1 ]; then
   echo
   echo "Report: $(snake_bag report "$bag")   (figures and the run's numbers)"
 fi
+echo
+echo "Bag:  $bag"
+if [ -n "$arrivals" ]; then echo "Arrivals: $arrivals   (board_sim's exact servo arrivals)"; fi
 cat <<TXT
-
-Bag:  $bag
 Logs: $logdir
 Next: snake_bag info|export|plot|report $bag   (in .venv/bin; source scripts/env.sh first)
       ros2 bag info $bag                    (from a ROS 2 Jazzy install)

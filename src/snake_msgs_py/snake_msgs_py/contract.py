@@ -56,8 +56,22 @@ def link_frames(joint_count: int = NUM_JOINTS) -> tuple[str, ...]:
 JOINT_NAMES = joint_names()
 LINK_FRAMES = link_frames()
 
-# Joint limit of the paper's linkage, eq. 12: |θ| ≤ π/4 (toggle position beyond).
-JOINT_LIMIT_RAD = math.pi / 4
+# Joint limit of the paper's linkage, eq. 12: |θ| ≤ π/4 (toggle position beyond). Every
+# package takes it from here; configured limits may only be tighter.
+JOINT_LIMIT_DEG = 45.0
+JOINT_LIMIT_RAD = math.radians(JOINT_LIMIT_DEG)
+# Top speed of the joints' servos (Cytron C36S at SC16A speed 63: 0→180° in ≈1.9 s, SPEC §3,
+# the top row of the paper's Table 3). The driver's calibration table ends at it and the
+# planner takes it as its default speed limit.
+JOINT_SPEED_LIMIT_DEG_S = 95.0
+
+
+def arrival_spread_s(arrival_times_s: Iterable[float]) -> float | None:
+    """Time between the first and the last joint of a move reaching its target (s); None if no joint."""
+    times = [float(t) for t in arrival_times_s]
+    if not times:
+        return None
+    return max(times) - min(times)
 
 
 @dataclass(frozen=True)

@@ -120,3 +120,10 @@ def test_cap_reason_and_quote_say_how_long_the_text_was():
     assert len(capped) < contract.MAX_REASON_CHARS + 60 and '10000 characters' in capped
     assert '1000000 characters' in contract.quote('z' * 1_000_000)
     assert contract.quote_names([f'n{i}' for i in range(100)]).endswith('… 94 more]')
+
+
+def test_arrival_spread_and_joint_facts():
+    assert contract.arrival_spread_s([1.0, 1.25, 1.1]) == pytest.approx(0.25)
+    assert contract.arrival_spread_s([]) is None
+    assert contract.JOINT_LIMIT_RAD == pytest.approx(math.radians(contract.JOINT_LIMIT_DEG))
+    assert contract.JOINT_SPEED_LIMIT_DEG_S == 95.0   # SPEC §3: speed 63, 0→180° in ≈1.9 s

@@ -11,3 +11,11 @@ class ContractError(SnakeMsgsError, ValueError):
 
 class BagError(SnakeMsgsError):
     """A bag cannot be written or read."""
+
+
+class ConfigurationError(SnakeMsgsError, ValueError):
+    """A node's start-up configuration is unusable; the message names the parameter and value.
+
+    Every package's own configuration errors derive from it as well, so that ``spin.run``
+    treats bad configuration the same way in every node: one log line, exit code 2.
+    """

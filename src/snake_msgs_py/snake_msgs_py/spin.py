@@ -12,11 +12,17 @@ EventsExecutor.spin() does not return on shutdown; spin_once does).
 from __future__ import annotations
 
 import signal
+import sys
 from typing import Callable, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
+from snake_msgs_py.errors import ConfigurationError
+
+# Exit code of a node whose start-up configuration is unusable (every node, one policy).
+EXIT_BAD_CONFIGURATION = 2
 
 EXECUTOR_KINDS = ('python', 'events')
 # Longest a stop request waits for the spin loop to notice it (s).
@@ -76,18 +82,25 @@ class Spinner:
 
 
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
-        executor_kind: Callable[[Node], str] | None = None) -> None:
+        executor_kind: Callable[[Node], str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C/SIGTERM, then clean up.
 
     ``executor_kind(node)`` picks 'python' (rclpy's SingleThreadedExecutor, the default)
     or 'events' once the node exists, so it can come from one of the node's parameters.
     A signal while the node is being built stops it as soon as it exists, without spinning.
+    A ConfigurationError from the node's constructor is bad configuration: one line on
+    stderr naming it, and EXIT_BAD_CONFIGURATION (2) returned, in every node alike; else 0.
+    Entry points end with ``sys.exit(spin.run(...))``.
     """
     rclpy.init(args=args)
     stop = StopSignals()
     node = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except ConfigurationError as err:
+            print(f'bad configuration: {err}', file=sys.stderr, flush=True)
+            return EXIT_BAD_CONFIGURATION
         if stop.requested:
             raise ExternalShutdownException()
         spinner = Spinner(executor_kind(node) if executor_kind is not None else 'python', stop)
@@ -99,3 +112,4 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return 0

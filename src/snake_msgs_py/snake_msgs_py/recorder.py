@@ -6,9 +6,13 @@ cheaper per message, publish_time is the receive time too; see BENCHMARKS.md). E
 channel is registered once it has a publisher (or on its first message), with the QoS its
 publishers offer at that moment; discovered topics are subscribed with a QoS matched to
 their publishers (reliable or transient-local only when every publisher offers it, as
-rosbag2 does). Ctrl-C and SIGTERM finalise the bag (summary, statistics, metadata.yaml); a
-write failure (unwritable directory, full disk) stops the node with a clear error and a
-non-zero exit code.
+rosbag2 does). Ctrl-C and SIGTERM finalise the bag (summary, statistics, metadata.yaml).
+
+Exit codes: 0 after a signal; 2 (spin.EXIT_BAD_CONFIGURATION, as every node) for bad start-up
+configuration, which includes an output directory where no bag can be created (it exists
+with files, or cannot be made); 1 when writing fails while recording (full disk, a file
+size limit): the bag up to the last chunk stays readable, the node stops, since a recorder
+that silently drops data is worse than one that stops.
 
 Bounded work whatever arrives: a message is never deserialised or inspected, only its
 bytes appended to the open chunk (so a 1 MB message costs a copy and its share of the
@@ -27,10 +31,11 @@ import signal
 import sys
 import threading
 from dataclasses import dataclass
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, NoReturn, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+                                ParameterType)
+from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -38,10 +43,11 @@ from snake_msgs_py import contract, diagnostics, qos, spin
 from snake_msgs_py.bag import metadata as meta
 from snake_msgs_py.bag import schema as schema_mod
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
-from snake_msgs_py.errors import BagError
+from snake_msgs_py.errors import BagError, ConfigurationError
 
 NODE_NAME = 'recorder'
-DIAGNOSTIC_NAME = 'recorder'
+DIAGNOSTIC_NAME = 'recorder'   # the Updater's task: status '<fq node name>: recorder'
+EXIT_WRITE_FAILED = 1   # writing failed while recording (bad configuration is spin's 2)
 MAX_TOPIC_VALUES = 100   # per-topic counts in one /diagnostics report (the contract's come first)
 FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph, not of any graph
 LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's cap is 240 characters)
@@ -133,6 +139,10 @@ class Recorder(Node):
             type=ParameterType.PARAMETER_DOUBLE,
             description='longest time (s) data waits in memory; bounds the loss after SIGKILL',
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
+        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+            description='period (s) of the /diagnostics report',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
         self.declare_parameter('discovery_period_s', 0.5, ParameterDescriptor(
             type=ParameterType.PARAMETER_DOUBLE, read_only=True,
             description='period (s) of the topic discovery and QoS check',
@@ -147,32 +157,46 @@ class Recorder(Node):
                         ' timestamp (SPEC §5); events: rclpy\'s C++ events executor, about a'
                         ' fifth of the CPU per message, but publish_time = receive time'
                         ' (it cannot pass message info to raw subscriptions in rclpy 7.1)'))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # The only runtime-settable parameter's range is its descriptor's (rclpy checks it
+        # before any callback), so a batch is applied here, after it was accepted whole.
+        self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self.executor_kind = self.get_parameter('executor').value
-        if self.executor_kind not in ('events', 'python'):
-            raise BagError(f'parameter executor is {contract.quote(self.executor_kind)}; expected'
-                           ' events or python')
+        self.executor_kind: str = self.get_parameter('executor').value
+        if self.executor_kind not in spin.EXECUTOR_KINDS:
+            raise ConfigurationError(
+                f'parameter executor is {contract.quote(self.executor_kind)}; expected one of'
+                f' {", ".join(spin.EXECUTOR_KINDS)}')
         output = self.get_parameter('output').value
         if not output:
-            raise BagError('parameter output (the bag directory) is empty; set it with'
-                           ' --ros-args -p output:=<dir>')
+            raise ConfigurationError('parameter output (the bag directory) is empty; set it'
+                                     ' with --ros-args -p output:=<dir>')
+        compression = self.get_parameter('compression').value
+        if compression not in COMPRESSIONS:
+            raise ConfigurationError(
+                f'parameter compression is {contract.quote(compression)}; expected one of'
+                f' {", ".join(sorted(COMPRESSIONS))}')
         self._depth = int(self.get_parameter('queue_depth').value)
         self._include = self._patterns('include')
         self._exclude = self._patterns('exclude')
-        self._writer = BagWriter(
-            output,
-            compression=self.get_parameter('compression').value,
-            chunk_size=int(self.get_parameter('chunk_size_kib').value) * 1024,
-            flush_interval_s=float(self.get_parameter('flush_period_s').value),
-            custom_data={'publish_time': 'source timestamp' if self.executor_kind == 'python'
-                         else 'receive time'})
-        self._clock = self.get_clock()
+        try:
+            self._writer = BagWriter(
+                output,
+                compression=compression,
+                chunk_size=int(self.get_parameter('chunk_size_kib').value) * 1024,
+                flush_interval_s=float(self.get_parameter('flush_period_s').value),
+                custom_data={'publish_time': 'source timestamp' if self.executor_kind == 'python'
+                             else 'receive time'})
+        except BagError as err:
+            raise ConfigurationError(f'parameter output: {err}') from err
+        self._clock: Clock = self.get_clock()
         self._topics: dict[str, _Recorded] = {}
         self._failure: BagError | None = None
         try:
             self._start()
-        except BagError:
+        except BagError as err:
+            self._discard_empty_bag()
+            raise ConfigurationError(str(err)) from err
+        except ConfigurationError:
             self._discard_empty_bag()
             raise
         self.get_logger().info(
@@ -189,11 +213,12 @@ class Recorder(Node):
                 # say which (discovery), with a QoS matched to theirs.
                 self._want(name, None if name in contract.TOPIC_TYPE_ALTERNATIVES else type_name)
         self._discover()
-        self._diagnostics = self.create_publisher(
-            diagnostics.DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self._updater = diagnostics.Updater(
+            self, float(self.get_parameter('diagnostics_period_s').value),
+            hardware_id=str(self._writer.file_path))
+        self._updater.add(DIAGNOSTIC_NAME, self._report)
         self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
         self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover)
-        self.create_timer(1.0, self._report)
 
     def _discard_empty_bag(self) -> None:
         """Remove the bag just created when the node could not start (it holds nothing)."""
@@ -210,7 +235,7 @@ class Recorder(Node):
                 pass  # not empty: something else was there before
 
     # -- parameters ---------------------------------------------------------------------
-    def _patterns(self, name: str) -> list[re.Pattern]:
+    def _patterns(self, name: str) -> list[re.Pattern[str]]:
         patterns = []
         for text in self.get_parameter(name).value:
             if not text:
@@ -218,28 +243,22 @@ class Recorder(Node):
             try:
                 patterns.append(re.compile(text))
             except re.error as err:
-                raise BagError(contract.cap_reason(
+                raise ConfigurationError(contract.cap_reason(
                     f'parameter {name}: {contract.quote(text)} is not a regular expression'
                     f' ({err})')) from err
         return patterns
 
-    def _on_set_parameters(self, params: list) -> SetParametersResult:
-        for param in params:
-            if param.name == 'flush_period_s' and not 0.05 <= float(param.value) <= 60.0:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'flush_period_s {param.value} s is outside 0.05..60 s')
+    def _apply_parameters(self, params: list[Any]) -> None:
         for param in params:
             if param.name == 'flush_period_s' and hasattr(self, '_writer'):
                 self._writer.flush_interval_s = float(param.value)
-        return SetParametersResult(successful=True)
 
     # -- subscriptions ------------------------------------------------------------------
     def _want(self, name: str, type_name: str | None) -> None:
         try:
             resolved = self.resolve_topic_name(name)
         except RuntimeError as err:  # rclpy's RCLError for an invalid name
-            raise BagError(contract.cap_reason(
+            raise ConfigurationError(contract.cap_reason(
                 f'parameter topics: {contract.quote(name)} is not a valid topic name'
                 f' ({str(err).split(", at ")[0]})')) from err
         if resolved in self._topics:
@@ -306,10 +325,9 @@ class Recorder(Node):
         clock = self._clock
 
         def store(data: bytes, receive_ns: int, source_ns: int, sequence: int) -> None:
-            if entry.channel is None:
-                self._register(entry)
+            channel = entry.channel if entry.channel is not None else self._register(entry)
             try:
-                writer.write(entry.channel, data, receive_ns, source_ns, sequence)
+                writer.write(channel, data, receive_ns, source_ns, sequence)
             except BagError as err:
                 self._fail(err)
             entry.count += 1
@@ -327,8 +345,8 @@ class Recorder(Node):
             store(data, receive_ns, receive_ns, entry.count + 1)
         return on_message
 
-    def _register(self, entry: _Recorded, offered: Sequence[QoSProfile] | None = None) -> None:
-        """Add the topic's channel to the bag, with the QoS its publishers offer now."""
+    def _register(self, entry: _Recorded, offered: Sequence[QoSProfile] | None = None) -> int:
+        """Add the topic's channel to the bag, with the QoS its publishers offer now; its id."""
         if offered is None:
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(entry.name)]
         try:
@@ -337,8 +355,9 @@ class Recorder(Node):
                 schema=entry.schema)
         except BagError as err:
             self._fail(err)
+        return entry.channel
 
-    def _fail(self, err: BagError) -> None:
+    def _fail(self, err: BagError) -> NoReturn:
         self._failure = err
         self.get_logger().error(contract.cap_reason(f'recording stopped: {err}'))
         raise err
@@ -350,9 +369,9 @@ class Recorder(Node):
         except BagError as err:
             self._fail(err)
 
-    def _report(self) -> None:
-        """Publish the recorder's state on /diagnostics: counts per topic, waiting, skipped."""
-        values = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count,
+    def _report(self, stat: diagnostics.StatusWrapper) -> None:
+        """The recorder's state for /diagnostics: counts per topic, waiting, skipped."""
+        values: dict[str, object] = {'bag': str(self._writer.file_path), 'messages': self._writer.message_count,
                   'log_time_raised': self._writer.reordered}
         for i, (name, e) in enumerate(self._topics.items()):
             if i == MAX_TOPIC_VALUES:
@@ -371,9 +390,8 @@ class Recorder(Node):
             level = diagnostics.WARN
             message += (f'; {len(skipped)} topics not recordable (no message definition):'
                         f' {contract.quote_names(skipped, LISTED_TOPICS)}')
-        self._diagnostics.publish(diagnostics.array(self._clock.now().to_msg(), [
-            diagnostics.status(f'{self.get_fully_qualified_name()}: {DIAGNOSTIC_NAME}', level,
-                               contract.cap_reason(message), values=values)]))
+        stat.summary(level, message)
+        stat.update(values)
 
     # -- shutdown -----------------------------------------------------------------------
     @property
@@ -430,13 +448,18 @@ def _signals_ignored() -> Iterator[None]:
                 signal.signal(sig, handler)
 
 
+def _executor_kind(node: Node) -> str:
+    return node.executor_kind if isinstance(node, Recorder) else 'python'
+
+
 def main(args: list[str] | None = None) -> None:
-    """Entry point: spin the recorder; exit code 1 with a one-line error if the bag fails."""
+    """Entry point: spin the recorder; exit 2 on bad configuration, 1 if writing fails."""
     try:
-        spin.run(Recorder, args, executor_kind=lambda node: node.executor_kind)
+        code = spin.run(Recorder, args, executor_kind=_executor_kind)
     except BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr, flush=True)
-        sys.exit(1)
+        code = EXIT_WRITE_FAILED
+    sys.exit(code)
 
 
 if __name__ == '__main__':

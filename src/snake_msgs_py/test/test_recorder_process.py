@@ -21,6 +21,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
 
 from snake_msgs_py import contract, messages, qos
+from snake_msgs_py.recorder import EXIT_WRITE_FAILED
+from snake_msgs_py.spin import EXIT_BAD_CONFIGURATION
 from snake_msgs_py.bag import BagReader
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 
@@ -167,7 +169,8 @@ def test_refuses_existing_bag(graph, tmp_path: Path) -> None:
     (bag / 'taken_0.mcap').write_bytes(b'precious')
     proc = _recorder(env, bag, tmp_path)
     wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
-    assert proc.stop() == 1
+    assert proc.stop() == EXIT_BAD_CONFIGURATION
+    assert 'bad configuration: parameter output:' in proc.stderr()
     assert 'already exists' in proc.stderr()
     assert (bag / 'taken_0.mcap').read_bytes() == b'precious'
 
@@ -238,17 +241,17 @@ def test_sigkill_leaves_everything_up_to_the_last_chunk(graph, tmp_path: Path) -
     assert [m.header.stamp.sec for m in states] == list(range(N_STATES))
 
 
-def test_unwritable_output_is_an_error_exit(graph, tmp_path: Path) -> None:
+def test_unwritable_output_is_bad_configuration(graph, tmp_path: Path) -> None:
     _, env = graph
     (tmp_path / 'plain_file').write_text('not a directory')
     proc = _recorder(env, tmp_path / 'plain_file' / 'bag', tmp_path)
     wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
-    assert proc.stop() == 1
+    assert proc.stop() == EXIT_BAD_CONFIGURATION
     err = proc.stderr()
-    assert 'recorder: error: cannot create' in err and 'plain_file' in err
+    assert 'bad configuration: parameter output: cannot create' in err and 'plain_file' in err
 
 
-def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
+def test_full_disk_while_recording_is_a_write_failure_exit(graph, tmp_path: Path) -> None:
     # A file size limit makes write() fail (EFBIG; Python ignores SIGXFSZ) as a full disk would.
     g, env = graph
     bag = tmp_path / 'full'
@@ -272,7 +275,7 @@ def test_full_disk_is_an_error_exit(graph, tmp_path: Path) -> None:
         wait_until(stopped, TIMEOUT_S, 'the recorder to stop on the write error')
     finally:
         code = proc.stop()
-    assert code == 1, proc.stderr()
+    assert code == EXIT_WRITE_FAILED, proc.stderr()
     assert 'recorder: error: cannot write' in proc.stderr()
     assert 'File too large' in proc.stderr()
     # Everything written before the failure is still readable.
@@ -307,13 +310,13 @@ def test_bad_parameter_leaves_no_bag_behind(graph, tmp_path: Path) -> None:
     proc = _recorder(env, bag, tmp_path, '-p', "topics:=['joint_states']",
                      '-p', "include:=['(unclosed']")
     wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
-    assert proc.stop() == 1
+    assert proc.stop() == EXIT_BAD_CONFIGURATION
     assert 'include' in proc.stderr() and 'not a regular expression' in proc.stderr()
     assert not bag.exists()
     # An error after the bag was created removes the empty bag again.
     proc = _recorder(env, bag, tmp_path, '-p', "topics:=['bad name!']")
     wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
-    assert proc.stop() == 1
+    assert proc.stop() == EXIT_BAD_CONFIGURATION
     assert "'bad name!' is not a valid topic name" in proc.stderr()
     assert not bag.exists()
 
@@ -355,6 +358,9 @@ def test_runtime_parameters_checked(graph, tmp_path: Path) -> None:
         bad = set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 600.0))
         assert not bad.successful and 'flush_period_s' in bad.reason
         assert set_(Parameter('flush_period_s', Parameter.Type.DOUBLE, 0.5)).successful
+        got = client.get_parameters(['flush_period_s'])
+        wait_until(lambda: g.spin_a_little() or got.done(), TIMEOUT_S, 'flush_period_s')
+        assert got.result().values[0].double_value == 0.5
         fixed = set_(Parameter('output', Parameter.Type.STRING, str(tmp_path / 'other')))
         assert not fixed.successful  # read-only: the bag cannot move while recording
         assert proc.stop(signal.SIGINT) == 0, proc.stderr()
@@ -490,3 +496,16 @@ def test_many_topics_give_capped_diagnostics(graph, tmp_path: Path) -> None:
     assert len(message) <= contract.MAX_REASON_CHARS + 40, message
     listed = [k for k in values if k.startswith(f'{NAMESPACE}/silent_topic_')]
     assert len(listed) == MAX_TOPIC_VALUES and values['topics_not_listed'] == str(300 - MAX_TOPIC_VALUES)
+
+
+@pytest.mark.parametrize('param,value', [('executor', 'threads'), ('compression', 'gzip')])
+def test_bad_start_parameter_exits_2_naming_it(graph, tmp_path: Path, param: str,
+                                               value: str) -> None:
+    _, env = graph
+    proc = NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder', '--ros-args',
+                        '-p', f'output:={tmp_path / "bag"}', '-p', f'{param}:={value}'],
+                       env, name='recorder', workdir=tmp_path)
+    wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')
+    assert proc.stop() == EXIT_BAD_CONFIGURATION
+    assert f'bad configuration: parameter {param}' in proc.stderr()
+    assert not (tmp_path / 'bag').exists()

@@ -17,7 +17,7 @@ import pytest
 
 from graph import Graph
 from snake_msgs_py.bag import BagReader
-from snake_msgs_py.review import analysis, cli
+from snake_msgs_py.review import analysis, cli, results
 from snake_msgs_py.testing import isolated_env
 from snake_servo_driver.board_sim import read_arrivals
 
@@ -60,7 +60,7 @@ def table1_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dic
                 ' resolve a 2 ms spread')
 
 
-def _true_spreads(summary: analysis.RunSummary, rows: list[dict]) -> dict[int, float]:
+def _true_spreads(summary: results.RunSummary, rows: list[dict]) -> dict[int, float]:
     """Per move (index), the spread of board_sim's arrivals of its moving joints (s)."""
     origin = BagReader(summary.bag).start_ns
     channel_of = {name: int(name.rsplit('_', 1)[1]) for name in summary.joint_names}

@@ -21,7 +21,7 @@ from rclpy.serialization import serialize_message
 
 from snake_msgs_py import contract, messages
 from snake_msgs_py.bag import BagReader, BagWriter
-from snake_msgs_py.review import analysis, cli
+from snake_msgs_py.review import analysis, arrival, cli
 
 T0 = 1_765_100_000_000_000_000
 # A made-up 4-row gait; the closing row repeats the first, as the planner publishes it.
@@ -220,23 +220,23 @@ def test_estimate_arrival_cases() -> None:
     speed = math.radians(50.0)
     true = 0.4237
     position = np.minimum(speed * t, speed * true)  # 0 → target at constant speed
-    fitted = analysis.estimate_arrival(t, position, speed * true, speed, 0.0)
+    fitted = arrival.estimate_arrival(t, position, speed * true, speed, 0.0)
     assert fitted.method == 'line fit' and abs(fitted.t - true) < 1e-3
     assert fitted.sigma < 2e-3
     # One sample on the way: its distance left over the commanded speed.
     one = np.where(t < 0.41, 0.0, np.minimum(speed * (t - 0.40), speed * (true - 0.40)))
-    single = analysis.estimate_arrival(t, one, speed * (true - 0.40), speed, 0.0)
+    single = arrival.estimate_arrival(t, one, speed * (true - 0.40), speed, 0.0)
     assert single.method == 'speed fit' and abs(single.t - true) < 1e-3
     jump = np.where(t < true, 0.0, speed * true)  # no sample on the way
-    bracket = analysis.estimate_arrival(t, jump, speed * true, speed, 0.0)
+    bracket = arrival.estimate_arrival(t, jump, speed * true, speed, 0.0)
     assert bracket.method == 'bracket' and bracket.t == pytest.approx(0.425)
     assert bracket.sigma == pytest.approx(0.01 / math.sqrt(12))
-    never = analysis.estimate_arrival(t, np.zeros_like(t), 1.0, speed, 0.0)
+    never = arrival.estimate_arrival(t, np.zeros_like(t), 1.0, speed, 0.0)
     assert math.isnan(never.t)
     # A late sample (a starved process) is outvoted, not followed.
     late = t.copy()
     late[30] += 0.02
-    robust = analysis.estimate_arrival(late, position, speed * true, speed, 0.0)
+    robust = arrival.estimate_arrival(late, position, speed * true, speed, 0.0)
     assert abs(robust.t - true) < 1e-3
 
 

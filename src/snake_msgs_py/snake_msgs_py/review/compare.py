@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from snake_msgs_py.review.analysis import RunSummary
+from snake_msgs_py.review.results import RunSummary
 from snake_msgs_py.review.report import numbers
 
 # (label, key in report.numbers, unit, scale, digits)

@@ -11,7 +11,7 @@ matplotlib.use('Agg')  # files only; never needs a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from snake_msgs_py.review.analysis import RunSummary  # noqa: E402
+from snake_msgs_py.review.results import RunSummary  # noqa: E402
 
 DPI = 110
 

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from snake_msgs_py.review.analysis import Cycle, RunSummary, stats
+from snake_msgs_py.review.results import Cycle, RunSummary, stats
 from snake_msgs_py.review.plots import plot_all
 
 

@@ -35,7 +35,6 @@ from typing import Any, Iterator, NoReturn, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
-from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -188,7 +187,6 @@ class Recorder(Node):
                              else 'receive time'})
         except BagError as err:
             raise ConfigurationError(f'parameter output: {err}') from err
-        self._clock: Clock = self.get_clock()
         self._topics: dict[str, _Recorded] = {}
         self._failure: BagError | None = None
         try:
@@ -283,8 +281,8 @@ class Recorder(Node):
     def _discover(self) -> None:
         """Subscribe to newly seen topics and re-match QoS to the publishers of each topic."""
         names_and_types = dict(self.get_topic_names_and_types())
-        for name, types in names_and_types.items():
-            if name in self._topics or not types:
+        for name, offered_types in names_and_types.items():
+            if name in self._topics or not offered_types:
                 continue
             if not any(p.fullmatch(name) for p in self._include):
                 continue
@@ -322,7 +320,7 @@ class Recorder(Node):
 
     def _callback_for(self, entry: _Recorded):
         writer = self._writer
-        clock = self._clock
+        clock = self.get_clock()
 
         def store(data: bytes, receive_ns: int, source_ns: int, sequence: int) -> None:
             channel = entry.channel if entry.channel is not None else self._register(entry)

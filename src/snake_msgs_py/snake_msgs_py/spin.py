@@ -92,7 +92,7 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     stderr naming it, and EXIT_BAD_CONFIGURATION (2) returned, in every node alike; else 0.
     Entry points end with ``sys.exit(spin.run(...))``.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     stop = StopSignals()
     node = None
     try:

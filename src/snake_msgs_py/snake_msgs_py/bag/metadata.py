@@ -229,8 +229,9 @@ def bag_information(
 
 def dump_yaml(data: Any) -> str:
     """YAML text in block style, keys in insertion order (as rosbag2 lays metadata out)."""
-    return yaml.safe_dump(data, sort_keys=False, default_flow_style=False, allow_unicode=True,
-                          width=1_000_000)
+    text: str = yaml.safe_dump(data, sort_keys=False, default_flow_style=False,
+                               allow_unicode=True, width=1_000_000)
+    return text
 
 
 def metadata_yaml(information: Mapping[str, Any]) -> str:

@@ -59,7 +59,7 @@ def recovered_path(bag_dir: Path) -> Path:
     return bag_dir.parent / f'{bag_dir.name}_recovered'
 
 
-def recover_command(source: str | os.PathLike, bag_dir: str | os.PathLike | None = None) -> str:
+def recover_command(source: str | os.PathLike[str], bag_dir: str | os.PathLike[str] | None = None) -> str:
     """The shell command that rewrites an unfinished bag (dir or .mcap) as a finished copy."""
     source = Path(source)
     bag_dir = Path(bag_dir) if bag_dir is not None else source
@@ -142,7 +142,7 @@ def parseable_schema(schema: schema_mod.Schema) -> schema_mod.Schema:
                              ('\n' + schema_mod.DELIMITER).join(pieces))
 
 
-def resolve_bag(path: str | os.PathLike) -> tuple[Path, Path, meta.BagInfo | None]:
+def resolve_bag(path: str | os.PathLike[str]) -> tuple[Path, Path, meta.BagInfo | None]:
     """(bag directory, .mcap file, parsed metadata.yaml or None) for a bag dir or .mcap file."""
     path = Path(path)
     if not path.exists():
@@ -182,7 +182,7 @@ def resolve_bag(path: str | os.PathLike) -> tuple[Path, Path, meta.BagInfo | Non
 class BagReader:
     """Read-only access to one bag: topics, times, raw messages and decoded messages."""
 
-    def __init__(self, path: str | os.PathLike, *, allow_truncated: bool = False,
+    def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = False,
                  validate_crcs: bool = True) -> None:
         self.source = Path(path)
         self.bag_dir, self.file_path, self.info = resolve_bag(path)

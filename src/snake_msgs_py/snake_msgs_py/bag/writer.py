@@ -18,13 +18,15 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, Callable, Mapping, Sequence
+from typing import Any, BinaryIO, Callable, Mapping, Sequence, TypeVar
 
 from mcap.writer import CompressionType, Writer
 
 from snake_msgs_py.bag import metadata as meta
 from snake_msgs_py.bag import schema as schema_mod
 from snake_msgs_py.errors import BagError
+
+_T = TypeVar('_T')
 
 PROFILE = 'ros2'
 LIBRARY = 'snake_msgs_py bag writer (python mcap)'
@@ -58,7 +60,7 @@ class BagWriter:
 
     def __init__(
         self,
-        bag_dir: str | os.PathLike,
+        bag_dir: str | os.PathLike[str],
         *,
         compression: str = 'zstd',
         chunk_size: int = DEFAULT_CHUNK_SIZE,
@@ -82,8 +84,6 @@ class BagWriter:
         self._clock = clock
         # Tests pass an opener to simulate a failing disk; the default refuses existing files.
         self._opener = opener or (lambda path: open(path, 'xb'))
-        self._stream = None
-        self._mcap: Writer | None = None
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
         self._by_channel: dict[int, meta.TopicRecord] = {}
@@ -93,10 +93,10 @@ class BagWriter:
         self._last_flush = 0.0
         self._closed = False
         self.reordered = 0  # messages whose log_time was raised to keep the order non-decreasing
-        self._open()
+        self._stream, self._mcap = self._open()
 
     # -- life cycle ---------------------------------------------------------------------
-    def _open(self) -> None:
+    def _open(self) -> tuple[BinaryIO, Writer]:
         if self.path.exists():
             if not self.path.is_dir():
                 raise BagError(f'cannot create the bag {self.path}: a file of that name exists')
@@ -106,17 +106,18 @@ class BagWriter:
                     ' overwrite it (choose another output directory or delete it)')
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            self._stream = self._opener(self.file_path)
+            stream = self._opener(self.file_path)
         except FileExistsError as err:
             raise BagError(f'{self.file_path} already exists; refusing to overwrite it') from err
         except OSError as err:
             raise _describe_os_error(err, self.file_path, 'create') from err
-        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,
-                            compression=COMPRESSIONS[self._compression])
-        self._guard(lambda: self._mcap.start(profile=PROFILE, library=LIBRARY), 'write')
+        mcap = Writer(stream, chunk_size=self._chunk_size,
+                      compression=COMPRESSIONS[self._compression])
+        self._guard(lambda: mcap.start(profile=PROFILE, library=LIBRARY), 'write')
         self._last_flush = self._clock()
+        return stream, mcap
 
-    def _guard(self, action: Callable[[], object], doing: str) -> object:
+    def _guard(self, action: Callable[[], _T], doing: str) -> _T:
         try:
             return action()
         except OSError as err:
@@ -161,8 +162,9 @@ class BagWriter:
         if type_name not in self._schemas:
             if schema is None:
                 schema = schema_mod.full_text(type_name, self._schema_loader)
+            known = schema
             self._schemas[type_name] = self._guard(
-                lambda: self._mcap.register_schema(type_name, schema.encoding, schema.data),
+                lambda: self._mcap.register_schema(type_name, known.encoding, known.data),
                 'write')
         if type_hash is None:
             type_hash = schema_mod.type_hash(type_name)
@@ -222,7 +224,7 @@ class BagWriter:
         """Messages written so far."""
         return sum(t.record.message_count for t in self._topics.values())
 
-    def information(self) -> dict:
+    def information(self) -> dict[str, Any]:
         """The rosbag2_bagfile_information mapping for what is written so far."""
         start = self._start_ns or 0
         duration = (self._end_ns - start) if self._start_ns is not None else 0

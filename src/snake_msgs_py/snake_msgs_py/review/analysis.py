@@ -79,7 +79,7 @@ def topic_for(reader: BagReader, name: str) -> str | None:
 def _stamp_ns(msg: Any, log_time_ns: int) -> int:
     stamp = getattr(getattr(msg, 'header', None), 'stamp', None)
     if stamp is not None and (stamp.sec or stamp.nanosec):
-        return stamp.sec * 1_000_000_000 + stamp.nanosec
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
     return log_time_ns
 
 
@@ -255,8 +255,8 @@ class _Analyser:
         # joint_states that used their replies, so the requests are looked up late.
         for k, row in enumerate(opened.rows):
             rows[k, :len(row)] = row
-        for column, name in enumerate(self.state_names):
-            times[:, column] = [self.serial.sample_time(name, stamp) for stamp in opened.t]
+        for k, name in enumerate(self.state_names):
+            times[:, k] = [self.serial.sample_time(name, stamp) for stamp in opened.t]
         for j in move.moving:
             column = opened.columns[j] if j < len(opened.columns) else None
             if column is None or column >= width or t.size == 0:

@@ -214,7 +214,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        code = args.func(args, out)
+        code = int(args.func(args, out))
     except BagError as err:
         print(f'snake_bag: error: {err}', file=sys.stderr)
         code = EXIT_BAG_ERROR

@@ -39,7 +39,8 @@ TIME_COLUMNS = ['time_s', 'log_time_ns', 'publish_time_ns', 'stamp_ns']
 # Decoding failures named per topic before the rest are only counted.
 MAX_REASON_CHARS = 200
 
-Row = list
+Row = list[Any]
+Getter = Callable[[Any], Any]
 RowsOf = Callable[[Any], Iterator[Row]]
 
 
@@ -52,6 +53,11 @@ def _hex(value: Any) -> str:
     if isinstance(value, (list, tuple)):  # rclpy gives byte[N] as a list of 1-byte bytes
         value = b''.join(v if isinstance(v, bytes) else bytes([v]) for v in value)
     return bytes(value).hex(' ')
+
+
+def _then(outer: Getter, inner: Getter) -> Getter:
+    """outer(inner(m)): a column's value from a field's."""
+    return lambda m: outer(inner(m))
 
 
 def _int(value: Any) -> int:
@@ -170,27 +176,30 @@ class SchemaFlattener:
         for f in spec.fields:
             name, kind = prefix + f.name, f.type
 
-            def getter(m: Any, _n: str = f.name, _g: Callable = get) -> Any:
+            def getter(m: Any, _n: str = f.name, _g: Getter = get) -> Any:
                 return getattr(_g(m), _n)
 
             fixed = kind.is_array and kind.array_size is not None and not kind.is_upper_bound
             if kind.is_array and kind.type in BYTE_TYPES and kind.pkg_name is None:
-                self._add(name, lambda m, _g=getter: _hex(_g(m)))
+                self._add(name, _then(_hex, getter))
             elif kind.is_array and fixed and kind.array_size <= ARRAY_COLUMNS:
                 for i in range(kind.array_size):
-                    def item(m: Any, _i: int = i, _g: Callable = getter) -> Any:
+                    def item(m: Any, _i: int = i, _g: Getter = getter) -> Any:
                         return _g(m)[_i]
                     if kind.is_primitive_type():
-                        self._add(f'{name}.{i}', lambda m, _it=item: _scalar(_it(m)))
+                        self._add(f'{name}.{i}', _then(_scalar, item))
                     else:
                         self._build(self._spec(kind.pkg_name, kind.type), f'{name}.{i}.', item)
             elif kind.is_array:
                 element = (None if kind.is_primitive_type()
                            else self._spec(kind.pkg_name, kind.type))
-                self._add(name, lambda m, _g=getter, _e=element: json.dumps(
-                    [self._plain(v, _e) for v in _g(m)], separators=(',', ':')))
+
+                def as_json(values: Any, _e: Any = element) -> str:
+                    return json.dumps([self._plain(v, _e) for v in values],
+                                      separators=(',', ':'))
+                self._add(name, _then(as_json, getter))
             elif kind.is_primitive_type():
-                self._add(name, lambda m, _g=getter: _scalar(_g(m)))
+                self._add(name, _then(_scalar, getter))
             else:
                 self._build(self._spec(kind.pkg_name, kind.type), name + '.', getter)
 
@@ -203,7 +212,7 @@ class SchemaFlattener:
         if spec is None:
             value = _scalar(value)
             return value if not isinstance(value, float) or math.isfinite(value) else str(value)
-        out = {}
+        out: dict[str, Any] = {}
         for f in spec.fields:
             item = getattr(value, f.name)
             kind = f.type
@@ -267,20 +276,26 @@ class _TopicOut:
         self.writer: Any = None
         self.rows: RowsOf | None = None
 
+    def _columns(self, first: Any) -> tuple[list[str], RowsOf]:
+        if self.rows_of is not None:
+            return self.rows_of(first)
+        flattener = self.flattener
+        if flattener is None:
+            raise BagError(f'{self.path.name}: neither friendly columns nor a schema')
+        return flattener.columns, lambda m: iter([flattener.row(m)])
+
     def write(self, message: BagMessage, msg: Any, origin_ns: int) -> int:
-        if self.stream is None:
-            if self.rows_of is not None:
-                header, self.rows = self.rows_of(msg)
-            else:
-                header = self.flattener.columns
-                self.rows = lambda m: iter([self.flattener.row(m)])
+        rows = self.rows
+        if rows is None:
+            header, rows = self._columns(msg)
+            self.rows = rows
             self.stream = open(self.path, 'w', newline='', encoding='utf-8')
             self.writer = csv.writer(self.stream)
             self.writer.writerow(TIME_COLUMNS + header)
         times = [f'{(message.log_time_ns - origin_ns) / NS_PER_S:.9f}', message.log_time_ns,
                  message.publish_time_ns, _stamp_ns(msg)]
         count = 0
-        for values in self.rows(msg):
+        for values in rows(msg):
             self.writer.writerow(times + values)
             count += 1
         return count
@@ -305,6 +320,8 @@ def export_csv(reader: BagReader, out_dir: Path) -> ExportResult:
             rows_of = FRIENDLY.get(topic.type)
             flattener = None
             if rows_of is None:
+                if topic.schema is None:
+                    raise BagError('no schema in the bag')
                 flattener = SchemaFlattener(topic.type, topic.schema.text)
         except BagError as err:
             result.skipped[name] = str(err)[:MAX_REASON_CHARS]

@@ -43,7 +43,7 @@ class _Cursor:
 
     def u32(self) -> int:
         self.align(4)
-        value = _U32.unpack_from(self.data, self.pos)[0]
+        value: int = _U32.unpack_from(self.data, self.pos)[0]
         self.pos += 4
         return value
 

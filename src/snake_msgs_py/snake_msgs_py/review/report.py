@@ -6,7 +6,7 @@ import html
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from snake_msgs_py.review.results import Cycle, RunSummary, stats
 from snake_msgs_py.review.plots import plot_all
@@ -26,7 +26,7 @@ def _cycle(c: Cycle) -> dict[str, Any]:
 
 def numbers(summary: RunSummary) -> dict[str, Any]:
     """The run's numbers as plain values (SI units, suffix names the unit)."""
-    def triple(values, scale=1.0):
+    def triple(values: Iterable[float], scale: float = 1.0) -> dict[str, float] | None:
         s = stats(values)
         return None if s is None else {k: v * scale for k, v in zip(('mean', 'min', 'max'), s)}
 
@@ -118,7 +118,7 @@ def _rows(n: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def _cycle_table(n: dict[str, Any]) -> list[tuple[str, ...]]:
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for c in n['cycles']:
         rows.append((str(c['index']), 'yes' if c['complete'] else 'PARTIAL', str(c['rows']),
                      f'{c["duration_s"]:.3f}', _fmt(c['displacement_m'], '', 4),

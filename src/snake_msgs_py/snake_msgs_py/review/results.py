@@ -158,7 +158,8 @@ class BodyPath:
         """Mean link position per sample (samples × 2, m)."""
         if self.xy.size == 0:
             return np.zeros((0, 2))
-        return np.nanmean(self.xy, axis=1)
+        mean: np.ndarray = np.nanmean(self.xy, axis=1)
+        return mean
 
 
 @dataclass

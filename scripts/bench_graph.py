@@ -1,0 +1,282 @@
+#!/usr/bin/env python3
+"""CPU and memory of the default simulated graph, next to floor processes (issue 15, item 1).
+
+    scripts/bench_graph.py [--cycles N] [--out FILE.json] [-- RUN_SH_ARGS...]
+
+Runs ``scripts/run.sh --cycles N --no-report`` (board_sim, servo_driver, gait_planner,
+kinematics, recorder under one namespace) in an isolated ROS domain, and in the same run one
+*floor* process per robot-side node: a bare rclpy node with the same subscriptions (topics,
+types, QoS from the contract) and timers (the nodes' default periods) and the same executor,
+whose callbacks do nothing. Each process's CPU is its utime+stime from /proc/<pid>/stat over
+the steady part (from --warmup-s after the planner's first target to the planner's exit),
+as a fraction of one core; its peak RSS is VmHWM. Prints a markdown table; --out writes the
+figures as JSON. The floors' subscriptions are one more reader per topic for the graph's
+publishers, as a second subscriber on the robot would be.
+
+The machine's load average is part of the table: figures from a shared machine are upper
+bounds of what the nodes cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / 'src' / 'snake_msgs_py'))
+
+from snake_msgs_py import contract  # noqa: E402
+from snake_msgs_py.testing import isolated_env  # noqa: E402
+
+ROBOT_NODES = ('servo_driver', 'gait_planner', 'kinematics', 'recorder')
+SAMPLE_PERIOD_S = 0.25
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+PAGE_KIB = os.sysconf('SC_PAGE_SIZE') // 1024
+
+# What each robot-side node subscribes to and which timers it runs, at the defaults of
+# scripts/run.sh (node.py of each package: rate_hz, io_period_s, process_rate_hz, the
+# Updater's diagnostics_period_s; the recorder's flush, discovery and diagnostics timers).
+# Names and QoS come from the contract, so the floor follows a renamed topic.
+_STATE = ('sensor_msgs/msg/JointState', contract.JOINT_STATES)
+FLOORS: dict[str, dict[str, object]] = {
+    'servo_driver': {'subscriptions': [('sensor_msgs/msg/JointState', contract.JOINT_TARGETS)],
+                     'timers_s': [0.008, 1.0], 'executor': 'python', 'raw': False},
+    'gait_planner': {'subscriptions': [_STATE], 'timers_s': [0.01, 1.0],
+                     'executor': 'python', 'raw': False},
+    'kinematics': {'subscriptions': [_STATE], 'timers_s': [0.01, 0.02, 1.0],
+                   'executor': 'events', 'raw': False},
+    # cmd_vel (of more than one possible type) only once it has a publisher: none here.
+    'recorder': {'subscriptions': [(t, n) for n, t in contract.TOPIC_TYPES.items()
+                                   if n not in contract.TOPIC_TYPE_ALTERNATIVES],
+                 'timers_s': [0.05, 0.5, 1.0], 'executor': 'python', 'raw': True},
+}
+
+FLOOR_NODE = r'''
+import importlib, json, sys
+import rclpy
+from snake_msgs_py import qos, spin
+
+spec = json.loads(sys.argv[1])
+
+
+def make():
+    node = rclpy.create_node('floor_' + spec['name'], namespace=spec['namespace'])
+    for type_name, topic in spec['subscriptions']:
+        package, _, name = type_name.split('/')
+        cls = getattr(importlib.import_module(package + '.msg'), name)
+        node.create_subscription(cls, topic, lambda msg: None, qos.for_topic(topic),
+                                 raw=spec['raw'])
+    for period in spec['timers_s']:
+        node.create_timer(period, lambda: None)
+    return node
+
+
+sys.exit(spin.run(make, executor_kind=lambda node: spec['executor']))
+'''
+
+
+@dataclass
+class Proc:
+    """One measured process: CPU ticks and times of the steady window, peak RSS."""
+
+    name: str
+    pid: int
+    kind: str   # 'node' or 'floor'
+    first: tuple[float, int] | None = None   # (monotonic s, ticks) at the window's start
+    last: tuple[float, int] | None = None
+    hwm_kib: int = 0
+    samples: list[tuple[float, int]] = field(default_factory=list, repr=False)
+
+    @property
+    def cpu(self) -> float | None:
+        """Fraction of one core over the steady window."""
+        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
+            return None
+        return (self.last[1] - self.first[1]) / CLK_TCK / (self.last[0] - self.first[0])
+
+
+def ticks(pid: int) -> int | None:
+    """utime + stime of a process (clock ticks), None once it is gone."""
+    try:
+        text = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(')') + 2:].split()
+    return int(fields[11]) + int(fields[12])   # utime, stime (fields 14, 15 of stat)
+
+
+def vm_hwm_kib(pid: int) -> int:
+    """Peak resident set size (KiB), 0 if unknown."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmHWM:'):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def children(pid: int) -> list[int]:
+    """Direct children of pid."""
+    out = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+        except OSError:
+            continue
+        if int(stat[stat.rindex(')') + 2:].split()[1]) == pid:
+            out.append(int(entry.name))
+    return out
+
+
+def process_name(pid: int) -> str | None:
+    """The console script a node process runs (argv[1] of 'python <script>'), or argv[0]."""
+    try:
+        argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+    except OSError:
+        return None
+    words = [Path(a.decode()).name for a in argv if a]
+    if not words:
+        return None
+    if words[0].startswith('python') and len(words) > 1:
+        return words[2] if words[1] == '-m' and len(words) > 2 else words[1]
+    return words[0]
+
+
+def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) -> dict:
+    env = isolated_env()
+    ns = '/bench'
+    floors = {}
+    for name, spec in FLOORS.items():
+        payload = json.dumps({'name': name, 'namespace': ns, **spec})
+        floors[name] = subprocess.Popen([sys.executable, '-c', FLOOR_NODE, payload], env=env,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    load_before = os.getloadavg()
+    run = subprocess.Popen(['bash', str(REPO / 'scripts' / 'run.sh'), '--cycles', str(cycles),
+                            '--bag', str(workdir / 'bag'), '--ns', ns, '--no-report',
+                            *run_args], env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    procs: dict[int, Proc] = {pid: Proc(f'floor {name}', p.pid, 'floor')
+                              for name, p in floors.items() for pid in [p.pid]}
+    planner: int | None = None
+    started_s: float | None = None
+    try:
+        while run.poll() is None:
+            now = time.monotonic()
+            for pid in children(run.pid):
+                if pid not in procs:
+                    name = process_name(pid)
+                    if name and name not in ('bash', 'sleep', 'snake_bag'):
+                        procs[pid] = Proc(name, pid, 'node')
+                        if name == 'gait_planner':
+                            planner = pid
+            if planner is not None and started_s is None:
+                started_s = now
+            for proc in procs.values():
+                t = ticks(proc.pid)
+                if t is None:
+                    continue
+                proc.hwm_kib = max(proc.hwm_kib, vm_hwm_kib(proc.pid))
+                if started_s is not None and now >= started_s + warmup_s:
+                    planner_alive = planner is not None and ticks(planner) is not None
+                    if planner_alive:
+                        if proc.first is None:
+                            proc.first = (now, t)
+                        proc.last = (now, t)
+            time.sleep(SAMPLE_PERIOD_S)
+        output = run.stdout.read() if run.stdout else ''
+    finally:
+        if run.poll() is None:
+            run.send_signal(signal.SIGINT)
+            run.wait(timeout=30)
+        for p in floors.values():
+            p.send_signal(signal.SIGTERM)
+        for p in floors.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    load_after = os.getloadavg()
+    if run.returncode != 0:
+        raise SystemExit(f'bench_graph: run.sh exited with {run.returncode}:\n{output[-3000:]}')
+    rows = []
+    for proc in procs.values():
+        window = (proc.last[0] - proc.first[0]) if proc.first and proc.last else 0.0
+        rows.append({'process': proc.name, 'kind': proc.kind, 'cpu_core': proc.cpu,
+                     'window_s': round(window, 2), 'peak_rss_mib': round(proc.hwm_kib / 1024, 1)})
+    return {'cycles': cycles, 'warmup_s': warmup_s, 'run_args': run_args,
+            'load_average_1min': [round(load_before[0], 2), round(load_after[0], 2)],
+            'cpus': os.cpu_count(), 'processes': rows,
+            'run_output_tail': output.strip().splitlines()[-3:]}
+
+
+def table(result: dict) -> str:
+    """The figures as a markdown table: node, CPU, its floor's CPU, ratio, peak RSS."""
+    by_name = {r['process']: r for r in result['processes']}
+
+    def pct(value: float | None) -> str:
+        return '–' if value is None else f'{100 * value:.1f} %'
+
+    lines = ['| process | CPU (of a core) | floor CPU | ratio | peak RSS | floor RSS |',
+             '| --- | --- | --- | --- | --- | --- |']
+    total = floor_total = 0.0
+    robot = [n for n in by_name if by_name[n]['kind'] == 'node']
+    # Per-node processes, or one process holding the robot-side nodes (--one-process).
+    for name in sorted(robot, key=lambda n: (n not in ROBOT_NODES, n)):
+        row = by_name[name]
+        floor = by_name.get(f'floor {name}')
+        cpu = row['cpu_core']
+        fcpu = floor['cpu_core'] if floor else None
+        if name != 'board_sim' and cpu is not None:
+            total += cpu
+        if name in ROBOT_NODES and fcpu is not None:
+            floor_total += fcpu
+        ratio = f'{cpu / fcpu:.2f}×' if cpu is not None and fcpu else '–'
+        lines.append(f'| {name} | {pct(cpu)} | {pct(fcpu)} | {ratio} |'
+                     f' {row["peak_rss_mib"]} MiB |'
+                     f' {str(floor["peak_rss_mib"]) + " MiB" if floor else "–"} |')
+    ratio = f'{total / floor_total:.2f}×' if floor_total else '–'
+    lines.append(f'| **robot side (all but board_sim)** | **{pct(total)}** |'
+                 f' **{pct(floor_total)}** | **{ratio}** | | |')
+    load = result['load_average_1min']
+    lines.append('')
+    lines.append(f'{result["cycles"]} cycles, steady window from {result["warmup_s"]:g} s after'
+                 f' the planner started; load average (1 min) {load[0]} before, {load[1]}'
+                 f' after, on {result["cpus"]} cores'
+                 + (f'; run.sh {" ".join(result["run_args"])}' if result['run_args'] else ''))
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run, print the table, optionally write JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--cycles', type=int, default=10, help='gait cycles (default 10)')
+    parser.add_argument('--warmup-s', type=float, default=5.0,
+                        help='seconds after the planner starts before measuring (default 5)')
+    parser.add_argument('--out', type=Path, help='write the figures as JSON here')
+    parser.add_argument('run_args', nargs='*', help='extra run.sh options (after --)')
+    args = parser.parse_args(argv)
+    if args.cycles < 1:
+        parser.error('--cycles must be at least 1')
+    with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
+        result = measure(args.cycles, args.warmup_s, args.run_args, Path(tmp))
+    text = table(result)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({**result, 'table': text}, indent=2) + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -3,15 +3,17 @@
 #
 #   scripts/run.sh [--cycles N] [--bag DIR] [--port DEVICE] [--baud BAUD] [--ns NS] [--arrivals FILE]
 #   scripts/run.sh --drive [--demo] [--cycles N] ...   (driven by cmd_vel)
+#   scripts/run.sh --one-process [--executor events|python] ...
 #
 # Without --port the board simulator is started on a pseudo-terminal; with --port the
 # servo driver opens that serial device (a real SC16A board). Every node runs as its own
-# process; Ctrl-C stops them all and still finalises the bag. If the recorder dies (killed,
-# or a write error), run.sh recovers what it wrote into <bag>_recovered and says so.
+# process (--one-process: the robot-side nodes in one, snake_container); Ctrl-C stops them
+# all and still finalises the bag. If the recorder dies (killed, or a write error), run.sh
+# recovers what it wrote into <bag>_recovered and says so.
 set -euo pipefail
 
 usage() {
-  sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'
   cat <<'TXT'
 Options:
   --cycles N      gait cycles to run (default 3; 0 = until Ctrl-C)
@@ -25,10 +27,15 @@ Options:
   --demo          with --drive: drive_demo publishes a scripted drive (straight, left,
                   right, stop; --cycles N per segment, default 3); the run ends with it
   --arrivals FILE the simulator writes each servo move's exact arrival here (CSV, epoch ns)
+  --one-process   servo_driver, kinematics, gait_planner and recorder in one process on
+                  one executor (snake_container, like a component container)
+  --executor KIND python or events: every node's executor parameter (default: each
+                  node's own default; with --one-process: python)
 TXT
 }
 
 cycles=3 bag= port= baud=9600 ns=/snake report=1 drive= demo= cycles_given= arrivals=
+one_process= executor=
 while [ $# -gt 0 ]; do
   case "$1" in
     --cycles) cycles=${2:?--cycles needs a number}; cycles_given=1; shift 2 ;;
@@ -40,6 +47,8 @@ while [ $# -gt 0 ]; do
     --ns) ns=${2:?--ns needs a namespace}; shift 2 ;;
     --no-report) report=0; shift ;;
     --arrivals) arrivals=${2:?--arrivals needs a file path}; shift 2 ;;
+    --one-process) one_process=1; shift ;;
+    --executor) executor=${2:?--executor needs python or events}; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -51,6 +60,8 @@ if [ -n "$demo" ] || { [ -n "$drive" ] && [ -z "$cycles_given" ]; }; then cycles
 if [ -n "$demo" ] && [ "$demo_cycles" = 0 ]; then
   echo "run.sh: --demo drives --cycles N cycles per segment; N must be at least 1" >&2; exit 2
 fi
+case "$executor" in ''|python|events) ;; *) echo "run.sh: --executor wants python or events, got '$executor'" >&2; exit 2 ;; esac
+if [ -n "$one_process" ] && [ -z "$executor" ]; then executor=python; fi
 case "$baud" in ''|*[!0-9]*) echo "run.sh: --baud wants a whole number, got '$baud'" >&2; exit 2 ;; esac
 if [ -n "$port" ] && [ -n "$arrivals" ]; then
   echo "run.sh: --arrivals is the simulator's ground truth; a real board (--port) has none" >&2
@@ -104,11 +115,11 @@ exit_code_of() {  # exit_code_of NAME: its exit status once stop_all has run (em
 recovered=
 recover_bag() {  # the recorder did not finish the bag: copy what is readable into a new one
   local rc desc mcap target n line
-  rc=$(exit_code_of recorder)
+  rc=$(exit_code_of "$recorder_name")
   if [ -z "$rc" ] || [ "$rc" = 0 ]; then return 0; fi
   if [ "$rc" -gt 128 ]; then desc="was killed (signal $((rc - 128)))"; else desc="exited with code $rc"; fi
   echo
-  echo "The recorder $desc, so its bag is unfinished; see $logdir/recorder.log."
+  echo "The recorder $desc, so its bag is unfinished; see $logdir/$recorder_name.log."
   mcap="$bag/$(basename "$bag")_0.mcap"
   if [ ! -s "$mcap" ]; then
     echo "Nothing to recover: $mcap is missing or empty."
@@ -131,9 +142,12 @@ interrupted=
 trap 'interrupted=1' INT TERM
 
 ros=(--ros-args -r "__ns:=$ns")
+if [ -n "$executor" ]; then ros+=(-p "executor:=$executor"); fi
+# The processes whose exit code and log say how the recorder and the planner ended.
+recorder_name=recorder planner_name=gait_planner
 
 echo "Starting the snake graph under $ns (logs in ${logdir#$SNAKE_ROOT/})"
-start recorder recorder "${ros[@]}" -p "output:=$bag"
+if [ -z "$one_process" ]; then start recorder recorder "${ros[@]}" -p "output:=$bag"; fi
 
 if [ -z "$port" ]; then
   simout="$logdir/board_sim.out"
@@ -160,17 +174,29 @@ else
   echo "  hardware       SC16A board on $port at $baud baud"
 fi
 
-start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud"
-start kinematics kinematics "${ros[@]}"
 # Two joint_targets subscribers (servo_driver and recorder) before the first row, so the
 # bag holds the whole gait.
 control=()
 [ -n "$drive" ] && control=(-p control:=cmd_vel)
-start gait_planner gait_planner "${ros[@]}" -p "cycles:=$cycles" -p exit_when_done:=true \
-  -p min_subscribers:=2 "${control[@]}"
+planner_args=(-p "cycles:=$cycles" -p exit_when_done:=true -p min_subscribers:=2 "${control[@]}")
+if [ -n "$one_process" ]; then
+  # One context: each -p reaches every node declaring that name (these names are unique
+  # to one node each, executor is meant for all). The recorder is built first, the
+  # planner last, so both joint_targets subscribers exist before the first row.
+  recorder_name=robot planner_name=robot
+  start robot snake_container snake_msgs_py.recorder:Recorder \
+    snake_servo_driver.node:ServoDriverNode snake_kinematics.node:KinematicsNode \
+    snake_gait.node:GaitPlannerNode "${ros[@]}" -p "output:=$bag" -p "port:=$port" \
+    -p "baudrate:=$baud" "${planner_args[@]}"
+  echo "  recorder, servo_driver, kinematics, gait_planner started in one process ($executor executor)"
+else
+  start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud"
+  start kinematics kinematics "${ros[@]}"
+  start gait_planner gait_planner "${ros[@]}" "${planner_args[@]}"
+  echo "  servo_driver, kinematics, gait_planner, recorder started"
+fi
 planner_pid=${pids[-1]}
 watch_pid=$planner_pid
-echo "  servo_driver, kinematics, gait_planner, recorder started"
 if [ -n "$demo" ]; then
   start drive_demo drive_demo --cycles "$demo_cycles" "${ros[@]}"
   watch_pid=${pids[-1]}
@@ -223,7 +249,7 @@ if [ -n "$interrupted" ]; then
   exit 130
 fi
 
-done_line=$(grep -ho 'gait done: .*' "$logdir/gait_planner.log" | tail -n 1 || true)
+done_line=$(grep -ho 'gait done: .*' "$logdir/$planner_name.log" | tail -n 1 || true)
 if [ -n "$demo" ]; then
   done_line=$(grep -q 'drive done' "$logdir/drive_demo.log" && echo "gait done: the scripted drive" || true)
 fi

@@ -13,7 +13,7 @@ import pytest
 from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
 
 PACKAGES = {
-    'snake_msgs_py': ['recorder', 'snake_bag'],
+    'snake_msgs_py': ['recorder', 'snake_bag', 'snake_container'],
     'snake_gait': ['gait_planner', 'drive_demo'],
     'snake_kinematics': ['kinematics'],
     'snake_servo_driver': ['servo_driver', 'board_sim'],

@@ -24,6 +24,7 @@ setup(
         'console_scripts': [
             'recorder = snake_msgs_py.recorder:main',
             'snake_bag = snake_msgs_py.review.cli:main',
+            'snake_container = snake_msgs_py.container:main',
         ],
     },
 )

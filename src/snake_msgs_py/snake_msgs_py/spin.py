@@ -25,6 +25,8 @@ from snake_msgs_py.errors import ConfigurationError
 EXIT_BAD_CONFIGURATION = 2
 
 EXECUTOR_KINDS = ('python', 'events')
+# The parameter every node run by run() has (declared here if the node did not declare it).
+EXECUTOR_PARAMETER = 'executor'
 # Longest a stop request waits for the spin loop to notice it (s).
 SLICE_S = 0.1
 
@@ -81,35 +83,71 @@ class Spinner:
         raise ExternalShutdownException()
 
 
+def executor_parameter(node: Node, default: str = 'python') -> str:
+    """The node's ``executor`` parameter (declared read-only here if it is not yet); its value.
+
+    A value other than EXECUTOR_KINDS is bad configuration (ConfigurationError).
+    """
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    if not node.has_parameter(EXECUTOR_PARAMETER):
+        node.declare_parameter(EXECUTOR_PARAMETER, default, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="python: rclpy's SingleThreadedExecutor; events: rclpy's C++"
+                        ' EventsExecutor (rclpy.experimental), cheaper per callback'))
+    kind = str(node.get_parameter(EXECUTOR_PARAMETER).value)
+    if kind not in EXECUTOR_KINDS:
+        raise ConfigurationError(f'parameter {EXECUTOR_PARAMETER} is {kind!r}; expected one of'
+                                 f' {", ".join(EXECUTOR_KINDS)}')
+    return kind
+
+
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         executor_kind: Callable[[Node], str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C/SIGTERM, then clean up.
 
-    ``executor_kind(node)`` picks 'python' (rclpy's SingleThreadedExecutor, the default)
-    or 'events' once the node exists, so it can come from one of the node's parameters.
+    ``executor_kind(node)`` picks 'python' (rclpy's SingleThreadedExecutor) or 'events'
+    once the node exists, so it can come from one of the node's parameters; without it the
+    node's ``executor`` parameter decides (executor_parameter: declared if the node has
+    none, default python).
     A signal while the node is being built stops it as soon as it exists, without spinning.
     A ConfigurationError from the node's constructor is bad configuration: one line on
     stderr naming it, and EXIT_BAD_CONFIGURATION (2) returned, in every node alike; else 0.
     Entry points end with ``sys.exit(spin.run(...))``.
     """
+    pick = executor_kind if executor_kind is not None else executor_parameter
+    return run_nodes([make_node], args, lambda nodes: pick(nodes[0]))
+
+
+def run_nodes(makers: Sequence[Callable[[], Node]], args: Sequence[str] | None = None,
+              executor_kind: Callable[[list[Node]], str] | None = None) -> int:
+    """run() for several nodes in one process and one executor (a component container).
+
+    The nodes are built in order in one context (its arguments apply to all of them); a
+    ConfigurationError from any is exit code 2, the ones already built are destroyed
+    (in reverse order, as after a signal).
+    """
     rclpy.init(args=None if args is None else list(args))
     stop = StopSignals()
-    node = None
+    nodes: list[Node] = []
     try:
         try:
-            node = make_node()
+            for make_node in makers:
+                nodes.append(make_node())
+                if stop.requested:
+                    raise ExternalShutdownException()
+            kind = executor_kind(nodes) if executor_kind is not None else 'python'
         except ConfigurationError as err:
             print(f'bad configuration: {err}', file=sys.stderr, flush=True)
             return EXIT_BAD_CONFIGURATION
-        if stop.requested:
-            raise ExternalShutdownException()
-        spinner = Spinner(executor_kind(node) if executor_kind is not None else 'python', stop)
-        spinner.add_node(node)
+        spinner = Spinner(kind, stop)
+        for node in nodes:
+            spinner.add_node(node)
         spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -50,3 +50,36 @@ def test_sigterm_stops_the_node_cleanly(when, executor):
     # Built, destroyed, and run() returned: in that order, once each.
     assert done.stdout.split() == ['constructed', 'destroyed', 'returned'], done.stdout
     assert 'Traceback' not in done.stderr, done.stderr
+
+
+COMMON = textwrap.dedent('''
+    import sys
+    from rclpy.node import Node
+    from snake_msgs_py import spin
+
+    class Plain(Node):
+        def __init__(self):
+            super().__init__('plain')
+            self.create_timer(0.01, self.tick)
+
+        def tick(self):
+            print('kind', self.get_parameter('executor').value, flush=True)
+            self.context.try_shutdown()
+
+    sys.exit(spin.run(Plain, sys.argv))
+''')
+
+
+@pytest.mark.parametrize('kind', ['python', 'events'])
+def test_every_node_gets_an_executor_parameter(kind):
+    done = subprocess.run([sys.executable, '-c', COMMON, '--ros-args', '-p', f'executor:={kind}'],
+                          env=isolated_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[:2] == ['kind', kind], done.stdout
+
+
+def test_an_unknown_executor_is_bad_configuration():
+    done = subprocess.run([sys.executable, '-c', COMMON, '--ros-args', '-p', 'executor:=threads'],
+                          env=isolated_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert "bad configuration: parameter executor is 'threads'" in done.stderr

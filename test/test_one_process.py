@@ -1,0 +1,59 @@
+"""The robot-side nodes in one process (snake_container, run.sh --one-process): the gait
+runs through the simulated board and the process stops cleanly on SIGTERM within 2 s."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from graph import Graph
+from snake_msgs_py import contract, qos
+from snake_msgs_py.bag import BagReader
+from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
+
+STOP_BOUND_S = 2.0   # issue 15: the same bound as every per-node process
+NODES = ['snake_msgs_py.recorder:Recorder', 'snake_servo_driver.node:ServoDriverNode',
+         'snake_kinematics.node:KinematicsNode', 'snake_gait.node:GaitPlannerNode']
+ROWS = 3
+
+
+@pytest.mark.parametrize('executor', ['python', 'events'])
+def test_one_process_graph_runs_the_gait_and_stops_on_sigterm(executor, tmp_path):
+    env = isolated_env()
+    bag = tmp_path / 'bag'
+    with GraphProbe(env) as probe, Graph(env, '/one', tmp_path) as graph:
+        port = graph.start_board_sim()
+        targets = probe.collect(JointState, f'/one/{contract.JOINT_TARGETS}', qos.COMMANDS)
+        states = probe.collect(JointState, f'/one/{contract.JOINT_STATES}', qos.STATES)
+        proc = graph.start('snake_container', f'output:={bag}', f'port:={port}',
+                           'cycles:=0', 'min_subscribers:=2', f'executor:={executor}',
+                           extra_args=NODES)
+        wait_until(lambda: len(targets) >= ROWS and states or not proc.alive(), 90,
+                   f'{ROWS} gait rows and joint_states from the one process')
+        assert proc.alive(), proc.stderr()
+        names = probe.node_names()
+        assert {'/one/recorder', '/one/servo_driver', '/one/kinematics',
+                '/one/gait_planner'} <= names, names
+        proc.proc.send_signal(signal.SIGTERM)
+        try:
+            code = proc.proc.wait(STOP_BOUND_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'snake_container still running {STOP_BOUND_S} s after SIGTERM')
+        assert code == 0, proc.stderr()
+        assert 'Traceback' not in proc.stdout() + proc.stderr()
+    # Every node was destroyed, so the recorder finished its bag: the rows are in it.
+    assert BagReader(bag).topics[f'/one/{contract.JOINT_TARGETS}'].message_count >= ROWS
+
+
+def test_nodes_that_disagree_on_the_executor_are_bad_configuration(tmp_path):
+    env = isolated_env()
+    with Graph(env, '/one', tmp_path) as graph:
+        # kinematics defaults to events, the recorder to python: no common executor.
+        proc = graph.start('snake_container', f'output:={tmp_path / "bag"}',
+                           extra_args=[NODES[0], NODES[2]])
+        wait_until(lambda: not proc.alive(), 60, 'snake_container to exit')
+        assert proc.stop() == 2
+        assert 'bad configuration: parameter executor differs' in proc.stderr()

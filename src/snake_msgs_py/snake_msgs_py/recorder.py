@@ -25,7 +25,6 @@ most MAX_TOPIC_VALUES per-topic counts.
 from __future__ import annotations
 
 import contextlib
-import importlib
 import re
 import signal
 import sys
@@ -36,13 +35,14 @@ from typing import Any, Iterator, NoReturn, Sequence
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import QoSProfile
 
-from snake_msgs_py import contract, diagnostics, qos, spin
-from snake_msgs_py.bag import metadata as meta
+from snake_msgs_py import contract, diagnostics, spin
 from snake_msgs_py.bag import schema as schema_mod
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
+from snake_msgs_py.recorder_qos import (contract_profile, message_class, offered_profile,
+                                        request_profile)
 
 NODE_NAME = 'recorder'
 DIAGNOSTIC_NAME = 'recorder'   # the Updater's task: status '<fq node name>: recorder'
@@ -50,50 +50,6 @@ EXIT_WRITE_FAILED = 1   # writing failed while recording (bad configuration is s
 MAX_TOPIC_VALUES = 100   # per-topic counts in one /diagnostics report (the contract's come first)
 FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph, not of any graph
 LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's cap is 240 characters)
-
-
-def message_class(type_name: str) -> Any:
-    """The Python message class of 'pkg/msg/Type'; BagError if it is not installed."""
-    package, namespace, name = schema_mod.split_type(type_name)
-    try:
-        return getattr(importlib.import_module(f'{package}.{namespace}'), name)
-    except (ImportError, AttributeError) as err:
-        raise BagError(f'message type {type_name!r} is not installed ({err})') from err
-
-
-def offered_profile(profile: QoSProfile) -> meta.QosProfile:
-    """An rclpy QoSProfile (as discovery reports a publisher's) in rosbag2's terms."""
-    return meta.QosProfile(
-        history=meta.policy_name('history', profile.history),
-        depth=int(profile.depth),
-        reliability=meta.policy_name('reliability', profile.reliability),
-        durability=meta.policy_name('durability', profile.durability),
-        deadline=meta.duration_from_ns(profile.deadline.nanoseconds),
-        lifespan=meta.duration_from_ns(profile.lifespan.nanoseconds),
-        liveliness=meta.policy_name('liveliness', profile.liveliness),
-        liveliness_lease_duration=meta.duration_from_ns(
-            profile.liveliness_lease_duration.nanoseconds),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
-
-
-def request_profile(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
-    """Subscription QoS matching every publisher: reliable/transient-local only if all offer it."""
-    reliable = bool(offered) and all(
-        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    latched = bool(offered) and all(
-        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def contract_profile(topic: str, depth: int) -> QoSProfile:
-    """The contract's QoS for one of its topics, with the recorder's queue depth."""
-    base = qos.for_topic(topic)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=base.reliability, durability=base.durability)
 
 
 @dataclass

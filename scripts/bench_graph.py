@@ -157,7 +157,11 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
     env = isolated_env()
     ns = '/bench'
     floors = {}
+    # run.sh --executor KIND sets every node's executor: the floors then use it too.
+    chosen = (run_args[run_args.index('--executor') + 1]
+              if '--executor' in run_args[:-1] else None)
     for name, spec in FLOORS.items():
+        spec = {**spec, 'executor': chosen or spec['executor']}
         payload = json.dumps({'name': name, 'namespace': ns, **spec})
         floors[name] = subprocess.Popen([sys.executable, '-c', FLOOR_NODE, payload], env=env,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -178,7 +182,7 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
                     name = process_name(pid)
                     if name and name not in ('bash', 'sleep', 'snake_bag'):
                         procs[pid] = Proc(name, pid, 'node')
-                        if name == 'gait_planner':
+                        if name in ('gait_planner', 'snake_container'):   # the planner's process
                             planner = pid
             if planner is not None and started_s is None:
                 started_s = now
@@ -229,7 +233,7 @@ def table(result: dict) -> str:
 
     lines = ['| process | CPU (of a core) | floor CPU | ratio | peak RSS | floor RSS |',
              '| --- | --- | --- | --- | --- | --- |']
-    total = floor_total = 0.0
+    total = 0.0
     robot = [n for n in by_name if by_name[n]['kind'] == 'node']
     # Per-node processes, or one process holding the robot-side nodes (--one-process).
     for name in sorted(robot, key=lambda n: (n not in ROBOT_NODES, n)):
@@ -239,12 +243,13 @@ def table(result: dict) -> str:
         fcpu = floor['cpu_core'] if floor else None
         if name != 'board_sim' and cpu is not None:
             total += cpu
-        if name in ROBOT_NODES and fcpu is not None:
-            floor_total += fcpu
         ratio = f'{cpu / fcpu:.2f}×' if cpu is not None and fcpu else '–'
         lines.append(f'| {name} | {pct(cpu)} | {pct(fcpu)} | {ratio} |'
                      f' {row["peak_rss_mib"]} MiB |'
                      f' {str(floor["peak_rss_mib"]) + " MiB" if floor else "–"} |')
+    # The floors of all four robot-side nodes (also when they share one process).
+    floor_total = sum(by_name[f'floor {n}']['cpu_core'] or 0.0 for n in ROBOT_NODES
+                      if f'floor {n}' in by_name)
     ratio = f'{total / floor_total:.2f}×' if floor_total else '–'
     lines.append(f'| **robot side (all but board_sim)** | **{pct(total)}** |'
                  f' **{pct(floor_total)}** | **{ratio}** | | |')

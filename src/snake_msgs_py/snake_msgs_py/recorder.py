@@ -52,6 +52,13 @@ FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph
 LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's cap is 240 characters)
 
 
+def _period_descriptor(description: str, read_only: bool = True) -> ParameterDescriptor:
+    """A period parameter (s), 0.05..60 s; rclpy refuses a value outside before any callback."""
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, read_only=read_only, description=description,
+        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)])
+
+
 @dataclass
 class _Recorded:
     name: str
@@ -90,18 +97,13 @@ class Recorder(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='MCAP chunk size (KiB); a chunk is also closed every flush_period_s',
             integer_range=[IntegerRange(from_value=1, to_value=65536, step=1)]))
-        self.declare_parameter('flush_period_s', 1.0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE,
-            description='longest time (s) data waits in memory; bounds the loss after SIGKILL',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
-        self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-            description='period (s) of the /diagnostics report',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
-        self.declare_parameter('discovery_period_s', 0.5, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-            description='period (s) of the topic discovery and QoS check',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)]))
+        self.declare_parameter('flush_period_s', 1.0, _period_descriptor(
+            'longest time (s) data waits in memory; bounds the loss after SIGKILL',
+            read_only=False))
+        self.declare_parameter('diagnostics_period_s', 1.0, _period_descriptor(
+            'period (s) of the /diagnostics report'))
+        self.declare_parameter('discovery_period_s', 0.5, _period_descriptor(
+            'period (s) of the topic discovery and QoS check'))
         self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='subscription queue depth (messages) absorbing bursts',

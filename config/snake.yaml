@@ -183,6 +183,8 @@
     chunk_size_kib: 256
     # chunk compression, one of ['lz4', 'none', 'zstd'] [read-only]
     compression: zstd
+    # period (s) of the /diagnostics report [read-only]
+    diagnostics_period_s: 1.0
     # period (s) of the topic discovery and QoS check [read-only]
     discovery_period_s: 0.5
     # regular expressions: never record discovered topics matching one [read-only]

@@ -136,17 +136,12 @@
     # Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a margin
     # for measurement); beyond it a message is rejected
     joint_limit_rad: 0.8726646259971648
-    # poll: the process timer takes the queued joint_states itself (no executor dispatch per
-    # message; needs process_rate_hz > 0); callback: an ordinary subscription callback keeps
-    # the newest [read-only]
-    joint_states_input: poll
     # Link half-length l in m: half the centre member and the transverse half-length of each
     # cross (r = sqrt(2)*l)
     l: 0.05
-    # Most markers messages per second (0 = one per joint_states)
+    # Most markers messages per second (0 = one per processed joint_states)
     max_markers_rate_hz: 30.0
-    # Most body_poses/odom messages per second (0 = one per joint_states); every
-    # joint_states is still processed, the newest state is published
+    # Most body_poses/odom messages per second (0 = one per processed joint_states)
     max_output_rate_hz: 100.0
     # Most world-motion steps for one joint_states message (a larger jump is walked in
     # fewer, larger steps)
@@ -166,8 +161,7 @@
     # Points kept of the body path drawn in markers [read-only]
     path_length: 2000
     # Rate in Hz of the timer that processes the newest joint_states (messages in between
-    # are superseded, which the world motion does not notice); 0 = process every message in
-    # the subscription callback [read-only]
+    # are superseded, which the world motion does not notice) [read-only]
     process_rate_hz: 100.0
     # The odom twist is the mean velocity of base_link over this window in s (0 = the
     # difference to the previous odom)

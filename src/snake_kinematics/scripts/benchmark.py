@@ -146,7 +146,8 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
     try:
         start = time.process_time()
         for m in msgs:
-            node._on_joint_state(m)
+            node._keep_newest(m)
+            node._tick()
         cpu = time.process_time() - start
         solves, solve_s = node._solves, node._solve_s
     finally:
@@ -157,7 +158,7 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
 
 
 def reject_us() -> dict[str, tuple[float, float]]:
-    """Per hostile joint_states (issue 11): the node's reject (µs) and what deserializing it first would cost (µs)."""
+    """Per hostile joint_states (issue 11): the node's reject in its callback (µs) and what rclpy's deserializing it before costs (µs)."""
     import array
 
     import rclpy
@@ -186,14 +187,15 @@ def reject_us() -> dict[str, tuple[float, float]]:
     try:
         for name, msg in hostile.items():
             data = serialize_message(msg)
+            start = time.perf_counter()
+            received = deserialize_message(data, JointState)
+            deserialize = time.perf_counter() - start
             rejected = node._rejected
             start = time.perf_counter()
-            node._process_bytes(data)
+            node._keep_newest(received)
             reject = time.perf_counter() - start
             assert node._rejected == rejected + 1, name
-            start = time.perf_counter()
-            deserialize_message(data, JointState)
-            out[name] = (1e6 * reject, 1e6 * (time.perf_counter() - start))
+            out[name] = (1e6 * reject, 1e6 * deserialize)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -302,27 +304,22 @@ def main() -> None:
               f'PoseArray + Odometry + MarkerArray, i.e. with no rate limit): {us:.0f} µs.',
               ]
     cb = callback_cpu()
-    lines.append(f'- The node\'s joint_states callback called directly with 1 kHz samples of the gait '
+    lines.append(f'- The node\'s joint_states callback and process tick called directly with 1 kHz samples of the gait '
                  f'(no transport): {cb["us_per_msg"]:.0f} µs CPU per message = '
                  f'{cb["us_per_msg"] / 10:.0f}% of a core at 1 kHz; world-motion solves '
                  f'{cb["solves_per_s"]:.0f}/s at {cb["solve_ms"]:.2f} ms are '
                  f'{100 * cb["solve_share"]:.0f}% of it.')
     print('\n'.join(lines[-4:]), flush=True)
     rejects = reject_us()
-    lines.append('- Hostile joint_states (issue 11), refused by size before deserialization: '
-                 + '; '.join(f'{name} {r:.0f} µs (deserializing it would take {d:.0f} µs)'
+    lines.append('- Hostile joint_states (issue 11), refused by their sizes first thing in the callback: '
+                 + '; '.join(f'{name} {r:.0f} µs (rclpy deserializing it before took {d:.0f} µs)'
                              for name, (r, d) in rejects.items()) + '.')
     print(lines[-1], flush=True)
     if not args.no_node:
         configs = [
-            ('baseline, as before: Python executor, every message processed in its callback '
-             '(world_step_rad 2°, outputs ≤ 200 / 50 Hz)',
-             ('executor:=python', 'process_rate_hz:=0.0', 'max_output_rate_hz:=200.0',
-              'max_markers_rate_hz:=50.0')),
-            ('node defaults: events executor, polled one-deep input, newest processed at 100 Hz, '
-             'world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 30 Hz (all serialized CDR)', ()),
-            ('defaults but the subscription callback keeps the newest (joint_states_input callback)',
-             ('joint_states_input:=callback',)),
+            ('node defaults: events executor, one depth-1 subscription, newest processed at '
+             '100 Hz, world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 30 Hz', ()),
+            ('defaults on the Python executor', ('executor:=python',)),
             ('defaults but processed at 200 Hz, outputs ≤ 200 / 50 Hz',
              ('process_rate_hz:=200.0', 'max_output_rate_hz:=200.0', 'max_markers_rate_hz:=50.0')),
             ('light: processed at 50 Hz, outputs ≤ 50 / 10 Hz, world_step_rad 2°',
@@ -337,10 +334,10 @@ def main() -> None:
         lines += ['', '## End to end: the node process fed 1 kHz joint_states', '',
                   'joint_states along the Table 1 gait at 95 °/s from a Python publisher in this '
                   'process; node CPU = utime + stime of the node process over the wall time (/proc). '
-                  'The baseline row processes every message; the others take the newest one at '
-                  'process_rate_hz (the world motion is solved in whole world_step_rad steps either '
-                  'way, tested to agree within 0.3% of a cycle\'s travel); outputs are rate-limited '
-                  'by the two max_*_rate_hz parameters.', '',
+                  'The node takes the newest one at process_rate_hz (the world motion is solved in '
+                  'whole world_step_rad steps, tested to agree within 0.3% of a cycle\'s travel '
+                  'with processing every message); outputs are rate-limited by the two '
+                  'max_*_rate_hz parameters.', '',
                   '| configuration | sent | achieved rate (Hz) | body_poses received | markers received '
                   '| node CPU (% of a core) |',
                   '|---|---|---|---|---|---|']
@@ -351,12 +348,12 @@ def main() -> None:
             lines.append(f'| {name} | {e["sent"]} | {e["rate_hz"]:.0f} | {e["answered"]} | '
                          f'{e["markers"]} | {100 * e["cpu_share"]:.1f} |')
             print(lines[-1], flush=True)
-        verdict = 'met' if shares[1] < 0.10 else 'NOT met'
+        verdict = 'met' if shares[0] < 0.10 else 'NOT met'
         lines += ['', f'Goal "keeps up with 1 kHz joint states using under 10% of a core": {verdict} '
-                  f'with the defaults ({100 * shares[1]:.1f}%, baseline {100 * shares[0]:.1f}% in '
-                  f'this run, {shares[0] / shares[1]:.1f}× less); lightest configuration with 2° '
-                  f'steps {100 * shares[4]:.1f}%, with 4° steps {100 * shares[5]:.1f}%, receive '
-                  f'floor {100 * shares[6]:.1f}%. World-motion solves cost about '
+                  f'with the defaults ({100 * shares[0]:.1f}%, on the Python executor '
+                  f'{100 * shares[1]:.1f}% in this run); lightest configuration with 2° '
+                  f'steps {100 * shares[3]:.1f}%, with 4° steps {100 * shares[4]:.1f}%, receive '
+                  f'floor {100 * shares[5]:.1f}%. World-motion solves cost about '
                   f'{cb["solves_per_s"] * cb["solve_ms"] / 10:.0f}% of a core at 2° steps '
                   f'({cb["solves_per_s"]:.0f}/s × {cb["solve_ms"]:.2f} ms) whatever the message rate.']
     OUT.write_text('\n'.join(lines) + '\n')

@@ -1,38 +1,37 @@
 """The kinematics node: joint_states in; body_poses, odom, markers and /diagnostics out.
 
 odom reports base_link, the virtual chassis of chassis.py, in odom, with its body-frame twist
-and covariances that grow with the distance travelled. A joint_states longer than any valid
-one is refused by its size before it is deserialized.
+and covariances that grow with the distance travelled.
 
-A thin adapter over body.py (shape) and friction.py (world motion). The joint_states
-subscription only keeps the newest message (raw bytes, not even deserialised); a timer at
-``process_rate_hz`` takes the newest one, validates it, advances the world motion
+A thin adapter over body.py (shape) and world.py (world motion), of the ordinary shape: one
+joint_states subscription of depth 1 (newest wins), whose callback only keeps the newest
+message; one timer at ``process_rate_hz`` that validates it, advances the world motion
 (friction.WorldModel.track: a solve whenever the joints have moved ``world_step_rad``, a big
-jump walked in steps of that size) and publishes body_poses, odom and markers, rate-limited.
-So the cost per second is bounded by the timer and the joint motion, not by the joint_states
-rate. ``process_rate_hz`` = 0 processes every message in the subscription callback instead.
-By default the node spins on rclpy's C++ EventsExecutor (parameter ``executor``), whose
-per-message cost is a fraction of the Python executor's.
+jump walked in steps of that size) and publishes body_poses, odom and markers, each
+rate-limited, and what a limit held back at a later tick. So the cost per second is bounded
+by the timer and the joint motion, not by the joint_states rate.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
-from typing import Sequence
+from dataclasses import dataclass
+from typing import Any, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
-from snake_msgs_py.errors import ContractError
+from snake_msgs_py.errors import ConfigurationError, ContractError
 from snake_kinematics import body, chassis, friction, ros_output
 from snake_kinematics.errors import KinematicsError
 
@@ -40,25 +39,20 @@ from snake_kinematics.errors import KinematicsError
 # accept them up to this margin, reject anything further as a bad message.
 DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
 # The newest joint_states is processed at 100 Hz, the default body_poses rate: plenty for
-# RViz and the planner, and a tenth of the timer work of processing every 1 kHz message.
+# RViz and the planner, and a tenth of the work of processing every 1 kHz message.
 DEFAULT_PROCESS_RATE_HZ = 100.0
-# Markers follow the servo driver's default 30 Hz joint_states one for one; at 1 kHz input
-# they cost about 0.5% of a core at this rate (BENCHMARKS.md).
+# Markers follow the servo driver's default 30 Hz joint_states one for one.
 DEFAULT_MARKERS_RATE_HZ = 30.0
-# How soon after joint_states pause the held-back outputs are checked again (s).
-FLUSH_PERIOD_S = 0.02
-EXECUTORS = ('events', 'python')
-INPUTS = ('poll', 'callback')
-
-
-def _never_called(data: bytes) -> None:
-    """Callback of the polled subscription, whose node no executor spins."""
+# The path marker goes out when the path changed, and at least this often (s) for a
+# subscriber that joins while the body stands still.
+PATH_REFRESH_S = 1.0
+# rclpy's executors (snake_msgs_py.spin). events is rclpy's C++ EventsExecutor: at 1 kHz
+# joint_states it is what keeps the node near the 10 % goal (BENCHMARKS.md).
+EXECUTORS = spin.EXECUTOR_KINDS
 
 _FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
-_POSITIVE_PARAMS = ('l', 'joint_limit_rad', 'world_step_rad') + _FRICTION_PARAMS
 _DRIFT_PARAMS = ('odom_variance_per_m', 'odom_yaw_variance_per_m', 'odom_yaw_variance_per_rad',
                  'odom_twist_relative_error')
-_NON_NEGATIVE_PARAMS = ('max_output_rate_hz', 'max_markers_rate_hz', 'twist_window_s') + _DRIFT_PARAMS
 # Covariance defaults (README, scripts/odom_drift.py): the friction model with every
 # coefficient off by up to ×2 is off by 1.7 cm rms along and 0.75 cm across the 9.9 cm a
 # Table 1 cycle travels: 0.003 m²/m for x and y (the larger, for both); ±1° joint offsets
@@ -81,9 +75,55 @@ def _next_slot(slot_s: float, now_s: float, period_s: float) -> float:
     return max(slot_s + period_s, now_s + 0.5 * period_s)
 
 
+def _period(rate_hz: float) -> float:
+    return 0.0 if rate_hz <= 0.0 else 1.0 / rate_hz
+
+
 def _float_param(description: str, low: float, high: float, read_only: bool = False) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=read_only,
                                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+
+
+def _int_param(description: str, low: int, high: int, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=read_only,
+                               integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The runtime-changeable parameters, validated as one batch (built by :func:`settings`)."""
+
+    l_m: float
+    limit_rad: float
+    friction: friction.Friction
+    drift: chassis.DriftRates
+    world_step_rad: float
+    max_steps: int
+    twist_window_s: float
+    output_period_s: float
+    markers_period_s: float
+
+
+def settings(values: dict[str, Any]) -> Settings:
+    """Settings from parameter values by name; KinematicsError naming what does not fit.
+
+    The ranges are the descriptors' (checked by rclpy); this builds the objects they feed,
+    the one check used at start and for every runtime change.
+    """
+    return Settings(
+        l_m=body.CrossGeometry(float(values['l'])).l,
+        limit_rad=float(values['joint_limit_rad']),
+        friction=friction.Friction(forward=values['friction_forward'], backward=values['friction_backward'],
+                                lateral=values['friction_lateral'], connector=values['friction_connector']),
+        drift=chassis.DriftRates(position_m2_per_m=values['odom_variance_per_m'],
+                                 yaw_rad2_per_m=values['odom_yaw_variance_per_m'],
+                                 yaw_rad2_per_rad=values['odom_yaw_variance_per_rad'],
+                                 twist_relative_error=values['odom_twist_relative_error']),
+        world_step_rad=float(values['world_step_rad']),
+        max_steps=int(values['max_steps_per_message']),
+        twist_window_s=float(values['twist_window_s']),
+        output_period_s=_period(float(values['max_output_rate_hz'])),
+        markers_period_s=_period(float(values['max_markers_rate_hz'])))
 
 
 class KinematicsNode(Node):
@@ -92,70 +132,66 @@ class KinematicsNode(Node):
     def __init__(self) -> None:
         super().__init__('kinematics')
         defaults = friction.Friction()
-        self.declare_parameter('l', body.DEFAULT_HALF_LENGTH_M, _float_param(
+        self._declare('l', body.DEFAULT_HALF_LENGTH_M, _float_param(
             'Link half-length l in m: half the centre member and the transverse half-length '
             'of each cross (r = sqrt(2)*l)', 1e-3, 10.0))
-        self.declare_parameter('joint_count', contract.NUM_JOINTS, ParameterDescriptor(
-            description='Number of joints (links = joints + 1); names joint_1..joint_N',
-            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=64, step=1)]))
-        self.declare_parameter(
-            'joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD, _float_param(
-                'Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a '
-                'margin for measurement); beyond it a message is rejected', 0.01, math.pi))
-        self.declare_parameter('friction_forward', defaults.forward, _float_param(
+        self._declare('joint_count', contract.NUM_JOINTS, _int_param(
+            'Number of joints (links = joints + 1); names joint_1..joint_N', 1, 64, read_only=True))
+        self._declare('joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD, _float_param(
+            'Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a '
+            'margin for measurement); beyond it a message is rejected', 0.01, math.pi))
+        self._declare('friction_forward', defaults.forward, _float_param(
             'Friction coefficient of a scale tip sliding forwards (towards the head)', 1e-4, 1e4))
-        self.declare_parameter('friction_backward', defaults.backward, _float_param(
+        self._declare('friction_backward', defaults.backward, _float_param(
             'Friction coefficient of a scale tip sliding backwards', 1e-4, 1e4))
-        self.declare_parameter('friction_lateral', defaults.lateral, _float_param(
+        self._declare('friction_lateral', defaults.lateral, _float_param(
             'Friction coefficient of a scale tip sliding sideways', 1e-4, 1e4))
-        self.declare_parameter('friction_connector', defaults.connector, _float_param(
+        self._declare('friction_connector', defaults.connector, _float_param(
             'Isotropic friction coefficient of the tips of the plain links 2, 4, ...', 1e-4, 1e4))
-        self.declare_parameter('world_step_rad', math.radians(2.0), _float_param(
+        self._declare('world_step_rad', math.radians(2.0), _float_param(
             'Joint change in rad that triggers a world-motion step (and the step size a big '
             'jump is walked in)', math.radians(0.05), math.radians(20.0)))
-        self.declare_parameter('max_steps_per_message', 100, ParameterDescriptor(
-            description='Most world-motion steps for one joint_states message (a larger jump '
-                        'is walked in fewer, larger steps)',
-            integer_range=[IntegerRange(from_value=1, to_value=10000, step=1)]))
-        self.declare_parameter('path_length', 2000, ParameterDescriptor(
-            description='Points kept of the body path drawn in markers', read_only=True,
-            integer_range=[IntegerRange(from_value=2, to_value=100000, step=1)]))
-        self.declare_parameter('max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
-            'Most body_poses/odom messages per second (0 = one per joint_states); every '
-            'joint_states is still processed, the newest state is published', 0.0, 1e5))
-        self.declare_parameter('max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, _float_param(
-            'Most markers messages per second (0 = one per joint_states)', 0.0, 1e5))
-        self.declare_parameter('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
+        self._declare('max_steps_per_message', 100, _int_param(
+            'Most world-motion steps for one joint_states message (a larger jump is walked in '
+            'fewer, larger steps)', 1, 10000))
+        self._declare('path_length', 2000, _int_param(
+            'Points kept of the body path drawn in markers', 2, 100000, read_only=True))
+        self._declare('max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
+            'Most body_poses/odom messages per second (0 = one per processed joint_states)', 0.0, 1e5))
+        self._declare('max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, _float_param(
+            'Most markers messages per second (0 = one per processed joint_states)', 0.0, 1e5))
+        self._declare('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
             'Rate in Hz of the timer that processes the newest joint_states (messages in '
-            'between are superseded, which the world motion does not notice); 0 = process '
-            'every message in the subscription callback', 0.0, 1e4, read_only=True))
-        self.declare_parameter('joint_states_input', 'poll', ParameterDescriptor(
-            description='poll: the process timer takes the queued joint_states itself (no '
-                        'executor dispatch per message; needs process_rate_hz > 0); callback: '
-                        'an ordinary subscription callback keeps the newest', read_only=True))
-        self.declare_parameter('executor', 'events', ParameterDescriptor(
+            'between are superseded, which the world motion does not notice)', 1.0, 1e4,
+            read_only=True))
+        self._declare('executor', 'events', ParameterDescriptor(
             description="events: rclpy's C++ EventsExecutor (cheap per message); python: "
                         "rclpy's SingleThreadedExecutor", read_only=True))
-        self.declare_parameter('odom_variance_per_m', DEFAULT_DRIFT.position_m2_per_m, _float_param(
+        self._declare('odom_variance_per_m', DEFAULT_DRIFT.position_m2_per_m, _float_param(
             'Variance in m^2 added to odom x and y per m the body travels (a dead-reckoned '
             'model drifts)', 0.0, 100.0))
-        self.declare_parameter('odom_yaw_variance_per_m', DEFAULT_DRIFT.yaw_rad2_per_m, _float_param(
+        self._declare('odom_yaw_variance_per_m', DEFAULT_DRIFT.yaw_rad2_per_m, _float_param(
             'Variance in rad^2 added to odom yaw per m the body travels', 0.0, 100.0))
-        self.declare_parameter('odom_yaw_variance_per_rad', DEFAULT_DRIFT.yaw_rad2_per_rad, _float_param(
+        self._declare('odom_yaw_variance_per_rad', DEFAULT_DRIFT.yaw_rad2_per_rad, _float_param(
             'Variance in rad^2 added to odom yaw per rad the body turns', 0.0, 100.0))
-        self.declare_parameter('odom_twist_relative_error', DEFAULT_DRIFT.twist_relative_error,
-                               _float_param('Standard deviation of the odom twist as a fraction '
-                                            'of it (plus a small floor)', 0.0, 10.0))
-        self.declare_parameter('twist_window_s', DEFAULT_TWIST_WINDOW_S, _float_param(
+        self._declare('odom_twist_relative_error', DEFAULT_DRIFT.twist_relative_error, _float_param(
+            'Standard deviation of the odom twist as a fraction of it (plus a small floor)', 0.0, 10.0))
+        self._declare('twist_window_s', DEFAULT_TWIST_WINDOW_S, _float_param(
             'The odom twist is the mean velocity of base_link over this window in s (0 = the '
             'difference to the previous odom)', 0.0, 5.0))
-        self.declare_parameter('diagnostics_period_s', 1.0, _float_param(
+        self._declare('diagnostics_period_s', 1.0, _float_param(
             'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._joint_names = contract.joint_names(self._int('joint_count'))
-        self._limit = self._float('joint_limit_rad')
-        self._model = self._build_model(self._float('l'), self._friction_from_params({}))
+        self.executor_kind = self._value('executor')
+        if self.executor_kind not in EXECUTORS:
+            raise ConfigurationError(
+                f'parameter executor = {contract.quote(self.executor_kind)}; expected one of {EXECUTORS}')
+        self._joint_names = contract.joint_names(self._value('joint_count'))
+        try:
+            self._settings = settings({name: p.value for name, p in self._parameters.items()})
+        except KinematicsError as err:
+            raise ConfigurationError(f'bad kinematics parameters: {err}') from err
+        self._model = self._new_model(self._settings)
 
         self._received = 0
         self._published = 0
@@ -165,206 +201,123 @@ class KinematicsNode(Node):
         self._solve_s = 0.0
         self._solves = 0
         self._last_error = ''
-        self._chassis = chassis.ChassisTracker()
-        self._twist = chassis.TwistEstimator(self._float('twist_window_s'))
-        self._drift = chassis.DriftModel(self._drift_from_params({}))
-        self._next_output_s = -math.inf
-        self._next_markers_s = -math.inf
-        self._output_period_s = self._period('max_output_rate_hz')
-        self._markers_period_s = self._period('max_markers_rate_hz')
-        self._pending = None
-        self._pending_markers = None
-        self._latest: bytes | None = None
         self._superseded = 0
-        self._last_sequence: int | None = None
-        self.executor_kind = self.get_parameter('executor').get_parameter_value().string_value
-        if self.executor_kind not in EXECUTORS:
-            raise KinematicsError(
-                f'parameter executor = {self.executor_kind!r}; expected one of {EXECUTORS}')
-        # Publishes what the rate limits held back once joint_states pause (it is reset on
-        # every message, so it does not fire while they stream).
-        self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush)
-        self._flush_timer.cancel()
+        self._latest: JointState | None = None
+        self._chassis = chassis.ChassisTracker()
+        self._twist = chassis.TwistEstimator(self._settings.twist_window_s)
+        self._drift = chassis.DriftModel(self._settings.drift)
+        self._path = ros_output.PathPoints()
+        self._next_output_s = self._next_markers_s = -math.inf
+        self._path_sent_s = -math.inf
+        self._pending: tuple[Time, Any] | None = None
+        self._pending_markers: tuple[Time, Any] | None = None
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
                                                 qos.for_topic(contract.BODY_POSES))
         self._odom_pub = self.create_publisher(Odometry, contract.ODOM, qos.for_topic(contract.ODOM))
         self._markers_pub = self.create_publisher(MarkerArray, contract.MARKERS,
                                                   qos.for_topic(contract.MARKERS))
-        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-        process_rate_hz = self._float('process_rate_hz')
-        self._coalesce = process_rate_hz > 0.0
-        input_kind = self.get_parameter('joint_states_input').get_parameter_value().string_value
-        if input_kind not in INPUTS:
-            raise KinematicsError(
-                f'parameter joint_states_input = {input_kind!r}; expected one of {INPUTS}')
-        self._input_node: Node | None = None
-        self._input = None
-        if self._coalesce and input_kind == 'poll':
-            # The subscription lives on a helper node that no executor spins, so no executor
-            # takes and dispatches each message; the process timer takes the newest. Its
-            # reader keeps one sample (QOS_STATES_NEWEST), so the middleware drops the older
-            # ones as they arrive and a poll is one take; how many were dropped comes from
-            # the publication sequence numbers. The helper takes the already remapped, fully
-            # qualified topic name and no global arguments (a __node remap would otherwise
-            # give both nodes the same name).
-            self._input_node = Node(f'{self.get_name()}_joint_states_input', context=self.context,
-                                    namespace=self.get_namespace(),
-                                    use_global_arguments=False, enable_rosout=False,
-                                    start_parameter_services=False)
-            self._input = self._input_node.create_subscription(
-                JointState, self.resolve_topic_name(contract.JOINT_STATES), _never_called,
-                qos.STATES_NEWEST, raw=True)
-            self.create_timer(1.0 / process_rate_hz, self._poll_newest)
-        else:
-            self.create_subscription(JointState, contract.JOINT_STATES,
-                                     self._keep_newest if self._coalesce else self._on_raw,
-                                     qos.for_topic(contract.JOINT_STATES), raw=True)
-            if self._coalesce:
-                self.create_timer(1.0 / process_rate_hz, self._process_newest)
-        self.create_timer(self._float('diagnostics_period_s'), self._report)
+        self.create_subscription(JointState, contract.JOINT_STATES, self._keep_newest, qos.STATES_NEWEST)
+        self.create_timer(1.0 / self._value('process_rate_hz'), self._tick)
+        self._updater = diagnostics.Updater(self, self._value('diagnostics_period_s'), 'snake_kinematics')
+        self._updater.add('kinematics', self._diagnose)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
-            f'kinematics: {len(self._joint_names)} joints, l = {self._model.geometry.l:.4f} m, '
-            f'joint limit ±{math.degrees(self._limit):.1f}°, friction {self._model.friction}')
+            f'kinematics: {len(self._joint_names)} joints, l = {self._settings.l_m:.4f} m, '
+            f'joint limit ±{math.degrees(self._settings.limit_rad):.1f}°, friction {self._settings.friction}')
 
     # -- parameters -------------------------------------------------------------------------
-    def _float(self, name: str) -> float:
-        return self.get_parameter(name).get_parameter_value().double_value
-
-    def _int(self, name: str) -> int:
-        return self.get_parameter(name).get_parameter_value().integer_value
-
-    def _period(self, name: str, value: float | None = None) -> float:
-        rate = self._float(name) if value is None else value
-        return 0.0 if rate <= 0.0 else 1.0 / rate
-
-    def _friction_from_params(self, override: dict[str, float]) -> friction.Friction:
-        value = {n: override.get(n, self._float(n)) for n in _FRICTION_PARAMS}
-        return friction.Friction(forward=value['friction_forward'], backward=value['friction_backward'],
-                                 lateral=value['friction_lateral'], connector=value['friction_connector'])
-
-    def _drift_from_params(self, override: dict[str, float]) -> chassis.DriftRates:
-        value = {n: float(override.get(n, self._float(n))) for n in _DRIFT_PARAMS}
-        return chassis.DriftRates(position_m2_per_m=value['odom_variance_per_m'],
-                                  yaw_rad2_per_m=value['odom_yaw_variance_per_m'],
-                                  yaw_rad2_per_rad=value['odom_yaw_variance_per_rad'],
-                                  twist_relative_error=value['odom_twist_relative_error'])
-
-    def _build_model(self, l: float, fr: friction.Friction) -> friction.WorldModel:
-        return friction.WorldModel(len(self._joint_names), body.CrossGeometry(l), fr,
-                                   max_step_rad=self._float('world_step_rad'),
-                                   max_steps_per_update=self._int('max_steps_per_message'),
-                                   path_length=self._int('path_length'))
-
-    def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
-        changes: dict[str, object] = {}
-        for p in params:
-            if p.name in _NON_NEGATIVE_PARAMS:
-                if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value < 0.0:
-                    return SetParametersResult(
-                        successful=False, reason=f'{p.name} = {p.value!r}; expected a finite float >= 0')
-            if p.name in _POSITIVE_PARAMS:
-                if not isinstance(p.value, float) or not math.isfinite(p.value) or p.value <= 0.0:
-                    return SetParametersResult(
-                        successful=False, reason=f'{p.name} = {p.value!r}; expected a finite float > 0')
-            changes[p.name] = p.value
+    def _declare(self, name: str, default: Any, descriptor: ParameterDescriptor) -> None:
+        """Declare a parameter; a start value outside its type or range is a ConfigurationError."""
         try:
-            fr = self._friction_from_params({k: v for k, v in changes.items() if k in _FRICTION_PARAMS})
-            drift = self._drift_from_params({k: v for k, v in changes.items() if k in _DRIFT_PARAMS})
-        except KinematicsError as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        if any(k in changes for k in _DRIFT_PARAMS):
-            # The rates apply from now on; the variance accrued so far stays what it was.
-            self._drift.rates = drift
-        if 'twist_window_s' in changes:
-            self._twist.window_s = float(changes['twist_window_s'])
-        if 'max_output_rate_hz' in changes:
-            self._output_period_s = self._period('', float(changes['max_output_rate_hz']))
-        if 'max_markers_rate_hz' in changes:
-            self._markers_period_s = self._period('', float(changes['max_markers_rate_hz']))
-        if 'joint_limit_rad' in changes:
-            self._limit = float(changes['joint_limit_rad'])
-        if any(k in changes for k in _FRICTION_PARAMS):
-            self._model.set_friction(fr)
-        if 'world_step_rad' in changes:
-            self._model.max_step_rad = float(changes['world_step_rad'])
-        if 'max_steps_per_message' in changes:
-            self._model.max_steps_per_update = int(changes['max_steps_per_message'])
-        if 'l' in changes:
-            # New geometry: keep link 1 where it is and restart the world motion from there.
-            old = self._model.state
-            self._model = friction.WorldModel(
-                len(self._joint_names), body.CrossGeometry(float(changes['l'])), fr,
-                max_step_rad=self._model.max_step_rad,
-                max_steps_per_update=self._model.max_steps_per_update,
-                path_length=self._model.path_length)
-            if old is not None:
-                self._model.reset(old.theta, old.poses[0])
-            # The chassis moves with the new link lengths: no twist across that jump.
-            self._twist.reset()
+            self.declare_parameter(name, default, descriptor)
+        except (InvalidParameterValueException, InvalidParameterTypeException) as err:
+            raise ConfigurationError(f'parameter {name}: {contract.cap_reason(str(err))}') from err
+
+    def _value(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _new_model(self, s: Settings) -> friction.WorldModel:
+        return friction.WorldModel(len(self._joint_names), body.CrossGeometry(s.l_m), s.friction,
+                                max_step_rad=s.world_step_rad, max_steps_per_update=s.max_steps,
+                                path_length=self._value('path_length'))
+
+    def _batch(self, params: Sequence[Parameter]) -> dict[str, Any]:
+        values = {name: p.value for name, p in self._parameters.items()}
+        values.update({p.name: p.value for p in params})
+        return values
+
+    def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        """On-set: the whole batch must make valid settings, else nothing of it applies."""
+        try:
+            settings(self._batch(params))
+        except (KinematicsError, TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=contract.cap_reason(str(err)))
         return SetParametersResult(successful=True)
 
-    # -- data -------------------------------------------------------------------------------
-    def _keep_newest(self, data: bytes) -> None:
-        self._received += 1
-        if self._latest is not None:
-            self._superseded += 1
-        self._latest = data
-
-    def _poll_newest(self) -> None:
-        sub = self._input
-        # What an executor does for a ready subscription (rclpy's wait_for_message too).
-        with sub.handle:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        if taken is None:
+    def _apply_parameters(self, params: Sequence[Parameter]) -> None:
+        """Post-set: apply the accepted batch at once."""
+        old, new = self._settings, settings(self._batch(params))
+        self._settings = new
+        # The drift rates apply from now on; the variance accrued so far stays what it was.
+        self._drift.rates = new.drift
+        self._twist.window_s = new.twist_window_s
+        if new.l_m != old.l_m:
+            # New geometry: keep link 1 where it is and restart the world motion from there.
+            state = self._model.state
+            self._model = self._new_model(new)
+            if state is not None:
+                self._model.reset(state.theta, state.poses[0])
+            # The chassis moves with the new link lengths: no twist across that jump.
+            self._twist.reset()
             return
-        data, info = taken
+        if new.friction != old.friction:
+            self._model.set_friction(new.friction)
+        self._model.max_step_rad = new.world_step_rad
+        self._model.max_steps_per_update = new.max_steps
+
+    # -- data -------------------------------------------------------------------------------
+    def _keep_newest(self, msg: JointState) -> None:
         self._received += 1
-        sequence = info.get('publication_sequence_number')
-        if isinstance(sequence, int):
-            if self._last_sequence is not None and sequence > self._last_sequence:
-                # Samples the one-deep reader overwrote since the last take (one publisher;
-                # a restarted or second publisher restarts the count).
-                skipped = sequence - self._last_sequence - 1
-                self._received += skipped
-                self._superseded += skipped
-            self._last_sequence = sequence
-        self._process_bytes(data)
-
-    def destroy_node(self) -> None:
-        """Destroy the helper node of the polled input too."""
-        if self._input_node is not None:
-            self._input_node.destroy_node()
-            self._input_node = None
-        super().destroy_node()
-
-    def _process_newest(self) -> None:
-        data, self._latest = self._latest, None
-        if data is not None:
-            self._process_bytes(data)
-
-    def _on_raw(self, data: bytes) -> None:
-        self._received += 1
-        self._process_bytes(data)
-
-    def _process_bytes(self, data: bytes) -> None:
-        # Size first: deserializing would copy every name and element of a huge message into
-        # Python objects before validate_joint_vector could refuse it.
+        # rclpy has deserialised it already; sizes first, so a huge one is not held or read.
         try:
-            contract.check_message_size(len(data), 'joint_states', len(self._joint_names))
+            self._check_sizes(msg)
         except ContractError as err:
             self._reject(str(err))
             return
-        self._process(deserialize_message(data, JointState))
+        if self._latest is not None:
+            self._superseded += 1
+        self._latest = msg
 
-    def _on_joint_state(self, msg: JointState) -> None:
-        """Process one joint_states message now (used without coalescing, and by benchmarks)."""
-        self._received += 1
-        self._process(msg)
+    def _tick(self) -> None:
+        msg, self._latest = self._latest, None
+        if msg is not None:
+            self._process(msg)
+        self._emit_due(time.monotonic())
+
+    def _check_sizes(self, msg: JointState) -> None:
+        """Refuse a joint_states too big to be valid before reading any of it (work bounded by the joint count).
+
+        The bounds of contract.max_joint_state_bytes: names of at most MAX_JOINT_NAME_CHARS,
+        a frame_id of at most MAX_FRAME_ID_CHARS, no array longer than the joint count.
+        """
+        count = len(self._joint_names)
+        sizes = (len(msg.name), len(msg.position), len(msg.velocity), len(msg.effort))
+        frame = len(msg.header.frame_id)
+        longest = max(map(len, msg.name), default=0) if sizes[0] <= count else 0
+        if (max(sizes) > count or frame > contract.MAX_FRAME_ID_CHARS
+                or longest > contract.MAX_JOINT_NAME_CHARS):
+            raise ContractError(
+                f'joint_states too big: {sizes[0]} names (longest {longest} characters), '
+                f'{sizes[1]} positions, {sizes[2]} velocities, {sizes[3]} efforts, frame_id of '
+                f'{frame} characters; expected at most {count} each, names ≤ '
+                f'{contract.MAX_JOINT_NAME_CHARS}, frame_id ≤ {contract.MAX_FRAME_ID_CHARS}')
 
     def _process(self, msg: JointState) -> None:
+        """Validate one joint_states, advance the world motion and queue the outputs."""
         try:
-            joints = messages.read_joint_state(msg, self._joint_names, limit_rad=self._limit)
+            joints = messages.read_joint_state(msg, self._joint_names, limit_rad=self._settings.limit_rad)
         except ContractError as err:
             self._reject(str(err))
             return
@@ -373,18 +326,19 @@ class KinematicsNode(Node):
             stamp = self.get_clock().now().to_msg()
         model = self._model
         try:
-            if model.state is None:
-                self._resets += 1
-            steps = 0 if model.state is None else model.state.steps
+            steps = -1 if model.state is None else model.state.steps
             started = time.perf_counter()
             poses = model.track(joints.positions)
-            if model.state.steps != steps:
+            if steps < 0:
+                self._resets += 1
+            elif model.state is not None and model.state.steps != steps:
                 self._solve_s += time.perf_counter() - started
                 self._solves += 1
         except KinematicsError as err:
             self._reject(f'kinematics failed: {err}')
             return
-        self._publish(stamp, poses)
+        # The newest state is always what goes out, and the last one of a stream is never lost.
+        self._pending = self._pending_markers = (stamp, poses)
 
     def _reject(self, reason: str) -> None:
         reason = contract.cap_reason(reason)
@@ -393,34 +347,26 @@ class KinematicsNode(Node):
         self._last_error = reason
         self.get_logger().warn(f'ignoring joint_states: {reason}', throttle_duration_sec=1.0)
 
-    def _publish(self, stamp, poses) -> None:
-        # The rate limits run on the steady clock (a throttle, whatever the stamps say); the
-        # newest state is always what goes out, and the last one of a stream is never lost.
-        self._pending = self._pending_markers = (stamp, poses)
-        self._emit_due(time.monotonic())
-        if self._pending is not None or self._pending_markers is not None:
-            self._flush_timer.reset()
-
-    def _flush(self) -> None:
-        self._emit_due(time.monotonic())
-        if self._pending is None and self._pending_markers is None:
-            self._flush_timer.cancel()
-
     def _emit_due(self, now_s: float) -> None:
+        """Publish what is pending and whose rate-limit slot has come (steady clock, whatever the stamps say)."""
+        s = self._settings
         if self._pending is not None and now_s >= self._next_output_s:
             stamp, poses = self._pending
             self._pending = None
-            self._next_output_s = _next_slot(self._next_output_s, now_s, self._output_period_s)
+            self._next_output_s = _next_slot(self._next_output_s, now_s, s.output_period_s)
             self._emit(stamp, poses)
-        if self._pending_markers is not None and now_s >= self._next_markers_s:
+        state = self._model.state
+        if self._pending_markers is not None and now_s >= self._next_markers_s and state is not None:
             stamp, poses = self._pending_markers
             self._pending_markers = None
-            self._next_markers_s = _next_slot(self._next_markers_s, now_s, self._markers_period_s)
-            state = self._model.state
+            self._next_markers_s = _next_slot(self._next_markers_s, now_s, s.markers_period_s)
+            path = None
+            if self._path.update(state.path) or now_s - self._path_sent_s >= PATH_REFRESH_S:
+                path, self._path_sent_s = self._path.points, now_s
             self._markers_pub.publish(ros_output.markers(
-                stamp, contract.ODOM_FRAME, poses, self._model.geometry, state.gripping, state.path))
+                stamp, contract.ODOM_FRAME, poses, self._model.geometry, state.gripping, path))
 
-    def _emit(self, stamp, poses) -> None:
+    def _emit(self, stamp: Time, poses: Any) -> None:
         frame = contract.ODOM_FRAME
         self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
         now_s = stamp.sec + 1e-9 * stamp.nanosec
@@ -434,37 +380,34 @@ class KinematicsNode(Node):
             self._drift.pose_covariance(), self._drift.twist_covariance(velocity)))
         self._published += 1
 
-    def _report(self) -> None:
+    def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:
         if self._rejected_since_report:
-            level = diagnostics.WARN
-            text = f'rejected {self._rejected_since_report} joint_states: {self._last_error}'
+            stat.summary(diagnostics.WARN,
+                         f'rejected {self._rejected_since_report} joint_states: {self._last_error}')
         elif self._received == 0:
-            level, text = diagnostics.WARN, 'no joint_states received yet'
+            stat.summary(diagnostics.WARN, 'no joint_states received yet')
         else:
-            level, text = diagnostics.OK, 'tracking the body'
+            stat.summary(diagnostics.OK, 'tracking the body')
         self._rejected_since_report = 0
         state = self._model.state
         grips = ''
         if state is not None:
             grips = ' '.join(f'link_{i + 1}:{body.SIDE_NAMES[s]}'
                              for i, s in zip(*state.gripping.nonzero()))
-        status = diagnostics.status(
-            f'{self.get_fully_qualified_name()}: kinematics', level, text, hardware_id='snake_kinematics',
-            values={'received': self._received, 'superseded': self._superseded,
-                    'published': self._published,
-                    'rejected': self._rejected, 'last_error': self._last_error,
-                    'world_steps': 0 if state is None else state.steps,
-                    'solves': self._solves,
-                    'mean_solve_ms': 1e3 * self._solve_s / self._solves if self._solves else 0.0,
-                    'gripping': grips, 'resets': self._resets,
-                    'odom_distance_m': self._drift.distance_m,
-                    'l_m': self._model.geometry.l, 'joint_count': len(self._joint_names)})
-        self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
+        stat.update({'received': self._received, 'superseded': self._superseded,
+                     'published': self._published,
+                     'rejected': self._rejected, 'last_error': self._last_error,
+                     'world_steps': 0 if state is None else state.steps,
+                     'solves': self._solves,
+                     'mean_solve_ms': 1e3 * self._solve_s / self._solves if self._solves else 0.0,
+                     'gripping': grips, 'resets': self._resets,
+                     'odom_distance_m': self._drift.distance_m,
+                     'l_m': self._model.geometry.l, 'joint_count': len(self._joint_names)})
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the kinematics node until Ctrl-C / SIGTERM."""
-    spin.run(KinematicsNode, args, executor_kind=lambda node: node.executor_kind)
+    """Run the kinematics node until Ctrl-C / SIGTERM (exit 2 on bad configuration)."""
+    sys.exit(spin.run(KinematicsNode, args, executor_kind=lambda node: node.executor_kind))
 
 
 if __name__ == '__main__':

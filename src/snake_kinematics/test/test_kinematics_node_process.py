@@ -99,22 +99,26 @@ def test_body_poses_from_joint_states(graph):
     assert msg.poses[2].position.x == pytest.approx(-2 * L - 2 * s * L)
 
 
-@pytest.mark.parametrize('inputs', [('joint_states_input:=poll',),
-                                    ('joint_states_input:=callback',),
-                                    ('process_rate_hz:=0.0', 'executor:=python')],
-                         ids=['poll', 'callback', 'every-message'])
-def test_a_remapped_joint_states_topic_is_followed_by_every_input_mode(graph, inputs):
-    # The polled input lives on a helper node without the global arguments: it must still
-    # listen where the remapped name points, in the node's namespace.
+@pytest.mark.parametrize('kind', ['events', 'python'])
+def test_a_remapped_joint_states_topic_is_followed(graph, kind):
     env, node, executor = graph
     received = listen(node, PoseArray, contract.BODY_POSES)
     pub = node.create_publisher(JointState, f'{NS}/measured', qos.for_topic(contract.JOINT_STATES))
-    argv = kinematics_argv(*inputs) + ['-r', f'{contract.JOINT_STATES}:=measured']
+    argv = kinematics_argv(f'executor:={kind}') + ['-r', f'{contract.JOINT_STATES}:=measured']
     with testing.NodeProcess(argv, env) as proc:
         feed_until(node, executor, proc, pub, [0.2, 0.0, 0.0, 0.0], lambda: received,
                    'body_poses from the remapped joint_states')
     yaw2 = 2 * math.atan2(received[-1].poses[1].orientation.z, received[-1].poses[1].orientation.w)
     assert yaw2 == pytest.approx(0.2)
+
+
+def test_a_bad_start_parameter_exits_2_naming_it(graph):
+    env, _, _ = graph
+    with testing.NodeProcess(kinematics_argv('friction_forward:=-1.0'), env) as proc:
+        code = proc.proc.wait(timeout=60.0)
+    assert code == 2, proc.stderr()
+    assert 'friction_forward' in proc.stderr()
+    assert 'Traceback' not in proc.stderr()
 
 
 def kinematics_values(reports: list[DiagnosticArray]) -> list[dict[str, str]]:
@@ -123,12 +127,13 @@ def kinematics_values(reports: list[DiagnosticArray]) -> list[dict[str, str]]:
             for arr in reports for st in arr.status if st.hardware_id == 'snake_kinematics']
 
 
-def test_polled_input_counts_every_message_it_skips(graph):
-    # The polled reader keeps only the newest sample; a burst far faster than the poll must
-    # still be counted in full (publication sequence numbers), the skipped ones as superseded.
+def test_a_burst_is_processed_newest_first_not_message_by_message(graph):
+    # The depth-1 subscription and the 20 Hz process timer: a burst far faster than the timer
+    # is not processed message by message, and the last message is what the body shows.
     env, node, executor = graph
     reports: list[DiagnosticArray] = []
     node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, reports.append, qos.DIAGNOSTICS)
+    poses = listen(node, PoseArray, contract.BODY_POSES)
     pub = states_publisher(node)
     burst = 300
     argv = kinematics_argv('process_rate_hz:=20.0', 'diagnostics_period_s:=0.2')
@@ -144,20 +149,27 @@ def test_polled_input_counts_every_message_it_skips(graph):
         # Two reports (≥ 0.2 s) after the last publish: everything sent so far has been taken.
         for _ in range(2):
             reports.clear()
-            start = int(testing.wait_until(report_after_quiet, 10.0, 'a quiet report')[-1]['received'])
+            start = testing.wait_until(report_after_quiet, 10.0, 'a quiet report')[-1]
         reports.clear()
         for k in range(burst):
             pub.publish(joint_msg(node, [0.001 * k, 0.0, 0.0, 0.0]))
+        last_sent = 0.001 * (burst - 1)
 
-        def counted():
+        def shows_the_last():
             executor.spin_once(timeout_sec=0.05)
+            if not poses:
+                return False
+            q = poses[-1].poses
+            yaw = [2 * math.atan2(p.orientation.z, p.orientation.w) for p in q[:2]]
             values = kinematics_values(reports)
-            return values and int(values[-1]['received']) - start >= burst and values[-1]
-        last = testing.wait_until(counted, 30.0, f'diagnostics counting {burst} more joint_states')
-    assert int(last['received']) - start == burst
-    # At 20 Hz the node processed a few of them and skipped the rest.
-    assert 0 < int(last['superseded']) < burst
-    assert int(last['received']) - int(last['superseded']) <= 0.5 * burst
+            return abs(yaw[1] - yaw[0] - last_sent) < 1e-9 and values and values[-1]
+        last = testing.wait_until(shows_the_last, 30.0, 'body_poses of the last joint_states')
+    received = int(last['received']) - int(start['received'])
+    processed = received - (int(last['superseded']) - int(start['superseded']))
+    assert 0 < received <= burst
+    # At 20 Hz the node processed a few of them: the rest were superseded in the node or
+    # replaced in the one-deep reader.
+    assert 0 < processed <= 0.5 * burst
 
 
 def test_invalid_joint_states_are_reported_and_ignored(graph):
@@ -407,9 +419,8 @@ def _hostile_joint_states(node) -> dict[str, JointState]:
     return out
 
 
-@pytest.mark.parametrize('inputs', [(), ('process_rate_hz:=0.0', 'executor:=python')],
-                         ids=['poll', 'every-message'])
-def test_hostile_joint_states_are_refused_unread_and_the_node_keeps_flowing(graph, inputs):
+@pytest.mark.parametrize('kind', ['events', 'python'])
+def test_hostile_joint_states_are_refused_and_the_node_keeps_flowing(graph, kind):
     import signal
     import subprocess
     import threading
@@ -420,7 +431,7 @@ def test_hostile_joint_states_are_refused_unread_and_the_node_keeps_flowing(grap
     odoms = listen(node, Odometry, contract.ODOM)
     pub = states_publisher(node)
     hostile = _hostile_joint_states(node)
-    argv = kinematics_argv('diagnostics_period_s:=0.2', *inputs)
+    argv = kinematics_argv('diagnostics_period_s:=0.2', f'executor:={kind}')
     with testing.NodeProcess(argv, env) as proc:
         feed_until(node, executor, proc, pub, [0.0] * 4, lambda: odoms, 'odom before the flood')
 
@@ -428,7 +439,8 @@ def test_hostile_joint_states_are_refused_unread_and_the_node_keeps_flowing(grap
             values = kinematics_values(reports)
             return values[-1] if values else {}
 
-        # Each kind on its own: counted as a reject, with a short reason naming its size.
+        # Each kind on its own: counted as a reject, with a short reason (rclpy has
+        # deserialised it; the node checks its sizes first thing).
         for what, msg in hostile.items():
             before = int(last_values().get('rejected', '0'))
 
@@ -439,7 +451,7 @@ def test_hostile_joint_states_are_refused_unread_and_the_node_keeps_flowing(grap
                 values = last_values()
                 return int(values.get('rejected', '0')) > before and values
             values = testing.wait_until(counted, 30.0, f'the reject of {what} counted')
-            assert 'bytes; expected at most' in values['last_error'], what
+            assert values['last_error'].startswith('joint_states too big'), what
             assert len(values['last_error']) <= contract.MAX_REASON_CHARS, what
 
         # A burst of all of them: /diagnostics keeps coming and keeps counting.

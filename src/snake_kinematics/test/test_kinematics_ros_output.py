@@ -1,4 +1,4 @@
-"""The node's output messages: serialized body_poses and odom decode to the poses given."""
+"""The node's output messages: body_poses, odom and markers, through serialization, hold the poses given."""
 
 import math
 
@@ -7,9 +7,14 @@ import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from snake_kinematics import body, ros_output
+
+
+def _wire(msg, msg_type):
+    """msg as a subscriber gets it: serialized and deserialized again."""
+    return deserialize_message(serialize_message(msg), msg_type)
 
 
 def _yaw(q) -> float:
@@ -18,7 +23,7 @@ def _yaw(q) -> float:
 
 def test_body_poses_decode_to_the_link_poses():
     poses = body.link_poses(np.radians([-3.0, 19.0, -30.0, 38.0]), 0.05, (0.3, -0.1, 2.9))
-    msg = deserialize_message(ros_output.pose_array(Time(sec=7, nanosec=8), 'odom', poses), PoseArray)
+    msg = _wire(ros_output.pose_array(Time(sec=7, nanosec=8), 'odom', poses), PoseArray)
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (7, 8, 'odom')
     assert len(msg.poses) == 5
     for p, (x, y, yaw) in zip(msg.poses, poses):
@@ -31,7 +36,7 @@ def test_body_poses_decode_to_the_link_poses():
 def test_odometry_decodes_to_pose_and_twist():
     data = ros_output.odometry(Time(sec=1, nanosec=2), 'odom', 'link_1', (0.5, -0.25, -3.0),
                                (0.01, -0.002, 0.3))
-    msg = deserialize_message(data, Odometry)
+    msg = _wire(data, Odometry)
     assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'link_1')
     assert (msg.pose.pose.position.x, msg.pose.pose.position.y) == (0.5, -0.25)
     assert math.remainder(_yaw(msg.pose.pose.orientation) + 3.0, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
@@ -45,7 +50,7 @@ def test_odometry_carries_both_covariances():
     twist_cov = [0.5 * i for i in range(36)]
     data = ros_output.odometry(Time(sec=1, nanosec=2), 'odom', 'base_link', (0.0, 0.0, 0.0),
                                (0.0, 0.0, 0.0), pose_cov, twist_cov)
-    msg = deserialize_message(data, Odometry)
+    msg = _wire(data, Odometry)
     assert msg.child_frame_id == 'base_link'
     assert list(msg.pose.covariance) == pose_cov.tolist()
     assert list(msg.twist.covariance) == twist_cov
@@ -59,8 +64,10 @@ def test_markers_decode_to_crosses_tips_grips_and_path():
     gripping[0, body.RIGHT] = gripping[2, body.RIGHT] = True
     gripping[1, body.LEFT] = True          # a plain link: never drawn as a scale tip
     path = np.array([[0.0, 0.0], [0.01, 0.0], [0.02, 0.001]])
-    data = ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping, path)
-    msg = deserialize_message(data, MarkerArray)
+    points = ros_output.PathPoints()
+    assert points.update(path)
+    data = ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping, points.points)
+    msg = _wire(data, MarkerArray)
     by_ns = {m.ns: m for m in msg.markers}
     assert list(by_ns) == ['crosses', 'scale_tips', 'gripping_tips', 'path']
     for m in msg.markers:
@@ -77,6 +84,21 @@ def test_markers_decode_to_crosses_tips_grips_and_path():
     assert [(p.x, p.y) for p in by_ns['path'].points] == [tuple(p) for p in path]
     assert by_ns['path'].action == Marker.ADD
     # A path of one point cannot be drawn as a strip: the path marker is deleted instead.
-    one = deserialize_message(ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping,
-                                                 path[:1]), MarkerArray)
+    assert points.update(path[:1])
+    one = _wire(ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping, points.points),
+                MarkerArray)
     assert one.markers[3].action == Marker.DELETE
+    # Without a path (unchanged since it was last sent) the array holds the other three.
+    assert [m.ns for m in ros_output.markers(Time(sec=5), 'odom', poses, geometry, gripping,
+                                             None).markers] == ['crosses', 'scale_tips', 'gripping_tips']
+
+
+def test_path_points_are_rebuilt_only_for_a_new_path_array():
+    points = ros_output.PathPoints()
+    path = np.array([[0.0, 0.0], [0.01, 0.0]])
+    assert points.update(path)
+    first = points.points
+    assert not points.update(path)
+    assert points.points is first
+    assert points.update(np.vstack([path, [[0.02, 0.0]]]))
+    assert [(p.x, p.y) for p in points.points] == [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0)]

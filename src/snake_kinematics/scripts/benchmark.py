@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_kinematics import body, chassis, friction, ros_output
+from snake_kinematics import body, chassis, friction, ros_output, world
 
 ROOT = Path(__file__).resolve().parents[3]
 OUT = ROOT / 'src' / 'snake_kinematics' / 'BENCHMARKS.md'
@@ -90,7 +90,7 @@ def gait_samples(rate_hz: float, speed_deg_s: float = 95.0) -> np.ndarray:
 
 def solve_time_ms() -> tuple[float, int]:
     """Mean world-motion step time (ms) over one Table 1 cycle with 2° steps (the node's default)."""
-    model = friction.WorldModel(4, body.CrossGeometry(L), friction.Friction(), max_step_rad=math.radians(2))
+    model = world.WorldModel(4, body.CrossGeometry(L), friction.Friction(), max_step_rad=math.radians(2))
     rows = np.radians(TABLE1_DEG)
     model.reset(rows[0])
     start = time.perf_counter()
@@ -105,7 +105,7 @@ def per_message_us() -> float:
 
     from snake_msgs_py import contract, messages
 
-    model = friction.WorldModel(4, body.CrossGeometry(L))
+    model = world.WorldModel(4, body.CrossGeometry(L))
     model.reset(np.radians(TABLE1_DEG[0]))
     msg = messages.joint_state(Time(sec=1), contract.JOINT_NAMES, np.radians(TABLE1_DEG[0]).tolist())
     stamp = Time(sec=1)

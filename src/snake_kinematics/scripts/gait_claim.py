@@ -25,7 +25,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from snake_kinematics import body, friction  # noqa: E402
+from snake_kinematics import body, friction, world  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 DOCS = ROOT / 'docs'
@@ -77,7 +77,7 @@ def outline_points(poses: np.ndarray) -> np.ndarray:
 def run_table1(fr: friction.Friction, cycles: int) -> GaitRun:
     """Table 1 rows in turn, each move a straight line in joint space (synchronised arrival)."""
     rows = np.radians(TABLE1_DEG)
-    model = friction.WorldModel(4, GEOM, fr, max_step_rad=STEP_RAD)
+    model = world.WorldModel(4, GEOM, fr, max_step_rad=STEP_RAD)
     model.reset(rows[0])
     poses, grips, cycle_marks, row_marks = [model.state.poses.copy()], [model.state.gripping.copy()], [0], [0]
     for _ in range(cycles):
@@ -107,7 +107,7 @@ def serpenoid(phase: np.ndarray, beta: float = SERP_BETA, alpha_deg: float = SER
 def run_serpenoid(fr: friction.Friction, cycles: int, beta: float = SERP_BETA,
                   alpha_deg: float = SERP_ALPHA_DEG) -> GaitRun:
     """The serpenoid gait sampled at SERP_SAMPLES phases per cycle."""
-    model = friction.WorldModel(4, GEOM, fr, max_step_rad=STEP_RAD)
+    model = world.WorldModel(4, GEOM, fr, max_step_rad=STEP_RAD)
     phases = np.linspace(0.0, 2 * math.pi * cycles, SERP_SAMPLES * cycles + 1)
     thetas = serpenoid(phases, beta, alpha_deg)
     model.reset(thetas[0])

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from snake_kinematics import body, chassis, friction
+from snake_kinematics import body, chassis, friction, world
 
 # Table 1 of Khan et al., degrees (a local copy: packages do not import snake_gait).
 TABLE1_DEG = np.array([(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
@@ -30,7 +30,7 @@ STEP_RAD = math.radians(2.0)     # the node's default world_step_rad
 
 def second_cycle(rows_rad: np.ndarray, fr: friction.Friction) -> np.ndarray:
     """Chassis change (dx m, dy m, dyaw rad) over the second of two Table 1 cycles."""
-    model = friction.WorldModel(4, body.CrossGeometry(L), fr, max_step_rad=STEP_RAD)
+    model = world.WorldModel(4, body.CrossGeometry(L), fr, max_step_rad=STEP_RAD)
     model.reset(rows_rad[0])
     tracker = chassis.ChassisTracker()
     out = [tracker.update(model.state.poses)]

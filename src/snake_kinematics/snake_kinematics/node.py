@@ -6,7 +6,7 @@ and covariances that grow with the distance travelled.
 A thin adapter over body.py (shape) and world.py (world motion), of the ordinary shape: one
 joint_states subscription of depth 1 (newest wins), whose callback only keeps the newest
 message; one timer at ``process_rate_hz`` that validates it, advances the world motion
-(friction.WorldModel.track: a solve whenever the joints have moved ``world_step_rad``, a big
+(world.WorldModel.track: a solve whenever the joints have moved ``world_step_rad``, a big
 jump walked in steps of that size) and publishes body_poses, odom and markers, each
 rate-limited, and what a limit held back at a later tick. So the cost per second is bounded
 by the timer and the joint motion, not by the joint_states rate.
@@ -32,7 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
-from snake_kinematics import body, chassis, friction, ros_output
+from snake_kinematics import body, chassis, friction, ros_output, world
 from snake_kinematics.errors import KinematicsError
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
@@ -238,8 +238,8 @@ class KinematicsNode(Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    def _new_model(self, s: Settings) -> friction.WorldModel:
-        return friction.WorldModel(len(self._joint_names), body.CrossGeometry(s.l_m), s.friction,
+    def _new_model(self, s: Settings) -> world.WorldModel:
+        return world.WorldModel(len(self._joint_names), body.CrossGeometry(s.l_m), s.friction,
                                 max_step_rad=s.world_step_rad, max_steps_per_update=s.max_steps,
                                 path_length=self._value('path_length'))
 

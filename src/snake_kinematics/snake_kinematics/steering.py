@@ -19,7 +19,8 @@ import numpy as np
 
 from snake_kinematics import body
 from snake_kinematics.errors import GeometryError
-from snake_kinematics.friction import Friction, WorldModel
+from snake_kinematics.friction import Friction
+from snake_kinematics.world import WorldModel
 
 # Cycles played before the measured one: the first cycle starts with nothing gripping.
 WARMUP_CYCLES = 1

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snake_kinematics import body, chassis, friction
+from snake_kinematics import body, chassis, world
 from snake_kinematics.errors import GeometryError
 
 _spec = importlib.util.spec_from_file_location(
@@ -85,7 +85,7 @@ def test_within_the_joint_limits_the_axis_is_well_defined_and_points_to_the_head
 def _gait_poses(cycles: int = 2, step_deg: float = 0.5) -> np.ndarray:
     """Link poses of the world model along Table 1, every small joint step (k, 5, 3)."""
     rows = np.radians(TABLE1_DEG)
-    model = friction.WorldModel(4, body.CrossGeometry(L), max_step_rad=math.radians(2.0))
+    model = world.WorldModel(4, body.CrossGeometry(L), max_step_rad=math.radians(2.0))
     model.reset(rows[0])
     out = [model.state.poses.copy()]
     for _ in range(cycles):

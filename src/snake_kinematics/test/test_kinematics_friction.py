@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snake_kinematics import body, fourbar, friction
+from snake_kinematics import body, fourbar, friction, step_solver, world
 from snake_kinematics.errors import GeometryError
 
 _spec = importlib.util.spec_from_file_location(
@@ -25,7 +25,7 @@ HIGH_GRIP = friction.Friction(forward=0.1, backward=10.0, lateral=10.0, connecto
 def test_high_grip_moves_like_the_fixed_pivot_four_bar(start_row, side, end_deg):
     chain = fourbar.ChainedFourBar(TABLE1[start_row], side, GEOM)
     # Each update is one step on the closure, so a rigid motion that pins all three grips exists.
-    model = friction.WorldModel(4, GEOM, HIGH_GRIP, max_step_rad=math.radians(10))
+    model = world.WorldModel(4, GEOM, HIGH_GRIP, max_step_rad=math.radians(10))
     model.reset(TABLE1[start_row])
     start_deg = math.degrees(TABLE1[start_row, 0])
     worst = 0.0
@@ -44,7 +44,7 @@ def test_high_grip_moves_like_the_fixed_pivot_four_bar(start_row, side, end_deg)
 
 def test_the_paper_friction_also_gives_the_fixed_pivot_motion_on_the_closure():
     chain = fourbar.ChainedFourBar(TABLE1[0], fourbar.RIGHT, GEOM)
-    model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(10))
+    model = world.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(10))
     model.reset(TABLE1[0])
     for t1 in np.radians(np.linspace(-45, -3, 22)[1:]):
         expected = chain.solve(t1)
@@ -53,7 +53,7 @@ def test_the_paper_friction_also_gives_the_fixed_pivot_motion_on_the_closure():
 
 
 def test_no_shape_change_no_motion():
-    model = friction.WorldModel(4, GEOM)
+    model = world.WorldModel(4, GEOM)
     model.reset(TABLE1[1], pose=(0.1, 0.2, 0.3))
     before = model.state.poses.copy()
     model.update(TABLE1[1])
@@ -62,8 +62,8 @@ def test_no_shape_change_no_motion():
 
 def test_motion_does_not_depend_on_where_the_body_starts():
     rows = TABLE1[[1, 2, 3]]
-    a = friction.WorldModel(4, GEOM)
-    b = friction.WorldModel(4, GEOM)
+    a = world.WorldModel(4, GEOM)
+    b = world.WorldModel(4, GEOM)
     a.reset(TABLE1[0])
     pose = (0.4, -0.3, 1.1)
     b.reset(TABLE1[0], pose=pose)
@@ -75,7 +75,7 @@ def test_motion_does_not_depend_on_where_the_body_starts():
 
 def test_isotropic_friction_is_reversible():
     iso = friction.Friction(forward=0.5, backward=0.5, lateral=0.5, connector=0.5)
-    model = friction.WorldModel(4, GEOM, iso)
+    model = world.WorldModel(4, GEOM, iso)
     model.reset(TABLE1[0])
     start = model.state.poses.copy()
     for row in (TABLE1[1], TABLE1[2], TABLE1[1], TABLE1[0]):
@@ -86,7 +86,7 @@ def test_isotropic_friction_is_reversible():
 
 
 def test_the_table1_gait_moves_the_body_towards_the_head():
-    model = friction.WorldModel(4, GEOM)
+    model = world.WorldModel(4, GEOM)
     model.reset(TABLE1[0])
     start = model.state.poses.copy()
     for row in TABLE1[1:]:
@@ -95,7 +95,7 @@ def test_the_table1_gait_moves_the_body_towards_the_head():
     heading = np.array([1.0, 0.0])      # link 1's axis at the start
     assert shift @ heading > 1.0 * L
     # And directional friction matters: isotropic friction moves it far less.
-    iso = friction.WorldModel(4, GEOM, friction.Friction(1.0, 1.0, 1.0, 1.0))
+    iso = world.WorldModel(4, GEOM, friction.Friction(1.0, 1.0, 1.0, 1.0))
     iso.reset(TABLE1[0])
     for row in TABLE1[1:]:
         iso.update(row)
@@ -105,7 +105,7 @@ def test_the_table1_gait_moves_the_body_towards_the_head():
 
 def test_each_step_minimises_the_dissipation():
     rng = np.random.default_rng(7)
-    contacts = friction._Contacts(5, friction.Friction())
+    contacts = friction.Contacts(5, friction.Friction())
     for _ in range(20):
         theta0 = rng.uniform(-0.7, 0.7, 4)
         theta1 = theta0 + rng.uniform(-0.02, 0.02, 4)
@@ -115,19 +115,19 @@ def test_each_step_minimises_the_dissipation():
         axes = np.repeat(np.stack([np.cos(poses1[:, 2]), np.sin(poses1[:, 2])], -1), 2, axis=0)
         centre = new.mean(axis=0)
         scale = float(np.max(np.linalg.norm(new - old, axis=1)))
-        q = friction.solve_rigid_motion(new - centre, centre, old, axes, contacts, scale).q
-        prob = friction._StepProblem(new - centre, centre, old, axes, contacts)
-        best = float(prob.cost(q))
+        q = step_solver.solve_rigid_motion(new - centre, centre, old, axes, contacts, scale).q
+        prob = friction.StepProblem(new - centre, centre, old, axes, contacts)
+        best = prob.cost(q)
         trials = q + rng.normal(size=(400, 3)) * np.array([scale, scale, scale / L]) * 0.05
-        assert best <= float(prob.cost(trials).min()) * (1 + 1e-6)
+        assert best <= min(prob.cost(t) for t in trials) * (1 + 1e-6)
         # Also better than not moving at all and than the tiny neighbourhood.
-        assert best <= float(prob.cost(np.zeros(3)))
+        assert best <= prob.cost(np.zeros(3))
         tiny = q + rng.normal(size=(200, 3)) * np.array([scale, scale, scale / L]) * 1e-4
-        assert best <= float(prob.cost(tiny).min()) * (1 + 1e-6)
+        assert best <= min(prob.cost(t) for t in tiny) * (1 + 1e-6)
 
 
 def test_big_jumps_are_split_into_small_steps():
-    model = friction.WorldModel(4, GEOM, max_step_rad=math.radians(1.0))
+    model = world.WorldModel(4, GEOM, max_step_rad=math.radians(1.0))
     model.reset(TABLE1[0])
     model.update(TABLE1[1])
     assert model.state.steps == 42          # θ1 moves 42°
@@ -135,7 +135,7 @@ def test_big_jumps_are_split_into_small_steps():
 
 
 def test_first_update_places_the_body_and_bad_vectors_are_rejected():
-    model = friction.WorldModel(4, GEOM)
+    model = world.WorldModel(4, GEOM)
     state = model.update(TABLE1[0])
     np.testing.assert_allclose(state.poses[0], [0.0, 0.0, 0.0])
     with pytest.raises(GeometryError):
@@ -160,7 +160,7 @@ def test_tracking_only_the_newest_of_each_burst_agrees_with_every_message():
     samples = _gait_at(1000.0)
     ends = []
     for every in (1, 5):
-        model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(2.0))
+        model = world.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(2.0))
         for theta in samples[::every]:
             model.track(theta)
         model.track(samples[-1])
@@ -173,23 +173,35 @@ def test_tracking_only_the_newest_of_each_burst_agrees_with_every_message():
     assert np.hypot(*(coalesced[:2] - per_message[:2])) < 0.005 * moved
     assert abs(coalesced[2] - per_message[2]) < math.radians(0.05)
     # ...whereas a coarser world step changes the result by more than that.
-    coarse = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(4.0))
+    coarse = world.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(4.0))
     for theta in samples:
         coarse.track(theta)
     coarse.track(samples[-1])
     assert np.hypot(*(coarse.state.poses[0, :2] - per_message[:2])) > 0.005 * moved
 
 
-def test_plain_python_newton_agrees_with_the_numpy_one(monkeypatch):
-    def end_poses() -> np.ndarray:
-        model = friction.WorldModel(4, GEOM, friction.Friction(), max_step_rad=math.radians(2.0))
-        model.reset(TABLE1[0])
-        for row in TABLE1[1:]:
-            model.update(row)
-        return model.state.poses
-
-    python = end_poses()
-    monkeypatch.setattr(friction, 'NEWTON_PY_MAX_CONTACTS', 0)      # numpy for every size
-    vectorised = end_poses()
-    assert np.hypot(*python[0, :2]) > 1.5 * L                         # the body did move
-    np.testing.assert_allclose(python, vectorised, atol=1e-8)        # m; 3e-10 measured
+def test_the_cost_derivatives_are_those_of_the_cost():
+    # Newton and the pinned rotation both rely on evaluate's gradient and Hessian.
+    rng = np.random.default_rng(3)
+    contacts = friction.Contacts(5, friction.Friction())
+    theta0 = rng.uniform(-0.7, 0.7, 4)
+    old = body.scale_tips(body.link_poses(theta0, L), L).reshape(-1, 2)
+    poses1 = body.link_poses(theta0 + 0.02, L)
+    new = body.scale_tips(poses1, L).reshape(-1, 2)
+    axes = np.repeat(np.stack([np.cos(poses1[:, 2]), np.sin(poses1[:, 2])], -1), 2, axis=0)
+    prob = friction.StepProblem(new - new.mean(axis=0), new.mean(axis=0), old, axes, contacts)
+    eps2 = (1e-3 * L) ** 2
+    q = np.array([1e-3, -2e-3, 0.01])
+    for skip in (-1, 2):
+        _, grad, hess = prob.evaluate(*q, eps2, skip=skip, derivatives=True)
+        h = np.array([[hess[0], hess[1], hess[2]], [hess[1], hess[3], hess[4]], [hess[2], hess[4], hess[5]]])
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = 1e-7
+            up = prob.evaluate(*(q + d), eps2, skip=skip, derivatives=True)
+            down = prob.evaluate(*(q - d), eps2, skip=skip, derivatives=True)
+            assert grad[k] == pytest.approx((up[0] - down[0]) / 2e-7, rel=1e-5)
+            np.testing.assert_allclose(h[k], (np.array(up[1]) - np.array(down[1])) / 2e-7, rtol=1e-4)
+    # Leaving a contact out takes exactly its term away.
+    whole = prob.cost(q, eps2)
+    assert prob.cost(q, eps2, skip=2) < whole

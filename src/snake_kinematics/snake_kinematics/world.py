@@ -1,0 +1,199 @@
+"""World motion of the body: the shape stepped quasi-statically over directional friction (no rclpy).
+
+At each small change of shape θ the body moves by the rigid motion that minimises the
+friction dissipation (friction.py: the model and its cost; step_solver.py: the minimum).
+In the limit of high grip (μ_backward, μ_lateral ≫ μ_forward) the tips that would move
+backwards stick and the body moves as the fixed-pivot four-bars of fourbar.py.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from snake_kinematics import body
+from snake_kinematics.errors import GeometryError
+from snake_kinematics.friction import Contacts, Friction
+from snake_kinematics.step_solver import RigidMotion, solve_rigid_motion
+
+# A scale tip grips when its slip in a step is below this fraction of the step's largest
+# deformation displacement.
+GRIP_FRACTION = 0.02
+# Spacing of the recorded body path, in units of l.
+PATH_SPACING = 0.2
+
+
+@dataclass
+class WorldState:
+    """Where the body is: θ (rad), link poses in odom (n+1, 3), scale tips (n+1, 2, 2), which tips grip.
+
+    ``path`` (k, 2) holds the centroid (x, y) in m every PATH_SPACING·l of travel, oldest
+    first, at most path_length points.
+    """
+
+    theta: np.ndarray
+    poses: np.ndarray
+    tips: np.ndarray
+    gripping: np.ndarray
+    steps: int = 0
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+
+class WorldModel:
+    """The body's pose in odom, advanced quasi-statically as θ changes."""
+
+    def __init__(self, joint_count: int = 4, geometry: body.CrossGeometry = body.CrossGeometry(),
+                 friction: Friction = Friction(), max_step_rad: float = math.radians(0.5),
+                 max_steps_per_update: int = 400, path_length: int = 2000) -> None:
+        if joint_count < 1:
+            raise GeometryError(f'joint_count = {joint_count}; expected at least 1')
+        if path_length < 2:
+            raise GeometryError(f'path_length = {path_length}; expected at least 2 points')
+        if not (math.isfinite(max_step_rad) and max_step_rad > 0.0):
+            raise GeometryError(f'max_step_rad = {max_step_rad!r}; expected a finite angle > 0 rad')
+        self.joint_count = joint_count
+        self.geometry = geometry
+        self.friction = friction
+        self.max_step_rad = max_step_rad
+        self.max_steps_per_update = max_steps_per_update
+        self.path_length = path_length
+        self._contacts = Contacts(joint_count + 1, friction)
+        self.state: WorldState | None = None
+        self._last: RigidMotion | None = None
+        # The solved shape with link 1 at the origin (θ, contacts), reused by the next step.
+        self._local_cache: tuple[np.ndarray, np.ndarray] | None = None
+
+    def set_friction(self, friction: Friction) -> None:
+        """Change the friction coefficients from the next step on."""
+        self.friction = friction
+        self._contacts = Contacts(self.joint_count + 1, friction)
+
+    def _local(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Link poses, contacts (m, 2) and contact headings for θ with link 1 at the origin."""
+        poses = body.link_poses(theta, self.geometry.l)
+        tips = body.scale_tips(poses, self.geometry.half_width).reshape(-1, 2)
+        return poses, tips, np.repeat(poses[:, 2], 2)
+
+    def reset(self, theta: Sequence[float], pose: Sequence[float] = (0.0, 0.0, 0.0)) -> WorldState:
+        """Place the body with shape θ (rad) and link 1 at ``pose`` (x m, y m, yaw rad); nothing grips yet."""
+        theta = self._check(theta)
+        poses = body.link_poses(theta, self.geometry.l, pose)
+        self.state = WorldState(theta=theta, poses=poses,
+                                tips=body.scale_tips(poses, self.geometry.half_width),
+                                gripping=np.zeros((self.joint_count + 1, 2), dtype=bool))
+        self.state.path = poses[:, :2].mean(axis=0)[None, :]
+        self._last = None
+        self._local_cache = None
+        return self.state
+
+    def preview(self, theta: Sequence[float]) -> np.ndarray:
+        """Link poses (n+1, 3) for shape θ (rad) with link 1 where the last solved step left it."""
+        theta = self._check(theta)
+        if self.state is None:
+            return body.link_poses(theta, self.geometry.l)
+        return body.link_poses(theta, self.geometry.l, self.state.poses[0])
+
+    def track(self, theta: Sequence[float]) -> np.ndarray:
+        """Link poses (n+1, 3) for the measured shape θ (rad), solving world motion once θ has moved max_step_rad.
+
+        The node's rule for a stream of joint vectors: the first places the body, later ones
+        run the solve only when some joint has moved ``max_step_rad`` since the last solve
+        (the change walked in steps of about that size), else the shape is drawn with link 1
+        where the last solve left it. Fed every message or only the newest of a burst, the
+        body ends up in nearly the same place (tested), so a caller may coalesce.
+        """
+        if self.state is None:
+            self.reset(theta)
+            return self.preview(theta)
+        theta = self._check(theta)
+        pending = self.pending(theta)
+        if pending >= self.max_step_rad:
+            # Solve whole steps of exactly max_step_rad towards θ and leave the remainder
+            # pending: the solved steps then do not depend on how far apart the messages
+            # are, so processing only the newest of a burst changes nothing but rounding.
+            whole = math.floor(pending / self.max_step_rad) * self.max_step_rad
+            st = self.state
+            self.update(st.theta + (theta - st.theta) * (whole / pending))
+        return self.preview(theta)
+
+    def pending(self, theta: Sequence[float]) -> float:
+        """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""
+        if self.state is None:
+            return math.inf
+        return float(np.max(np.abs(self._check(theta) - self.state.theta)))
+
+    def _check(self, theta: Sequence[float]) -> np.ndarray:
+        arr = np.asarray(theta, dtype=float)
+        if arr.shape != (self.joint_count,) or not np.all(np.isfinite(arr)):
+            raise GeometryError(
+                f'joint vector {arr.tolist()!r}; expected {self.joint_count} finite angles in rad')
+        return arr
+
+    def update(self, theta: Sequence[float]) -> WorldState:
+        """Move to shape θ (rad): split the change into steps of about max_step_rad and solve each."""
+        theta = self._check(theta)
+        if self.state is None:
+            return self.reset(theta)
+        st = self.state
+        delta = theta - st.theta
+        largest = float(np.max(np.abs(delta))) if delta.size else 0.0
+        if largest == 0.0:
+            return st
+        # Steps of about max_step_rad (rounded, so at most 1.5× it): a change just over one
+        # step is one solve, not two half steps.
+        steps = max(1, int(round(largest / self.max_step_rad)))
+        steps = min(steps, self.max_steps_per_update)
+        for k in range(1, steps + 1):
+            self._step(st.theta + (theta - st.theta) / (steps - k + 1))
+        st.theta = theta
+        return st
+
+    def _step(self, theta_new: np.ndarray) -> None:
+        st = self.state
+        x0, y0, yaw = (float(v) for v in st.poses[0])
+        rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+        cache = self._local_cache
+        if cache is not None and np.array_equal(cache[0], st.theta):
+            old_local = cache[1]
+        else:
+            old_local = self._local(st.theta)[1]
+        local_poses, new_local, headings = self._local(theta_new)
+        self._local_cache = (theta_new.copy(), new_local)
+        origin = np.array([x0, y0])
+        old_world = old_local @ rot.T + origin
+        new_world = new_local @ rot.T + origin       # link 1 held still
+        centre = new_world.mean(axis=0)
+        shift = new_world - old_world
+        scale = float(np.max(np.linalg.norm(shift, axis=1)))
+        if scale <= 0.0:
+            st.theta = theta_new
+            return
+        world_headings = headings + yaw
+        axes = np.stack([np.cos(world_headings), np.sin(world_headings)], axis=-1)
+        motion = solve_rigid_motion(new_world - centre, centre, old_world, axes,
+                                    self._contacts, scale, self._last)
+        self._last = motion
+        q = motion.q
+        # The whole shape moves rigidly by q about the centre: poses and tips in one transform.
+        c, s = math.cos(q[2]), math.sin(q[2])
+        turn = np.array([[c, -s], [s, c]])
+        link1 = centre + q[:2] + turn @ (origin - centre)
+        pose = (float(link1[0]), float(link1[1]), float(body.wrap_angle(yaw + q[2])))
+        poses = body.compose(pose, local_poses)
+        moved = (new_world - centre) @ turn.T + centre + q[:2]
+        slip = np.linalg.norm(moved - old_world, axis=1)
+        grip = (slip < GRIP_FRACTION * scale) & self._contacts.scaled
+        st.poses, st.tips, st.theta = poses, moved.reshape(-1, 2, 2), theta_new
+        st.gripping = grip.reshape(-1, 2)
+        st.steps += 1
+        centroid = poses[:, :2].mean(axis=0)
+        # The path keeps a point per PATH_SPACING·l of travel, so it covers a long run.
+        last = st.path[-1]
+        if math.hypot(centroid[0] - last[0], centroid[1] - last[1]) >= PATH_SPACING * self.geometry.l:
+            # A point per PATH_SPACING·l is a few a second: copying the array then is cheap,
+            # and readers get one contiguous (k, 2) array.
+            st.path = np.vstack([st.path[1 - self.path_length:], centroid[None, :]])

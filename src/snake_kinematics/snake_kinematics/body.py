@@ -80,7 +80,8 @@ def headings(theta: Sequence[float] | np.ndarray, yaw0: float | np.ndarray = 0.0
     yaw0 = np.asarray(yaw0, dtype=float)
     zeros = np.zeros(th.shape[:-1] + (1,))
     rel = np.concatenate([zeros, np.cumsum(th, axis=-1)], axis=-1)
-    return rel + yaw0[..., None]
+    out: np.ndarray = rel + yaw0[..., None]
+    return out
 
 
 def link_poses(theta: Sequence[float] | np.ndarray, l: float = DEFAULT_HALF_LENGTH_M,

@@ -63,8 +63,9 @@ def chassis_poses(poses: np.ndarray, previous_yaw: float | np.ndarray | None = N
     p = np.asarray(poses, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise GeometryError(f'link poses of shape {p.shape}; expected (..., n + 1, 3)')
-    if p.ndim == 2 and p.shape[0] <= _LOOP_MAX_LINKS and np.ndim(previous_yaw) == 0:
-        return np.array(_chassis_loop(p.tolist(), previous_yaw))
+    if p.ndim == 2 and p.shape[0] <= _LOOP_MAX_LINKS and (previous_yaw is None or np.ndim(previous_yaw) == 0):
+        one = None if previous_yaw is None else float(previous_yaw)
+        return np.array(list(_chassis_loop(p.tolist(), one)))
     xy = p[..., :2]
     centre, phi, anisotropy = principal_axis(xy)
     if previous_yaw is None:

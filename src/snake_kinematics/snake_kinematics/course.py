@@ -170,12 +170,12 @@ def calibrate(rows_deg: Sequence[Sequence[float]], geometry: body.CrossGeometry 
     model = new_model(rows.shape[1], geometry, friction, step_rad)
     model.reset(rows[0])
     play_rows(model, cycle)
-    before = model.state.poses.copy()
+    before = model.current.poses.copy()
     at_rows, track = [before], []
     for target in cycle:
         track += play_rows(model, target[None, :], record=True)
-        at_rows.append(model.state.poses.copy())
-    after = model.state.poses
+        at_rows.append(model.current.poses.copy())
+    after = model.current.poses
     motion = motion_between(before, after, np.array(track), geometry)
     outline = body.outline_points(np.array(track), geometry).reshape(-1, 2)
     lateral, heading = [], []
@@ -286,7 +286,7 @@ def run_course(corridor: Corridor, base_rows_deg: Sequence[Sequence[float]],
     base = np.asarray(base_rows_deg, dtype=float)
     count = base.shape[0]
     if estimator is None:
-        estimator = PoseEstimator([calibrate(base, geometry, friction, step_rad)])
+        estimator = PoseEstimator([calibrate(base.tolist(), geometry, friction, step_rad)])
     # Place the body so that its estimate is at the corridor's start, heading +x.
     local = body.link_poses(np.radians(base[0]), geometry.l)
     pos, heading = estimator.estimate(0, local, 0.0)
@@ -303,9 +303,8 @@ def run_course(corridor: Corridor, base_rows_deg: Sequence[Sequence[float]],
     kappa = 0.0
     for _ in range(max_cycles * count):
         # The rows that brought the body here were steered for kappa (clamped to the map).
-        pos, heading = estimator.estimate(row, model.state.poses, min(max(kappa, lo), hi))
-        _, s_now = corridor.locate(pos)
-        s_now = float(s_now)
+        pos, heading = estimator.estimate(row, model.current.poses, min(max(kappa, lo), hi))
+        s_now = float(corridor.locate(pos)[1])
         run.estimates.append((float(pos[0]), float(pos[1]), heading))
         if s_now >= corridor.length_m:
             run.reached_end = True
@@ -328,6 +327,6 @@ def run_course(corridor: Corridor, base_rows_deg: Sequence[Sequence[float]],
             run.min_clearance_xy_m = (float(point[0]), float(point[1]))
         run.rows_played += 1
         if run.rows_played % snapshot_every_rows == 0:
-            run.snapshots.append(model.state.poses.copy())
+            run.snapshots.append(model.current.poses.copy())
     run.cycles = run.rows_played / count
     return run

@@ -52,10 +52,10 @@ class ChainedFourBar:
     def __init__(self, theta_start: Sequence[float], side: int = RIGHT,
                  geometry: body.CrossGeometry = body.CrossGeometry(),
                  origin: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
-        theta_start = np.asarray(theta_start, dtype=float)
-        if theta_start.ndim != 1 or theta_start.size < 2 or theta_start.size % 2:
+        angles = np.asarray(theta_start, dtype=float)
+        if angles.ndim != 1 or angles.size < 2 or angles.size % 2:
             raise GeometryError(
-                f'{theta_start.size} joint angles; the chained four-bar needs an even number '
+                f'{angles.size} joint angles; the chained four-bar needs an even number '
                 '(an odd number of links, every other one gripping)')
         if side not in _FRAMES:
             raise GeometryError(f'grip side {side!r}; expected body.LEFT or body.RIGHT')
@@ -66,7 +66,7 @@ class ChainedFourBar:
         self.geometry = geometry
         self.side = side
         self._map, self._sign = _FRAMES[side]
-        start = body.body_shape(theta_start, geometry, origin)
+        start = body.body_shape(angles, geometry, origin)
         self.start = start
         self.grips = start.tips[0::2, side].copy()          # body frame, links 1, 3, 5, …
         paper = self.grips @ self._map.T

@@ -49,7 +49,8 @@ class Friction:
 
 def scaled_links(link_count: int) -> np.ndarray:
     """Boolean mask of the links carrying scales: links 1, 3, 5, … (index 0, 2, 4, …)."""
-    return (np.arange(link_count) % 2) == 0
+    mask: np.ndarray = (np.arange(link_count) % 2) == 0
+    return mask
 
 
 class Contacts:

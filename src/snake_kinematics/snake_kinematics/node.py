@@ -18,7 +18,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Sequence, cast
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray
@@ -407,7 +407,8 @@ class KinematicsNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the kinematics node until Ctrl-C / SIGTERM (exit 2 on bad configuration)."""
-    sys.exit(spin.run(KinematicsNode, args, executor_kind=lambda node: node.executor_kind))
+    sys.exit(spin.run(KinematicsNode, args,
+                      executor_kind=lambda node: cast(KinematicsNode, node).executor_kind))
 
 
 if __name__ == '__main__':

@@ -72,13 +72,13 @@ def play_rows(model: WorldModel, rows_rad: np.ndarray, record: bool = False) -> 
     poses: list[np.ndarray] = []
     step = model.max_step_rad
     for target in rows_rad:
-        start = model.state.theta.copy()
+        start = model.current.theta.copy()
         largest = float(np.max(np.abs(target - start)))
         count = max(1, int(math.ceil(largest / step - 1e-9)))
         for k in range(1, count + 1):
             model.update(start + (target - start) * (k / count))
             if record:
-                poses.append(model.state.poses.copy())
+                poses.append(model.current.poses.copy())
     return poses
 
 
@@ -113,9 +113,9 @@ def evaluate_cycle(rows_deg: Sequence[Sequence[float]],
     model.reset(rows[0])
     for _ in range(warmup_cycles):
         play_rows(model, cycle)
-    before = model.state.poses.copy()
+    before = model.current.poses.copy()
     track = play_rows(model, cycle, record=True)
-    after = model.state.poses.copy()
+    after = model.current.poses.copy()
     return motion_between(before, after, np.array(track), geometry)
 
 

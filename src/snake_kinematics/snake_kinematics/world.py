@@ -24,6 +24,8 @@ from snake_kinematics.step_solver import RigidMotion, solve_rigid_motion
 GRIP_FRACTION = 0.02
 # Spacing of the recorded body path, in units of l.
 PATH_SPACING = 0.2
+# A joint vector θ (rad): a sequence or a 1-D array.
+Angles = Sequence[float] | np.ndarray
 
 
 @dataclass
@@ -67,6 +69,13 @@ class WorldModel:
         # The solved shape with link 1 at the origin (θ, contacts), reused by the next step.
         self._local_cache: tuple[np.ndarray, np.ndarray] | None = None
 
+    @property
+    def current(self) -> WorldState:
+        """The state; GeometryError before the first reset or update places the body."""
+        if self.state is None:
+            raise GeometryError('the world model has no state yet; expected reset() or update() first')
+        return self.state
+
     def set_friction(self, friction: Friction) -> None:
         """Change the friction coefficients from the next step on."""
         self.friction = friction
@@ -78,26 +87,26 @@ class WorldModel:
         tips = body.scale_tips(poses, self.geometry.half_width).reshape(-1, 2)
         return poses, tips, np.repeat(poses[:, 2], 2)
 
-    def reset(self, theta: Sequence[float], pose: Sequence[float] = (0.0, 0.0, 0.0)) -> WorldState:
+    def reset(self, theta: Angles, pose: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)) -> WorldState:
         """Place the body with shape θ (rad) and link 1 at ``pose`` (x m, y m, yaw rad); nothing grips yet."""
-        theta = self._check(theta)
-        poses = body.link_poses(theta, self.geometry.l, pose)
-        self.state = WorldState(theta=theta, poses=poses,
-                                tips=body.scale_tips(poses, self.geometry.half_width),
-                                gripping=np.zeros((self.joint_count + 1, 2), dtype=bool))
-        self.state.path = poses[:, :2].mean(axis=0)[None, :]
+        arr = self._check(theta)
+        poses = body.link_poses(arr, self.geometry.l, pose)
+        state = WorldState(theta=arr, poses=poses, tips=body.scale_tips(poses, self.geometry.half_width),
+                           gripping=np.zeros((self.joint_count + 1, 2), dtype=bool),
+                           path=poses[:, :2].mean(axis=0)[None, :])
+        self.state = state
         self._last = None
         self._local_cache = None
-        return self.state
+        return state
 
-    def preview(self, theta: Sequence[float]) -> np.ndarray:
+    def preview(self, theta: Angles) -> np.ndarray:
         """Link poses (n+1, 3) for shape θ (rad) with link 1 where the last solved step left it."""
-        theta = self._check(theta)
+        arr = self._check(theta)
         if self.state is None:
-            return body.link_poses(theta, self.geometry.l)
-        return body.link_poses(theta, self.geometry.l, self.state.poses[0])
+            return body.link_poses(arr, self.geometry.l)
+        return body.link_poses(arr, self.geometry.l, self.state.poses[0])
 
-    def track(self, theta: Sequence[float]) -> np.ndarray:
+    def track(self, theta: Angles) -> np.ndarray:
         """Link poses (n+1, 3) for the measured shape θ (rad), solving world motion once θ has moved max_step_rad.
 
         The node's rule for a stream of joint vectors: the first places the body, later ones
@@ -109,37 +118,37 @@ class WorldModel:
         if self.state is None:
             self.reset(theta)
             return self.preview(theta)
-        theta = self._check(theta)
-        pending = self.pending(theta)
+        arr = self._check(theta)
+        pending = self.pending(arr)
         if pending >= self.max_step_rad:
             # Solve whole steps of exactly max_step_rad towards θ and leave the remainder
             # pending: the solved steps then do not depend on how far apart the messages
             # are, so processing only the newest of a burst changes nothing but rounding.
             whole = math.floor(pending / self.max_step_rad) * self.max_step_rad
             st = self.state
-            self.update(st.theta + (theta - st.theta) * (whole / pending))
-        return self.preview(theta)
+            self.update(st.theta + (arr - st.theta) * (whole / pending))
+        return self.preview(arr)
 
-    def pending(self, theta: Sequence[float]) -> float:
+    def pending(self, theta: Angles) -> float:
         """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""
         if self.state is None:
             return math.inf
         return float(np.max(np.abs(self._check(theta) - self.state.theta)))
 
-    def _check(self, theta: Sequence[float]) -> np.ndarray:
+    def _check(self, theta: Angles) -> np.ndarray:
         arr = np.asarray(theta, dtype=float)
         if arr.shape != (self.joint_count,) or not np.all(np.isfinite(arr)):
             raise GeometryError(
                 f'joint vector {arr.tolist()!r}; expected {self.joint_count} finite angles in rad')
         return arr
 
-    def update(self, theta: Sequence[float]) -> WorldState:
+    def update(self, theta: Angles) -> WorldState:
         """Move to shape θ (rad): split the change into steps of about max_step_rad and solve each."""
-        theta = self._check(theta)
+        arr = self._check(theta)
         if self.state is None:
-            return self.reset(theta)
+            return self.reset(arr)
         st = self.state
-        delta = theta - st.theta
+        delta = arr - st.theta
         largest = float(np.max(np.abs(delta))) if delta.size else 0.0
         if largest == 0.0:
             return st
@@ -148,12 +157,11 @@ class WorldModel:
         steps = max(1, int(round(largest / self.max_step_rad)))
         steps = min(steps, self.max_steps_per_update)
         for k in range(1, steps + 1):
-            self._step(st.theta + (theta - st.theta) / (steps - k + 1))
-        st.theta = theta
+            self._step(st, st.theta + (arr - st.theta) / (steps - k + 1))
+        st.theta = arr
         return st
 
-    def _step(self, theta_new: np.ndarray) -> None:
-        st = self.state
+    def _step(self, st: WorldState, theta_new: np.ndarray) -> None:
         x0, y0, yaw = (float(v) for v in st.poses[0])
         rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
         cache = self._local_cache

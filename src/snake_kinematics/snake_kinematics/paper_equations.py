@@ -30,11 +30,12 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+from snake_msgs_py import contract
 from snake_kinematics.errors import GeometryError, OutOfRangeError
 
 QUARTER_PI = 0.25 * math.pi
-# Eq. 12: |θ| ≤ π/4.
-THETA_LIMIT_RAD = QUARTER_PI
+# Eq. 12: |θ| ≤ π/4, the joint limit of the contract.
+THETA_LIMIT_RAD = contract.JOINT_LIMIT_RAD
 # Rounding slack on the acos arguments (values beyond it are a real domain error).
 ACOS_SLACK = 1e-12
 
@@ -160,7 +161,7 @@ def theta_of_phi(phi: float, l: float, r: float, ground: Ground, *, check_limit:
     theta = solve(phi, l, r, ground).theta
     if check_limit and abs(theta) > THETA_LIMIT_RAD + 1e-12:
         raise OutOfRangeError(
-            f'φ = {phi:.6f} rad gives θ = {math.degrees(theta):.3f}°, outside eq. 12 (|θ| ≤ 45°)')
+            f'φ = {phi:.6f} rad gives θ = {math.degrees(theta):.3f}°, outside eq. 12 (|θ| ≤ {contract.JOINT_LIMIT_DEG:g}°)')
     return theta
 
 
@@ -260,7 +261,7 @@ def phi_of_theta(theta: float, l: float, r: float, ground: Ground,
     if not math.isfinite(theta):
         raise OutOfRangeError(f'θ = {theta!r}; expected a finite angle in rad')
     if abs(theta) > THETA_LIMIT_RAD + 1e-12:
-        raise OutOfRangeError(f'θ = {math.degrees(theta):.3f}° is outside eq. 12 (|θ| ≤ 45°)')
+        raise OutOfRangeError(f'θ = {math.degrees(theta):.3f}° is outside eq. 12 (|θ| ≤ {contract.JOINT_LIMIT_DEG:g}°)')
     rng = valid_range(l, r, ground, phi_start)
     if theta < rng.theta_min - 1e-12 or theta > rng.theta_max + 1e-12:
         edge = rng.min_end if theta < rng.theta_min else rng.max_end

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import math
 from pathlib import Path
@@ -13,11 +12,7 @@ import pytest
 from snake_kinematics import body, chassis, world
 from snake_kinematics.errors import GeometryError
 
-_spec = importlib.util.spec_from_file_location(
-    'kin_table1_fixture_chassis', Path(__file__).with_name('table1_fixture.py'))
-_fixture = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_fixture)
-TABLE1_DEG = _fixture.TABLE1_DEG
+TABLE1_DEG = np.loadtxt(Path(__file__).with_name('table1_deg.csv'), delimiter=',')
 
 L = 0.05
 

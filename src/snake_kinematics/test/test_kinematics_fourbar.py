@@ -1,6 +1,5 @@
 """The chained four-bars 1-2-3 and 3-4-5 on fixed grips reproduce Table 1 from θ1 alone."""
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -10,11 +9,8 @@ import pytest
 from snake_kinematics import body, fourbar
 from snake_kinematics.errors import GeometryError, OutOfRangeError
 
-_spec = importlib.util.spec_from_file_location(
-    'kin_table1_fixture', Path(__file__).with_name('table1_fixture.py'))
-_fixture = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_fixture)
-TABLE1 = np.radians(np.array(_fixture.TABLE1_DEG, dtype=float))
+TABLE1_DEG = np.loadtxt(Path(__file__).with_name('table1_deg.csv'), delimiter=',')
+TABLE1 = np.radians(TABLE1_DEG)
 
 GEOM = body.CrossGeometry(0.05)
 
@@ -78,7 +74,7 @@ def test_row_3_is_the_crank_at_minus_88_degrees():
     chain = fourbar.ChainedFourBar(TABLE1[0], fourbar.RIGHT, GEOM)
     got = np.degrees(chain.solve_crank(math.radians(-88.0)).theta)
     np.testing.assert_allclose(got, [34.800, -25.198, 13.299, 2.846], atol=0.01)
-    np.testing.assert_array_equal(np.round(got), _fixture.TABLE1_DEG[2])
+    np.testing.assert_array_equal(np.round(got), TABLE1_DEG[2])
 
 
 def test_rows_5_6_from_row_4_with_mirrored_grips_within_half_degree():

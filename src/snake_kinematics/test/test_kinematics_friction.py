@@ -1,6 +1,5 @@
 """World motion: the quasi-static directional-friction model."""
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -10,11 +9,7 @@ import pytest
 from snake_kinematics import body, fourbar, friction, step_solver, world
 from snake_kinematics.errors import GeometryError
 
-_spec = importlib.util.spec_from_file_location(
-    'kin_table1_fixture_friction', Path(__file__).with_name('table1_fixture.py'))
-_fixture = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_fixture)
-TABLE1 = np.radians(np.array(_fixture.TABLE1_DEG, dtype=float))
+TABLE1 = np.radians(np.loadtxt(Path(__file__).with_name('table1_deg.csv'), delimiter=','))
 
 L = 0.05
 GEOM = body.CrossGeometry(L)

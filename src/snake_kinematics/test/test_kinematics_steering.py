@@ -1,6 +1,5 @@
 """One gait cycle in the world model: turn, advance and curvature; the corridor and its follower."""
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -10,11 +9,7 @@ import pytest
 from snake_kinematics import body, course, steering
 from snake_kinematics.errors import GeometryError
 
-_spec = importlib.util.spec_from_file_location(
-    'kin_table1_fixture', Path(__file__).with_name('table1_fixture.py'))
-_fixture = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_fixture)
-ROWS = np.array(_fixture.TABLE1_DEG[:-1], dtype=float)
+ROWS = np.loadtxt(Path(__file__).with_name('table1_deg.csv'), delimiter=',')[:-1]
 L = body.DEFAULT_HALF_LENGTH_M
 LIMIT_DEG = 45.0
 

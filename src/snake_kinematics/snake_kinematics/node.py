@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 from typing import Any, Sequence, cast
 
 from builtin_interfaces.msg import Time
@@ -33,6 +32,8 @@ from visualization_msgs.msg import MarkerArray
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
 from snake_kinematics import body, chassis, friction, ros_output, world
+from snake_kinematics.rate_gate import RateGate
+from snake_kinematics.settings import Settings, settings
 from snake_kinematics.errors import KinematicsError
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
@@ -65,20 +66,6 @@ DEFAULT_DRIFT = chassis.DriftRates(position_m2_per_m=0.003, yaw_rad2_per_m=4e-4,
 DEFAULT_TWIST_WINDOW_S = 0.1
 
 
-def _next_slot(slot_s: float, now_s: float, period_s: float) -> float:
-    """The earliest time (s) of the next output of a rate limit that just let one out at now_s.
-
-    Slots advance by a whole period from the last one, so a process timer whose ticks jitter
-    around the same period is not cut to every other tick; no two outputs come closer than
-    half a period, and over any run there is at most one more than the period allows.
-    """
-    return max(slot_s + period_s, now_s + 0.5 * period_s)
-
-
-def _period(rate_hz: float) -> float:
-    return 0.0 if rate_hz <= 0.0 else 1.0 / rate_hz
-
-
 def _float_param(description: str, low: float, high: float, read_only: bool = False) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=read_only,
                                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
@@ -87,43 +74,6 @@ def _float_param(description: str, low: float, high: float, read_only: bool = Fa
 def _int_param(description: str, low: int, high: int, read_only: bool = False) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=read_only,
                                integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-
-
-@dataclass(frozen=True)
-class Settings:
-    """The runtime-changeable parameters, validated as one batch (built by :func:`settings`)."""
-
-    l_m: float
-    limit_rad: float
-    friction: friction.Friction
-    drift: chassis.DriftRates
-    world_step_rad: float
-    max_steps: int
-    twist_window_s: float
-    output_period_s: float
-    markers_period_s: float
-
-
-def settings(values: dict[str, Any]) -> Settings:
-    """Settings from parameter values by name; KinematicsError naming what does not fit.
-
-    The ranges are the descriptors' (checked by rclpy); this builds the objects they feed,
-    the one check used at start and for every runtime change.
-    """
-    return Settings(
-        l_m=body.CrossGeometry(float(values['l'])).l,
-        limit_rad=float(values['joint_limit_rad']),
-        friction=friction.Friction(forward=values['friction_forward'], backward=values['friction_backward'],
-                                lateral=values['friction_lateral'], connector=values['friction_connector']),
-        drift=chassis.DriftRates(position_m2_per_m=values['odom_variance_per_m'],
-                                 yaw_rad2_per_m=values['odom_yaw_variance_per_m'],
-                                 yaw_rad2_per_rad=values['odom_yaw_variance_per_rad'],
-                                 twist_relative_error=values['odom_twist_relative_error']),
-        world_step_rad=float(values['world_step_rad']),
-        max_steps=int(values['max_steps_per_message']),
-        twist_window_s=float(values['twist_window_s']),
-        output_period_s=_period(float(values['max_output_rate_hz'])),
-        markers_period_s=_period(float(values['max_markers_rate_hz'])))
 
 
 class KinematicsNode(Node):
@@ -207,7 +157,8 @@ class KinematicsNode(Node):
         self._twist = chassis.TwistEstimator(self._settings.twist_window_s)
         self._drift = chassis.DriftModel(self._settings.drift)
         self._path = ros_output.PathPoints()
-        self._next_output_s = self._next_markers_s = -math.inf
+        self._output_gate = RateGate(self._settings.output_period_s)
+        self._markers_gate = RateGate(self._settings.markers_period_s)
         self._path_sent_s = -math.inf
         self._pending: tuple[Time, Any] | None = None
         self._pending_markers: tuple[Time, Any] | None = None
@@ -263,6 +214,8 @@ class KinematicsNode(Node):
         # The drift rates apply from now on; the variance accrued so far stays what it was.
         self._drift.rates = new.drift
         self._twist.window_s = new.twist_window_s
+        self._output_gate.period_s = new.output_period_s
+        self._markers_gate.period_s = new.markers_period_s
         if new.l_m != old.l_m:
             # New geometry: keep link 1 where it is and restart the world motion from there.
             state = self._model.state
@@ -349,17 +302,14 @@ class KinematicsNode(Node):
 
     def _emit_due(self, now_s: float) -> None:
         """Publish what is pending and whose rate-limit slot has come (steady clock, whatever the stamps say)."""
-        s = self._settings
-        if self._pending is not None and now_s >= self._next_output_s:
+        if self._pending is not None and self._output_gate.open(now_s):
             stamp, poses = self._pending
             self._pending = None
-            self._next_output_s = _next_slot(self._next_output_s, now_s, s.output_period_s)
             self._emit(stamp, poses)
         state = self._model.state
-        if self._pending_markers is not None and now_s >= self._next_markers_s and state is not None:
+        if self._pending_markers is not None and state is not None and self._markers_gate.open(now_s):
             stamp, poses = self._pending_markers
             self._pending_markers = None
-            self._next_markers_s = _next_slot(self._next_markers_s, now_s, s.markers_period_s)
             path = None
             if self._path.update(state.path) or now_s - self._path_sent_s >= PATH_REFRESH_S:
                 path, self._path_sent_s = self._path.points, now_s

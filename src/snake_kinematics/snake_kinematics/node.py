@@ -32,9 +32,9 @@ from visualization_msgs.msg import MarkerArray
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
 from snake_kinematics import body, chassis, friction, ros_output, world
+from snake_kinematics.errors import KinematicsError
 from snake_kinematics.rate_gate import RateGate
 from snake_kinematics.settings import Settings, settings
-from snake_kinematics.errors import KinematicsError
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
 # accept them up to this margin, reject anything further as a bad message.
@@ -51,9 +51,12 @@ PATH_REFRESH_S = 1.0
 # joint_states it is what keeps the node near the 10 % goal (BENCHMARKS.md).
 EXECUTORS = spin.EXECUTOR_KINDS
 
-_FRICTION_PARAMS = ('friction_forward', 'friction_backward', 'friction_lateral', 'friction_connector')
-_DRIFT_PARAMS = ('odom_variance_per_m', 'odom_yaw_variance_per_m', 'odom_yaw_variance_per_rad',
-                 'odom_twist_relative_error')
+# The parameters that make up settings.Settings.
+_SETTINGS_PARAMS = ('l', 'joint_limit_rad', 'friction_forward', 'friction_backward',
+                    'friction_lateral', 'friction_connector', 'odom_variance_per_m',
+                    'odom_yaw_variance_per_m', 'odom_yaw_variance_per_rad',
+                    'odom_twist_relative_error', 'world_step_rad', 'max_steps_per_message',
+                    'twist_window_s', 'max_output_rate_hz', 'max_markers_rate_hz')
 # Covariance defaults (README, scripts/odom_drift.py): the friction model with every
 # coefficient off by up to ×2 is off by 1.7 cm rms along and 0.75 cm across the 9.9 cm a
 # Table 1 cycle travels: 0.003 m²/m for x and y (the larger, for both); ±1° joint offsets
@@ -138,7 +141,7 @@ class KinematicsNode(Node):
                 f'parameter executor = {contract.quote(self.executor_kind)}; expected one of {EXECUTORS}')
         self._joint_names = contract.joint_names(self._value('joint_count'))
         try:
-            self._settings = settings({name: p.value for name, p in self._parameters.items()})
+            self._settings = settings(self._batch(()))
         except KinematicsError as err:
             raise ConfigurationError(f'bad kinematics parameters: {err}') from err
         self._model = self._new_model(self._settings)
@@ -195,7 +198,7 @@ class KinematicsNode(Node):
                                 path_length=self._value('path_length'))
 
     def _batch(self, params: Sequence[Parameter]) -> dict[str, Any]:
-        values = {name: p.value for name, p in self._parameters.items()}
+        values = {name: self._value(name) for name in _SETTINGS_PARAMS}
         values.update({p.name: p.value for p in params})
         return values
 

@@ -266,7 +266,9 @@ def test_world_motion_odom_and_markers(graph):
     assert cov[0] > odoms[0].pose.covariance[0]
     ma = marker_arrays[-1]
     by_ns = {m.ns: m for m in ma.markers}
-    assert set(by_ns) == {'crosses', 'scale_tips', 'gripping_tips', 'path'}
+    assert set(by_ns) - {'path'} == {'crosses', 'scale_tips', 'gripping_tips'}
+    # The path goes out when it changed (RViz keeps the last one): the newest one sent.
+    by_ns['path'] = [m for arr in marker_arrays for m in arr.markers if m.ns == 'path'][-1]
     assert len(by_ns['crosses'].points) == 5 * 4
     grips = by_ns['gripping_tips'].points
     assert len(grips) + len(by_ns['scale_tips'].points) == 6

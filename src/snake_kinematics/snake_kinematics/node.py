@@ -47,8 +47,9 @@ DEFAULT_MARKERS_RATE_HZ = 30.0
 # The path marker goes out when the path changed, and at least this often (s) for a
 # subscriber that joins while the body stands still.
 PATH_REFRESH_S = 1.0
-# rclpy's executors (snake_msgs_py.spin). events is rclpy's C++ EventsExecutor: at 1 kHz
-# joint_states it is what keeps the node near the 10 % goal (BENCHMARKS.md).
+# rclpy's executors (snake_msgs_py.spin). events, rclpy's C++ EventsExecutor, is the
+# default because it dispatches each message for less: at 1 kHz joint_states the node took
+# 29–35 % of a core on it against 40–42 % on the SingleThreadedExecutor (BENCHMARKS.md).
 EXECUTORS = spin.EXECUTOR_KINDS
 
 # The parameters that make up settings.Settings.

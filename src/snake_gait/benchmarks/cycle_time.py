@@ -38,9 +38,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from snake_msgs_py import contract, messages, qos
+from snake_msgs_py.contract import JOINT_SPEED_LIMIT_DEG_S
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 
-from snake_gait.tables import KHAN_TABLE_1_DEG, MAX_SPEED_DEG_S, khan_gait
+from snake_gait.tables import KHAN_TABLE_1_DEG, khan_gait
 
 FRAME_BYTES = 4
 BITS_PER_BYTE = 10
@@ -313,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--stepping', choices=('closed_loop', 'timed'), default='closed_loop')
     p.add_argument('--cycles', type=int, default=5, help='measured cycles (one more is run)')
     p.add_argument('--baud', type=int, default=9600)
-    p.add_argument('--max-speed', type=float, default=MAX_SPEED_DEG_S)
+    p.add_argument('--max-speed', type=float, default=JOINT_SPEED_LIMIT_DEG_S)
     p.add_argument('--tolerance', type=float, default=2.0, help='closed-loop tolerance (deg)')
     p.add_argument('--timed-margin', type=float, default=0.0, help='timed: extra s per move')
     p.add_argument('--servo-src', help='snake_servo_driver source dir put first on PYTHONPATH')

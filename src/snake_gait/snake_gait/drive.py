@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, Sequence
 
-from snake_msgs_py.contract import cap_reason
+from snake_msgs_py.contract import JOINT_SPEED_LIMIT_DEG_S, cap_reason
 
 from snake_gait.errors import DriveError
 from snake_gait.planner import GaitPlanner, Level, Phase, Target
-from snake_gait.tables import MAX_SPEED_DEG_S, GaitTable
+from snake_gait.tables import GaitTable
 
 if TYPE_CHECKING:
     from snake_gait.steering import SteeringMap, SteeringPoint
@@ -121,7 +121,7 @@ def joint_speed_for_cycle_deg_s(gait: GaitTable, cycle_time_s: float,
 
 
 def plan_twist(steering: 'SteeringMap', linear_x_m_s: float, angular_z_rad_s: float,
-               max_speed_deg_s: float = MAX_SPEED_DEG_S) -> DrivePlan:
+               max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> DrivePlan:
     """The steered gait and joint speed (°/s) for a forward twist (linear.x > 0 m/s, angular.z rad/s)."""
     if not linear_x_m_s > 0.0:
         raise DriveError(f'linear.x {linear_x_m_s} m/s; a plan needs a forward speed > 0')
@@ -183,9 +183,9 @@ class Drive:
         if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
             raise DriveError(f'cmd_vel timeout {self.timeout_s} s; expected a finite time > 0')
         if not (math.isfinite(self.max_speed_deg_s)
-                and MIN_SPEED_DEG_S <= self.max_speed_deg_s <= MAX_SPEED_DEG_S):
+                and MIN_SPEED_DEG_S <= self.max_speed_deg_s <= JOINT_SPEED_LIMIT_DEG_S):
             raise DriveError(f'max speed {self.max_speed_deg_s} °/s; expected'
-                             f' {MIN_SPEED_DEG_S:g}..{MAX_SPEED_DEG_S:g}')
+                             f' {MIN_SPEED_DEG_S:g}..{JOINT_SPEED_LIMIT_DEG_S:g}')
 
     def configure(self, timeout_s: float | None = None,
                   max_speed_deg_s: float | None = None) -> None:

@@ -22,8 +22,10 @@ from pathlib import Path
 
 import yaml
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG
+
 from snake_gait.errors import GaitTableError
-from snake_gait.tables import JOINT_LIMIT_DEG, GaitTable, make_gait
+from snake_gait.tables import GaitTable, make_gait
 
 YAML_SUFFIXES = ('.yaml', '.yml')
 CSV_SUFFIXES = ('.csv',)

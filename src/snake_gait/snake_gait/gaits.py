@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG
+
 from snake_gait.errors import GaitTableError
 from snake_gait.files import is_gait_file_name, load_gait_file
 from snake_gait.serpenoid import SerpenoidParams, serpenoid_gait
-from snake_gait.tables import JOINT_LIMIT_DEG, GaitTable, khan_gait
+from snake_gait.tables import GaitTable, khan_gait
 
 PACKAGE = 'snake_gait'
 # The paper's gait as it ships in config/ (the same rows as the built-in 'khan').

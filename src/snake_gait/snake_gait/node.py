@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S
 from snake_msgs_py.errors import ContractError
 
 from snake_gait.drive import DEFAULT_TIMEOUT_S, MAX_FRAME_ID_CHARS, Drive
@@ -28,7 +29,7 @@ from snake_gait.errors import DriveError, SnakeGaitError
 from snake_gait.gaits import DEFAULT_GAIT, builtin_names, load_gait
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, Target
 from snake_gait.serpenoid import SerpenoidParams
-from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S, GaitTable
+from snake_gait.tables import GaitTable
 
 if TYPE_CHECKING:
     from snake_gait.steering import SteeringMap
@@ -62,9 +63,9 @@ class GaitPlannerNode(Node):
             description='gait to run: a built-in name (' + ', '.join(builtin_names())
                         + ') or a YAML/CSV gait file (degrees); a change applies at the next'
                           ' cycle boundary'))
-        self.declare_parameter('max_speed_deg_s', MAX_SPEED_DEG_S, d(
+        self.declare_parameter('max_speed_deg_s', JOINT_SPEED_LIMIT_DEG_S, d(
             description='speed (°/s) of the joint with the largest move of each row',
-            floating_point_range=_float_range(1.0, MAX_SPEED_DEG_S)))
+            floating_point_range=_float_range(1.0, JOINT_SPEED_LIMIT_DEG_S)))
         self.declare_parameter('cycles', 0, d(
             description='gait cycles to run (0 = forever)',
             integer_range=[IntegerRange(from_value=0, to_value=1_000_000, step=1)]))

@@ -16,10 +16,11 @@ from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Sequence
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S, arrival_spread_s
+
 from snake_gait.errors import PlannerError
 from snake_gait.tables import (
-    JOINT_LIMIT_DEG, MAX_SPEED_DEG_S, GaitTable, Row, displacement_deg, move_time_s,
-    synchronised_speeds_deg_s)
+    GaitTable, Row, displacement_deg, move_time_s, synchronised_speeds_deg_s)
 
 # A timed move re-anchors its schedule to "now" when a tick is later than this (s), so a
 # stalled process does not fire a burst of rows to catch up.
@@ -69,7 +70,7 @@ class Target:
 class PlannerConfig:
     """Settings of the planner (speeds °/s, angles deg, times s)."""
 
-    max_speed_deg_s: float = MAX_SPEED_DEG_S
+    max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S
     cycles: int = 0
     stepping: Stepping = Stepping.CLOSED_LOOP
     tolerance_deg: float = 2.0
@@ -82,9 +83,9 @@ class PlannerConfig:
     def validated(self) -> 'PlannerConfig':
         """Return self, or raise PlannerError naming the first bad setting."""
         if not (math.isfinite(self.max_speed_deg_s) and 1.0 <= self.max_speed_deg_s
-                <= MAX_SPEED_DEG_S):
+                <= JOINT_SPEED_LIMIT_DEG_S):
             raise PlannerError(
-                f'max_speed_deg_s {self.max_speed_deg_s}; expected 1..{MAX_SPEED_DEG_S:g} °/s')
+                f'max_speed_deg_s {self.max_speed_deg_s}; expected 1..{JOINT_SPEED_LIMIT_DEG_S:g} °/s')
         if self.cycles < 0:
             raise PlannerError(f'cycles {self.cycles}; expected ≥ 0 (0 = forever)')
         if not isinstance(self.stepping, Stepping):
@@ -281,9 +282,10 @@ class GaitPlanner:
             if err <= self._config.tolerance_deg:
                 move.arrival_estimates_s[j] = now_s + err / target.speeds_deg_s[j]
         if move.joints_tracked and len(move.arrival_estimates_s) == len(move.joints_tracked):
-            times = move.arrival_estimates_s.values()
-            move.spread_ms = (max(times) - min(times)) * 1000.0
-            self._last_spread_ms = move.spread_ms
+            spread_s = arrival_spread_s(move.arrival_estimates_s.values())
+            if spread_s is not None:
+                move.spread_ms = spread_s * 1000.0
+                self._last_spread_ms = move.spread_ms
 
     # -- control ----------------------------------------------------------------------
 

@@ -12,8 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG
+
 from snake_gait.errors import GaitTableError
-from snake_gait.tables import JOINT_LIMIT_DEG, GaitTable, Row, make_gait
+from snake_gait.tables import GaitTable, Row, make_gait
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,10 @@ from typing import Sequence
 
 import yaml
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG
+
 from snake_gait.errors import GaitTableError, SteeringMapError
-from snake_gait.tables import JOINT_LIMIT_DEG, GaitTable, Row, make_gait
+from snake_gait.tables import GaitTable, Row, make_gait
 
 FAMILIES = ('bias_clipped', 'bias_scaled', 'bias_stroke_rows')
 # Shipped maps, one per built-in gait, in the package's config/ (see gaits.config_dirs).

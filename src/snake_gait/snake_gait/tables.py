@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S
+
 from snake_gait.errors import GaitTableError
 
 # Table 1 of the paper, θ1..θ4 in degrees; row 7 repeats row 1 (one cycle = six moves).
@@ -24,12 +26,6 @@ KHAN_TABLE_1_DEG: tuple[tuple[float, ...], ...] = (
     (-36.0, 27.0, -16.0, 0.0),
     (-45.0, 45.0, -45.0, 45.0),
 )
-
-# The fastest controlled servo speed (Table 3: 95 °/s ↔ controller value 63).
-MAX_SPEED_DEG_S = 95.0
-
-# Eq. 12: −π/4 ≤ θ ≤ π/4.
-JOINT_LIMIT_DEG = 45.0
 
 # Two rows closer than this (deg, every joint) are the same pose.
 SAME_POSE_DEG = 1e-6
@@ -76,14 +72,14 @@ def synchronised_speeds_deg_s(delta_deg: Sequence[float], max_speed_deg_s: float
 
 
 def speed_table_deg_s(rows_deg: Sequence[Sequence[float]],
-                      max_speed_deg_s: float = MAX_SPEED_DEG_S) -> list[Row]:
+                      max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> list[Row]:
     """Table 5: the synchronised speeds (°/s) of each move between consecutive rows."""
     return [synchronised_speeds_deg_s(d, max_speed_deg_s)
             for d in displacement_table_deg(rows_deg)]
 
 
 def cycle_time_s(rows_deg: Sequence[Sequence[float]],
-                 max_speed_deg_s: float = MAX_SPEED_DEG_S) -> float:
+                 max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> float:
     """Sum of the move times (s) over consecutive rows: Σ max|Δθ| / max speed."""
     return sum(move_time_s(d, max_speed_deg_s) for d in displacement_table_deg(rows_deg))
 
@@ -138,12 +134,12 @@ class GaitTable:
         """Table 4 of this gait: one displacement (deg) per move of a cycle."""
         return displacement_table_deg(self.closed_rows_deg())
 
-    def speeds_deg_s(self, max_speed_deg_s: float = MAX_SPEED_DEG_S) -> list[Row]:
+    def speeds_deg_s(self, max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> list[Row]:
         """Table 5 of this gait at max_speed_deg_s: synchronised speeds (°/s) per move."""
         return [synchronised_speeds_deg_s(d, max_speed_deg_s, self.min_move_time_s)
                 for d in self.displacements_deg()]
 
-    def cycle_time_s(self, max_speed_deg_s: float = MAX_SPEED_DEG_S) -> float:
+    def cycle_time_s(self, max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> float:
         """Ideal time (s) of one cycle at max_speed_deg_s (no serial time)."""
         return sum(move_time_s(d, max_speed_deg_s, self.min_move_time_s)
                    for d in self.displacements_deg())

@@ -13,9 +13,9 @@ from snake_gait.drive import (
 from snake_gait.errors import DriveError
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping
 from snake_gait.serpenoid import SerpenoidParams, serpenoid_gait
-from snake_gait.tables import JOINT_LIMIT_DEG, MAX_SPEED_DEG_S, GaitTable, khan_gait, make_gait
+from snake_gait.tables import GaitTable, khan_gait, make_gait
 
-from snake_msgs_py.contract import MAX_REASON_CHARS
+from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S, MAX_REASON_CHARS
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class Robot:
         self.targets += targets
         for t in targets:
             assert all(abs(p) <= JOINT_LIMIT_DEG for p in t.positions_deg)
-            assert all(0.0 <= v <= MAX_SPEED_DEG_S for v in t.speeds_deg_s)
+            assert all(0.0 <= v <= JOINT_SPEED_LIMIT_DEG_S for v in t.speeds_deg_s)
 
     def run(self, seconds: float, twist=None, rate_hz: float = 20.0, dt: float = 0.01,
             arrive: bool = True) -> None:
@@ -110,7 +110,7 @@ def test_check_twist_rejects_non_finite_and_absurd(linear, angular):
 
 def test_half_the_top_speed_halves_the_joint_speed():
     plan = plan_twist(MAP, TOP_M_S / 2, 0.0)
-    assert plan.speed_deg_s == pytest.approx(MAX_SPEED_DEG_S / 2)
+    assert plan.speed_deg_s == pytest.approx(JOINT_SPEED_LIMIT_DEG_S / 2)
     assert plan.speed_m_s == pytest.approx(TOP_M_S / 2)
     assert not plan.speed_clamped and not plan.curvature_clamped
     assert plan.top_speed_m_s == pytest.approx(TOP_M_S)
@@ -118,7 +118,7 @@ def test_half_the_top_speed_halves_the_joint_speed():
 
 def test_above_the_top_speed_clamps_to_the_joint_limit():
     plan = plan_twist(MAP, 10 * TOP_M_S, 0.0)
-    assert plan.speed_deg_s == MAX_SPEED_DEG_S and plan.speed_m_s == pytest.approx(TOP_M_S)
+    assert plan.speed_deg_s == JOINT_SPEED_LIMIT_DEG_S and plan.speed_m_s == pytest.approx(TOP_M_S)
     assert plan.speed_clamped
 
 
@@ -143,12 +143,12 @@ def test_curvature_is_angular_over_linear_through_the_map():
 
 def test_joint_speed_for_a_gait_with_a_minimum_move_time():
     gait = serpenoid_gait(SerpenoidParams(frequency_hz=0.25))
-    fastest = gait.cycle_time_s(MAX_SPEED_DEG_S)
+    fastest = gait.cycle_time_s(JOINT_SPEED_LIMIT_DEG_S)
     for factor in (1.0, 1.5, 4.0):
-        v = joint_speed_for_cycle_deg_s(gait, fastest * factor, MAX_SPEED_DEG_S)
-        assert MIN_SPEED_DEG_S <= v <= MAX_SPEED_DEG_S
+        v = joint_speed_for_cycle_deg_s(gait, fastest * factor, JOINT_SPEED_LIMIT_DEG_S)
+        assert MIN_SPEED_DEG_S <= v <= JOINT_SPEED_LIMIT_DEG_S
         assert gait.cycle_time_s(v) == pytest.approx(fastest * factor, rel=1e-6)
-    assert joint_speed_for_cycle_deg_s(gait, 1e9, MAX_SPEED_DEG_S) == MIN_SPEED_DEG_S
+    assert joint_speed_for_cycle_deg_s(gait, 1e9, JOINT_SPEED_LIMIT_DEG_S) == MIN_SPEED_DEG_S
 
 
 def test_a_forward_command_starts_the_gait_and_the_turn_takes_over_at_a_row_boundary():
@@ -283,8 +283,8 @@ def test_bad_settings_are_refused():
         Drive(planner, MAP, timeout_s=0.0)
     drive = Drive(planner, MAP)
     with pytest.raises(DriveError):
-        drive.configure(max_speed_deg_s=MAX_SPEED_DEG_S + 1)
-    assert drive.max_speed_deg_s == MAX_SPEED_DEG_S
+        drive.configure(max_speed_deg_s=JOINT_SPEED_LIMIT_DEG_S + 1)
+    assert drive.max_speed_deg_s == JOINT_SPEED_LIMIT_DEG_S
 
 
 def test_a_rejected_twist_is_counted_with_a_capped_reason():

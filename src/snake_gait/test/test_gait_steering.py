@@ -5,12 +5,14 @@ import math
 import numpy as np
 import pytest
 
+from snake_msgs_py.contract import JOINT_LIMIT_DEG
+
 from snake_gait.errors import SteeringMapError
 from snake_gait.gaits import load_gait
 from snake_gait.serpenoid import SerpenoidParams, serpenoid_gait
 from snake_gait.steering import (
     SteeringMap, SteeringPoint, load_map_file, parse_map, steer_rows, steering_map_for)
-from snake_gait.tables import JOINT_LIMIT_DEG, khan_gait, make_gait
+from snake_gait.tables import khan_gait, make_gait
 
 BUILT_IN = ('khan', 'serpenoid')
 

@@ -4,9 +4,11 @@ import math
 
 import pytest
 
+from snake_msgs_py.contract import JOINT_SPEED_LIMIT_DEG_S
+
 from snake_gait.errors import GaitTableError
 from snake_gait.tables import (
-    KHAN_TABLE_1_DEG, MAX_SPEED_DEG_S, cycle_time_s, displacement_table_deg, khan_gait,
+    KHAN_TABLE_1_DEG, cycle_time_s, displacement_table_deg, khan_gait,
     make_gait, move_time_s, paper_round, speed_table_deg_s, synchronised_speeds_deg_s)
 
 # As printed in the paper (section 2.3); only the tests hold these numbers.
@@ -50,7 +52,7 @@ def test_gait_table_object_derives_the_same_tables():
     assert gait.rows_per_cycle == 6 and gait.joint_count == 4
     assert gait.closed_rows_deg() == list(KHAN_TABLE_1_DEG)
     assert _rounded(gait.displacements_deg()) == PRINTED_TABLE_4
-    assert _rounded(gait.speeds_deg_s(MAX_SPEED_DEG_S)) == PRINTED_TABLE_5
+    assert _rounded(gait.speeds_deg_s(JOINT_SPEED_LIMIT_DEG_S)) == PRINTED_TABLE_5
 
 
 def test_largest_move_runs_at_max_and_all_joints_arrive_together():

@@ -38,8 +38,10 @@
     min_subscribers: 1
     # closed loop: shortest move timeout (s), covers feedback latency
     min_timeout_s: 1.0
-    # stepping timer rate (Hz) [read-only]
-    rate_hz: 100.0
+    # closed loop: send the next row at the end of the move predicted from the last two
+    # joint_states (every joint keeping its speed) instead of waiting for the report that
+    # shows it; false: wait for that report
+    predict_arrival: true
     # serpenoid α (deg); α + |γ| must stay within the joint limit
     serpenoid_amplitude_deg: 30.0
     # serpenoid f = ω/2π (Hz); 0 = as fast as max_speed_deg_s allows

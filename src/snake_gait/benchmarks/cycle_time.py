@@ -14,7 +14,10 @@ Graphs:
 Run from the repository root with the venv (source scripts/env.sh), e.g.
   python src/snake_gait/benchmarks/cycle_time.py --graph sim --stepping closed_loop
 ``--servo-src DIR`` puts a snake_servo_driver source tree first on the children's
-PYTHONPATH (to benchmark a branch that is not installed in this venv).
+PYTHONPATH (to benchmark a branch that is not installed in this venv); ``--gait-src DIR``
+does the same for snake_gait (e.g. an older commit exported with ``git archive``, to
+compare before and after in one session). ``--cpu-window S`` also reports the planner
+process's CPU (utime + stime from /proc/<pid>/stat) over the first S seconds of the gait.
 """
 
 from __future__ import annotations
@@ -53,6 +56,12 @@ def physical_limit_s(max_speed_deg_s: float, baud: int, joints: int = 4) -> tupl
     motion = gait.cycle_time_s(max_speed_deg_s)
     wire = gait.rows_per_cycle * joints * FRAME_BYTES * BITS_PER_BYTE / baud
     return motion, wire
+
+
+def cpu_s(pid: int) -> float:
+    """CPU time (s, user + system) a process has used so far, from /proc/<pid>/stat."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _python_cmd(module: str) -> list[str]:
@@ -220,9 +229,10 @@ def physical_rows(arrivals: list[tuple[float, tuple[float, ...]]],
 def run(args: argparse.Namespace) -> dict[str, object]:
     """Start the graph, run the cycles, return the measurement."""
     env = isolated_env()
-    if args.servo_src:
-        env['PYTHONPATH'] = os.pathsep.join(
-            [str(Path(args.servo_src).resolve())] + ([env['PYTHONPATH']] if env.get('PYTHONPATH') else []))
+    for src in (args.servo_src, args.gait_src):
+        if src:
+            env['PYTHONPATH'] = os.pathsep.join(
+                [str(Path(src).resolve())] + ([env['PYTHONPATH']] if env.get('PYTHONPATH') else []))
     procs: list[NodeProcess] = []
     events: Path | None = None
     probe = Probe(env, echo=args.graph == 'echo')
@@ -244,7 +254,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             + ['--ros-args', '-p', f'cycles:={args.cycles + 1}', '-p', 'exit_when_done:=true',
                '-p', f'stepping:={args.stepping}', '-p', f'max_speed_deg_s:={args.max_speed}',
                '-p', f'tolerance_deg:={args.tolerance}', '-p', 'diagnostics_period_s:=0.1',
-               '-p', 'autostart:=false', '-p', f'timed_margin_s:={args.timed_margin}'],
+               '-p', 'autostart:=false', '-p', f'timed_margin_s:={args.timed_margin}']
+            + [a for param in args.param for a in ('-p', param)],
             env, name='gait_planner')
         procs.append(planner)
         # Start only once this probe hears the planner, so row 1 is not missed.
@@ -254,6 +265,14 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             wait_until(lambda: probe.states_sub.get_publisher_count() > 0, 60.0,
                        'servo_driver on joint_states')
         probe.start_gait()
+        cpu: dict[str, float] = {}
+        if args.cpu_window:
+            pid = planner.proc.pid
+            t0, c0 = time.monotonic(), cpu_s(pid)
+            time.sleep(args.cpu_window)  # a measurement window, not synchronisation
+            if planner.alive():
+                cpu = {'cpu_share': (cpu_s(pid) - c0) / (time.monotonic() - t0),
+                       'cpu_window_s': time.monotonic() - t0}
         limit = 60.0 + (args.cycles + 1) * 10.0
         wait_until(lambda: not planner.alive(), limit, 'gait_planner to finish its cycles')
         code = planner.stop()
@@ -300,7 +319,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             'tolerance_deg': args.tolerance, 'rows_reached': reached, 'rows_judged': judged,
             'worst_shortfall_deg': worst,
             'spread_ms_median': statistics.median(spreads) if spreads else None,
-            'spread_ms_max': max(spreads) if spreads else None, **phys}
+            'spread_ms_max': max(spreads) if spreads else None, **phys, **cpu}
 
 
 def _ms(value: float | None) -> str:
@@ -318,6 +337,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--tolerance', type=float, default=2.0, help='closed-loop tolerance (deg)')
     p.add_argument('--timed-margin', type=float, default=0.0, help='timed: extra s per move')
     p.add_argument('--servo-src', help='snake_servo_driver source dir put first on PYTHONPATH')
+    p.add_argument('--gait-src', help='snake_gait source dir put first on PYTHONPATH')
+    p.add_argument('--cpu-window', type=float, default=0.0,
+                   help='report the planner CPU over the first S s of the gait (0 = off)')
+    p.add_argument('--param', action='append', default=[],
+                   help='extra gait_planner parameter NAME:=VALUE (repeatable)')
     args = p.parse_args(argv)
     r = run(args)
     print(f"{r['graph']:5s} {r['stepping']:11s} margin={args.timed_margin:g}s cycles={r['cycles']} mean={r['mean_s']:.4f} s"
@@ -328,6 +352,9 @@ def main(argv: list[str] | None = None) -> int:
           f" (worst shortfall {r['worst_shortfall_deg']:.2f}°);"
           f" arrival spread (planner, diag samples) median {_ms(r['spread_ms_median'])},"
           f" max {_ms(r['spread_ms_max'])}")
+    if 'cpu_share' in r:
+        print(f"      gait_planner CPU {100.0 * r['cpu_share']:.2f} % of a core over"
+              f" {r['cpu_window_s']:.1f} s of the gait")
     if 'phys_rows' in r:
         cyc = r['phys_cycle_s']
         print(f"      board_sim servos: rows physically reached {r['phys_reached']}/{r['phys_rows']}"

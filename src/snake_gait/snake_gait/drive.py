@@ -100,6 +100,16 @@ def check_twist(linear_xyz: Sequence[float], angular_xyz: Sequence[float]) -> tu
     return float(linear_xyz[0]), float(angular_xyz[2])
 
 
+def check_drive_settings(timeout_s: float, max_speed_deg_s: float) -> None:
+    """DriveError unless the cmd_vel timeout (s) and joint speed ceiling (°/s) are usable."""
+    if not (math.isfinite(timeout_s) and timeout_s > 0.0):
+        raise DriveError(f'cmd_vel timeout {timeout_s} s; expected a finite time > 0')
+    if not (math.isfinite(max_speed_deg_s)
+            and MIN_SPEED_DEG_S <= max_speed_deg_s <= JOINT_SPEED_LIMIT_DEG_S):
+        raise DriveError(f'max speed {max_speed_deg_s} °/s; expected'
+                         f' {MIN_SPEED_DEG_S:g}..{JOINT_SPEED_LIMIT_DEG_S:g}')
+
+
 def joint_speed_for_cycle_deg_s(gait: GaitTable, cycle_time_s: float,
                                 max_speed_deg_s: float) -> float:
     """The joint speed (°/s, within MIN_SPEED_DEG_S..max) whose cycle is closest to cycle_time_s (s)."""
@@ -180,12 +190,7 @@ class Drive:
     # -- settings ---------------------------------------------------------------------
 
     def _check_settings(self) -> None:
-        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
-            raise DriveError(f'cmd_vel timeout {self.timeout_s} s; expected a finite time > 0')
-        if not (math.isfinite(self.max_speed_deg_s)
-                and MIN_SPEED_DEG_S <= self.max_speed_deg_s <= JOINT_SPEED_LIMIT_DEG_S):
-            raise DriveError(f'max speed {self.max_speed_deg_s} °/s; expected'
-                             f' {MIN_SPEED_DEG_S:g}..{JOINT_SPEED_LIMIT_DEG_S:g}')
+        check_drive_settings(self.timeout_s, self.max_speed_deg_s)
 
     def configure(self, timeout_s: float | None = None,
                   max_speed_deg_s: float | None = None) -> None:
@@ -260,6 +265,13 @@ class Drive:
                 and self._last_cmd_s is not None and now_s - self._last_cmd_s > self.timeout_s):
             return self._hold(now_s, DriveState.HELD_TIMEOUT)
         return []
+
+    def next_wakeup_s(self) -> float | None:
+        """When (s) tick must run to notice a cmd_vel timeout; None while none can occur."""
+        if (self._state in (DriveState.DRIVING, DriveState.REFUSED_REVERSE,
+                            DriveState.REFUSED_SPIN) and self._last_cmd_s is not None):
+            return self._last_cmd_s + self.timeout_s + 1e-6
+        return None
 
     # -- services ---------------------------------------------------------------------
 

@@ -14,13 +14,16 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from snake_msgs_py.contract import JOINT_SPEED_LIMIT_DEG_S
 
 from snake_gait.drive import plan_twist
 from snake_gait.errors import SnakeGaitError
 from snake_gait.gaits import DEFAULT_GAIT, load_gait
+
+if TYPE_CHECKING:
+    from snake_gait.steering import SteeringMap
 
 # Share of the slowest top speed of the segments (below 1: no segment is clamped).
 SPEED_SHARE = 0.9
@@ -38,7 +41,7 @@ class Segment:
     duration_s: float
 
 
-def scripted_drive(steering, cycles: float = 3.0, stop_s: float = 1.0,
+def scripted_drive(steering: 'SteeringMap', cycles: float = 3.0, stop_s: float = 1.0,
                    max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> list[Segment]:
     """Straight, left, right for ``cycles`` gait cycles each, then a zero twist for stop_s (s)."""
     low, high = steering.curvature_range_per_m()

@@ -1,5 +1,7 @@
 """Exceptions of snake_gait: one root, so callers can catch the package's failures."""
 
+from snake_msgs_py.errors import ConfigurationError
+
 
 class SnakeGaitError(Exception):
     """Root of every error raised by snake_gait."""
@@ -19,3 +21,7 @@ class DriveError(SnakeGaitError, ValueError):
 
 class SteeringMapError(SnakeGaitError, ValueError):
     """A steering map file is malformed, or a steering request is outside the map's range."""
+
+
+class GaitConfigurationError(SnakeGaitError, ConfigurationError):
+    """The gait planner's start-up parameters are unusable (names the parameter and value): exit 2."""

@@ -25,7 +25,7 @@ import bisect
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import yaml
 
@@ -199,7 +199,7 @@ def validate_points(points: Sequence[SteeringPoint], source: str) -> None:
                 ' strictly increasing')
 
 
-def _load_yaml(text: str, source: str) -> dict:
+def _load_yaml(text: str, source: str) -> dict[str, Any]:
     """The mapping of a map file's text, size checked first."""
     if len(text) > MAX_MAP_FILE_BYTES:
         raise SteeringMapError(
@@ -218,7 +218,7 @@ def parse_map(text: str, source: str, base: GaitTable) -> SteeringMap:
     return _map_from_data(_load_yaml(text, source), source, base)
 
 
-def _map_from_data(data: dict, source: str, base: GaitTable) -> SteeringMap:
+def _map_from_data(data: dict[str, Any], source: str, base: GaitTable) -> SteeringMap:
     unknown = sorted(set(map(str, data)) - _KEYS)
     if unknown:
         raise SteeringMapError(f'{source}: unknown keys {unknown[:8]}; expected some of {sorted(_KEYS)}')

@@ -145,7 +145,7 @@ class GaitTable:
                    for d in self.displacements_deg())
 
 
-def make_gait(name: str, rows_deg: Iterable[Sequence[float]], *, source: str = '',
+def make_gait(name: str, rows_deg: Iterable[Sequence[float | str]], *, source: str = '',
               limit_deg: float = JOINT_LIMIT_DEG, min_move_time_s: float = 0.0,
               row_labels: Sequence[str] | None = None) -> GaitTable:
     """Validate rows (deg) and build a GaitTable; GaitTableError names the source, row and column.

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 
 
+import pytest
+
 from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
 
 
@@ -36,6 +38,14 @@ class Graph(GraphProbe):
     def __init__(self) -> None:
         super().__init__(isolated_env(), 'gait_test_probe')
         self.__enter__()
+
+
+@pytest.fixture
+def graph():
+    """A Graph for one test, closed after it."""
+    g = Graph()
+    yield g
+    g.close()
 
 
 class FakeServo:

@@ -1,7 +1,6 @@
 """gait_planner in closed loop against a fake servo echo: steps on feedback, faults and holds, services."""
 
 import math
-from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -11,21 +10,14 @@ from snake_msgs_py.testing import NodeProcess, wait_until
 
 from snake_gait.tables import KHAN_TABLE_1_DEG
 
-from importlib import util as _util
+import gait_graph  # src/snake_gait/test on pytest's pythonpath
+from gait_graph import graph  # noqa: F401 (the fixture)
 
-_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
-gait_graph = _util.module_from_spec(_spec)
-_spec.loader.exec_module(gait_graph)
+
 
 ERROR = int.from_bytes(DiagnosticStatus.ERROR, 'little')
 WARN = int.from_bytes(DiagnosticStatus.WARN, 'little')
 
-
-@pytest.fixture
-def graph():
-    g = gait_graph.Graph()
-    yield g
-    g.close()
 
 
 def planner(graph, *params):

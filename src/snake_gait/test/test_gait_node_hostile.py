@@ -2,8 +2,6 @@
 
 import math
 import signal
-from importlib import util as _util
-from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -15,9 +13,9 @@ from snake_msgs_py.testing import NodeProcess, wait_until
 
 from snake_gait.tables import KHAN_TABLE_1_DEG
 
-_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
-gait_graph = _util.module_from_spec(_spec)
-_spec.loader.exec_module(gait_graph)
+import gait_graph  # src/snake_gait/test on pytest's pythonpath
+from gait_graph import graph  # noqa: F401 (the fixture)
+
 
 NAMES = list(contract.JOINT_NAMES)
 
@@ -51,12 +49,6 @@ def _hostile_twists():
         ('angular.z -1e9', _twist(0.01, -1e9)),
     ]
 
-
-@pytest.fixture
-def graph():
-    g = gait_graph.Graph()
-    yield g
-    g.close()
 
 
 def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(graph):

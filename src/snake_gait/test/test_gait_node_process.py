@@ -1,7 +1,6 @@
 """gait_planner as a real process in an isolated graph: rows in Table 1 order, clean exit 0."""
 
 import math
-from pathlib import Path
 
 import pytest
 from sensor_msgs.msg import JointState
@@ -11,18 +10,9 @@ from snake_msgs_py.testing import NodeProcess, wait_until
 
 from snake_gait.tables import KHAN_TABLE_1_DEG, speed_table_deg_s
 
-from importlib import util as _util
+import gait_graph  # src/snake_gait/test on pytest's pythonpath
+from gait_graph import graph  # noqa: F401 (the fixture)
 
-_spec = _util.spec_from_file_location('gait_graph', Path(__file__).with_name('gait_graph.py'))
-gait_graph = _util.module_from_spec(_spec)
-_spec.loader.exec_module(gait_graph)
-
-
-@pytest.fixture
-def graph():
-    g = gait_graph.Graph()
-    yield g
-    g.close()
 
 
 def test_one_timed_cycle_arrives_in_table_1_order_and_exits_0(graph):
@@ -74,6 +64,20 @@ def test_bad_gait_at_start_exits_2_naming_file_row_and_column(graph, tmp_path):
     assert code == 2
     assert f'{path}: row 2 (line 2), column 4: 60°' in proc.stderr()
     assert 'Traceback' not in proc.stderr()
+
+
+@pytest.mark.parametrize('param, named', [
+    ('stepping:=sideways', "stepping 'sideways'"),
+    ('control:=joystick', "control 'joystick'"),
+    ('max_speed_deg_s:=0.5', 'max_speed_deg_s out of range'),
+])
+def test_bad_start_up_parameter_exits_2_naming_it(graph, param, named):
+    argv = [gait_graph.executable('gait_planner'), '--ros-args', '-p', param]
+    proc = NodeProcess(argv, graph.env)
+    code = gait_graph.exit_code(proc, 60.0, 'gait_planner to refuse its parameters')
+    err = proc.stderr()
+    assert code == 2, err
+    assert named in err and 'Traceback' not in err
 
 
 def test_first_row_waits_for_min_subscribers(graph):

@@ -435,3 +435,109 @@ def run_timed_until(planner, stop, dt=0.01):
         if any(stop(x) for x in new):
             return out
     raise AssertionError('the planner never published the awaited row')
+
+
+# -- predicted arrival (closed loop) and event-driven wake-ups -------------------------
+
+def _row2_reports(planner, t0, row2, fractions, dt):
+    """Feed reports of a servo going at row 2's speeds: (time, pose) at each fraction of the move."""
+    start, goal = KHAN_TABLE_1_DEG[0], row2.positions_deg
+    out = []
+    for k, f in enumerate(fractions):
+        t = t0 + (k + 1) * dt
+        pose = tuple(s + f * (g - s) for s, g in zip(start, goal))
+        planner.measure(t, pose)
+        out.append((t, planner.tick(t)))
+    return out
+
+
+def _row2_published():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    (row2,) = follow(planner, 0.0, KHAN_TABLE_1_DEG[0])
+    return planner, row2
+
+
+def test_the_next_row_goes_out_at_the_predicted_end_of_the_move():
+    planner, row2 = _row2_published()
+    move = row2.move_time_s                       # 42° at 95 °/s
+    dt = 0.036                                    # a poll round at 9600 baud
+    # Reports every dt, the joints exactly on schedule; the last one 30 ms before the end.
+    n = int((move - 0.030) / dt)
+    fractions = [k * dt / move for k in range(1, n + 1)]
+    got = _row2_reports(planner, 0.0, row2, fractions, dt)
+    assert all(targets == [] for _, targets in got)   # 3.7° still to go: not within 2°
+    t_last = got[-1][0]
+    wake = planner.next_wakeup_s(t_last)
+    assert wake == pytest.approx(move, abs=1e-9)      # the predicted end, before the next report
+    assert planner.tick(wake - 0.001) == []
+    (row3,) = planner.tick(wake)
+    assert row3.row == 3
+    # From where the joints are at that moment: row 2's target, so Table 5's speeds.
+    delta = [b - a for a, b in zip(KHAN_TABLE_1_DEG[1], KHAN_TABLE_1_DEG[2])]
+    assert row3.move_time_s == pytest.approx(move_time_s(delta, 95.0))
+    assert planner.status(wake).last_spread_ms == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_joint_that_stops_short_gives_no_prediction_and_still_faults():
+    planner, row2 = _row2_published()
+    move, dt = row2.move_time_s, 0.036
+    start, goal = KHAN_TABLE_1_DEG[0], row2.positions_deg
+    t = 0.0
+    frac = 0.0
+    while frac < 0.95:
+        t += dt
+        frac = min(t / move, 1.0)
+        pose = [s + frac * (g - s) for s, g in zip(start, goal)]
+        pose[0] = start[0] + 0.5 * (goal[0] - start[0])    # joint_1 stuck half way
+        planner.measure(t, tuple(pose))
+        assert planner.tick(t) == []
+        assert planner.next_wakeup_s(t) is None or planner.next_wakeup_s(t) > move
+    # Reports keep coming, nothing moves on, then the move's timeout faults it.
+    while planner.phase is Phase.RUNNING and t < 10.0:
+        t += dt
+        planner.measure(t, tuple(pose))
+        assert planner.tick(t) == []
+    assert planner.phase is Phase.FAULTED and 'joint_1' in planner.status(t).message
+
+
+def test_without_predict_arrival_the_row_waits_for_the_report_within_tolerance():
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1, predict_arrival=False))
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    planner.tick(0.0)
+    (row2,) = follow(planner, 0.0, KHAN_TABLE_1_DEG[0])
+    move, dt = row2.move_time_s, 0.036
+    n = int((move - 0.030) / dt)
+    got = _row2_reports(planner, 0.0, row2, [k * dt / move for k in range(1, n + 1)], dt)
+    t_last = got[-1][0]
+    assert planner.next_wakeup_s(t_last) > move    # only the feedback/timeout checks
+    assert planner.tick(move + 0.001) == []
+
+
+def test_next_wakeup_names_the_timed_deadline_and_the_closed_loop_checks():
+    planner = GaitPlanner(khan_gait(), timed(cycles=1))
+    (first,) = planner.tick(0.0)
+    assert planner.next_wakeup_s(0.0) == pytest.approx(90.0 / 95.0)
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1, feedback_max_age_s=0.5))
+    assert planner.next_wakeup_s(0.0) is None            # no pose: wait for joint_states
+    planner.measure(0.0, KHAN_TABLE_1_DEG[0])
+    assert planner.next_wakeup_s(0.0) == 0.0             # row 1 is due now
+    planner.tick(0.0)
+    # Under way: the earlier of feedback going stale (0.5 s) and the timeout (1 s).
+    assert planner.next_wakeup_s(0.1) == pytest.approx(0.5, abs=1e-5)
+    planner.tick(0.5 + 1e-5)                              # stale seen once: check again soon
+    assert planner.next_wakeup_s(0.5 + 1e-5) == pytest.approx(0.5 + 1e-5 + 0.01)
+    planner.stop(0.6)
+    assert planner.next_wakeup_s(0.6) is None
+
+
+def test_phases_change_only_along_the_transition_table():
+    from snake_gait.planner import TRANSITIONS, Event
+    assert TRANSITIONS[(Phase.RUNNING, Event.TIMEOUT)] is Phase.FAULTED
+    assert (Phase.HELD, Event.STOP) not in TRANSITIONS      # stop when held: a no-op
+    assert (Phase.DONE, Event.TIMEOUT) not in TRANSITIONS
+    planner = GaitPlanner(khan_gait(), timed(cycles=1), autostart=False)
+    ok, message, hold = planner.stop(0.0)
+    assert ok and message == 'already held' and hold is None
+    assert planner.start(0.0)[0] and planner.phase is Phase.RUNNING

@@ -7,7 +7,6 @@ package is not present (e.g. on the gait branch alone).
 import importlib.util
 import math
 import sys
-from pathlib import Path
 
 import pytest
 from sensor_msgs.msg import JointState
@@ -17,10 +16,9 @@ from snake_msgs_py.testing import NodeProcess, wait_until
 
 from snake_gait.tables import KHAN_TABLE_1_DEG
 
-_spec = importlib.util.spec_from_file_location(
-    'gait_graph', Path(__file__).with_name('gait_graph.py'))
-gait_graph = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(gait_graph)
+import gait_graph  # src/snake_gait/test on pytest's pythonpath
+from gait_graph import graph  # noqa: F401 (the fixture)
+
 
 
 def _have(module: str) -> bool:
@@ -38,12 +36,6 @@ pytestmark = pytest.mark.skipif(
 def _python(module: str) -> list[str]:
     return [sys.executable, '-c', f'import sys; from {module} import main; sys.exit(main())']
 
-
-@pytest.fixture
-def graph():
-    g = gait_graph.Graph()
-    yield g
-    g.close()
 
 
 def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):

@@ -23,12 +23,11 @@ predicted end); feedback, services and settings changes are events of their own.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
-from snake_msgs_py.contract import arrival_spread_s
-
 from snake_gait.errors import PlannerError
+from snake_gait.move import Move
 from snake_gait.planner_types import (
     TRANSITIONS, Event, Level, Phase, PlannerConfig, PlannerStatus, Stepping, Target,
     parse_stepping)
@@ -44,28 +43,6 @@ MAX_SCHEDULE_LAG_S = 0.1
 # Feedback seen stale once is checked again this much later (s) before the gait holds: after
 # a stall of this process the first check may run before the queued joint_states are read.
 STALE_RECHECK_S = 0.01
-# The furthest ahead of the last report (s) a move's end is predicted; a later end waits
-# for the next report, which predicts it again from fresher data.
-MAX_PREDICT_AHEAD_S = 0.1
-# A joint keeps up when it covered at least this share of its commanded speed × time
-# between the last two reports.
-MIN_PROGRESS_SHARE = 0.5
-
-
-@dataclass
-class _Move:
-    """Book-keeping of the move in progress."""
-
-    target: Target
-    published_s: float
-    start_deg: Row | None
-    deadline_s: float | None = None       # timed stepping
-    timeout_from_s: float | None = None   # closed loop: feedback exists since
-    arrived: bool = False
-    arrival_estimates_s: dict[int, float] = field(default_factory=dict)
-    joints_tracked: tuple[int, ...] = ()
-    spread_ms: float | None = None
-    predicted_end_s: float | None = None  # closed loop: when every joint gets there
 
 
 @dataclass
@@ -109,7 +86,7 @@ class GaitPlanner:
         self._pending_gait: GaitTable | None = None
         self._pending_at_row = False
         self._phase = Phase.RUNNING if autostart else Phase.HELD
-        self._move: _Move | None = None
+        self._move: Move | None = None
         self._fb = _Feedback()
         self._run = _Run()
 
@@ -225,8 +202,16 @@ class GaitPlanner:
             # again synchronised from the first pose measured. A gap in feedback while
             # running holds the gait instead (tick), so it does not resume by itself.
             self._run.republish = True
-        self._track_arrival(move, now_s, values)
-        move.predicted_end_s = self._predict_end(move, now_s, values)
+        cfg = self._config
+        if self._closed_loop():
+            # Timed stepping moves on whether or not the joints arrived: no arrival to time.
+            move.track_arrival(now_s, values, cfg.tolerance_deg)
+            self._note_spread(move)
+        move.predicted_end_s = None
+        if (cfg.predict_arrival and self._closed_loop() and not move.arrived
+                and fb.previous is not None and fb.previous_s is not None):
+            move.predicted_end_s = move.predict_end(now_s, values, fb.previous_s, fb.previous,
+                                                    cfg.tolerance_deg)
 
     def measured_pose(self, now_s: float) -> Row | None:
         """The last measured pose (deg) if it is fresh, else None."""
@@ -237,52 +222,6 @@ class GaitPlanner:
 
     def _closed_loop(self) -> bool:
         return self._config.stepping is Stepping.CLOSED_LOOP
-
-    def _track_arrival(self, move: _Move, now_s: float, pose: Row) -> None:
-        """Closed loop: predict each joint's arrival (t + |err|/speed at its first sample within tolerance)."""
-        if now_s < move.published_s or move.spread_ms is not None or not self._closed_loop():
-            # Timed stepping moves on whether or not the joints arrived: no arrival to time.
-            return
-        target = move.target
-        for j in move.joints_tracked:
-            if j in move.arrival_estimates_s:
-                continue
-            err = abs(pose[j] - target.positions_deg[j])
-            if err <= self._config.tolerance_deg:
-                move.arrival_estimates_s[j] = now_s + err / target.speeds_deg_s[j]
-        self._close_spread(move)
-
-    def _close_spread(self, move: _Move) -> None:
-        if move.joints_tracked and len(move.arrival_estimates_s) == len(move.joints_tracked):
-            spread_s = arrival_spread_s(move.arrival_estimates_s.values())
-            if spread_s is not None:
-                move.spread_ms = spread_s * 1000.0
-                self._run.last_spread_ms = move.spread_ms
-
-    def _predict_end(self, move: _Move, now_s: float, pose: Row) -> float | None:
-        """Closed loop: when every joint reaches the target at its speed, if all keep up; else None.
-
-        Needs two reports during the move: a joint outside the tolerance must have covered at
-        least MIN_PROGRESS_SHARE of its commanded speed × time between them (a stuck or slow
-        joint gives no prediction, and the move waits for feedback and its timeout).
-        """
-        fb = self._fb
-        if (not self._config.predict_arrival or not self._closed_loop() or move.arrived
-                or move.start_deg is None or fb.previous is None or fb.previous_s is None
-                or fb.previous_s < move.published_s or now_s <= fb.previous_s):
-            return None
-        dt = now_s - fb.previous_s
-        goal, speeds = move.target.positions_deg, move.target.speeds_deg_s
-        end = now_s
-        for j, (p, g, v) in enumerate(zip(pose, goal, speeds)):
-            err = abs(p - g)
-            if err <= self._config.tolerance_deg:
-                end = max(end, now_s + (err / v if v > 0.0 else 0.0))
-                continue
-            if v <= 0.0 or abs(fb.previous[j] - g) - err < MIN_PROGRESS_SHARE * v * dt:
-                return None
-            end = max(end, now_s + err / v)
-        return end if end - now_s <= MAX_PREDICT_AHEAD_S else None
 
     # -- control ----------------------------------------------------------------------
 
@@ -417,7 +356,7 @@ class GaitPlanner:
             times.append(move.predicted_end_s)
         return min(times) if times else None
 
-    def _feedback_lost(self, move: _Move, now_s: float) -> bool:
+    def _feedback_lost(self, move: Move, now_s: float) -> bool:
         """Closed loop: True (and holds) once feedback that had come stays stale mid-move."""
         cfg = self._config
         fb = self._fb
@@ -438,7 +377,7 @@ class GaitPlanner:
         self._run.republish = False
         return True
 
-    def _check_arrival(self, move: _Move, now_s: float) -> bool | None:
+    def _check_arrival(self, move: Move, now_s: float) -> bool | None:
         """None while the move goes on; else marks it arrived: True if by prediction. May fault."""
         cfg = self._config
         predicted = False
@@ -464,22 +403,18 @@ class GaitPlanner:
                     self._fault_move(move)
                 return None
             if predicted and pose is not None and fb.at_s is not None:
-                self._estimate_remaining_arrivals(move, fb.at_s, pose)
+                move.estimate_remaining_arrivals(fb.at_s, pose)
+                self._note_spread(move)
         move.arrived = True
         if move.target.row == self._gait.rows_per_cycle + 1:
             self._run.cycles_done += 1
         return predicted
 
-    def _estimate_remaining_arrivals(self, move: _Move, at_s: float, pose: Row) -> None:
-        """A predicted arrival: the joints not yet within tolerance arrive at t + |err|/speed."""
-        target = move.target
-        for j in move.joints_tracked:
-            if j not in move.arrival_estimates_s and move.spread_ms is None:
-                err = abs(pose[j] - target.positions_deg[j])
-                move.arrival_estimates_s[j] = at_s + err / target.speeds_deg_s[j]
-        self._close_spread(move)
+    def _note_spread(self, move: Move) -> None:
+        if move.spread_ms is not None:
+            self._run.last_spread_ms = move.spread_ms
 
-    def timeout_s(self, move: _Move | None = None) -> float:
+    def timeout_s(self, move: Move | None = None) -> float:
         """Closed-loop timeout (s) of a move: move time × factor, at least min_timeout_s."""
         move = move or self._move
         duration = move.target.move_time_s if move is not None else None
@@ -487,7 +422,7 @@ class GaitPlanner:
             duration = 2.0 * self._config.limit_deg / self._config.max_speed_deg_s
         return max(duration * self._config.timeout_factor, self._config.min_timeout_s)
 
-    def _fault_move(self, move: _Move) -> None:
+    def _fault_move(self, move: Move) -> None:
         pose = self._fb.pose
         worst = ''
         if pose is not None:
@@ -572,7 +507,7 @@ class GaitPlanner:
                 and 0.0 <= now_s - prev.deadline_s < MAX_SCHEDULE_LAG_S):
             # Keep the timed schedule on its own clock, so tick jitter does not add up.
             anchor = prev.deadline_s
-        move = _Move(target=target, published_s=now_s, start_deg=start,
+        move = Move(target=target, published_s=now_s, start_deg=start,
                      deadline_s=anchor + wait,
                      timeout_from_s=now_s if self._fb.pose is not None else None)
         move.joints_tracked = tuple(

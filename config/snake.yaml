@@ -40,8 +40,8 @@
     min_timeout_s: 1.0
     # closed loop: send the next row at the end of the move predicted from the last two
     # joint_states (every joint keeping its speed) instead of waiting for the report that
-    # shows it; false: wait for that report
-    predict_arrival: true
+    # shows it (experimental, see BENCHMARKS.md)
+    predict_arrival: false
     # serpenoid α (deg); α + |γ| must stay within the joint limit
     serpenoid_amplitude_deg: 30.0
     # serpenoid f = ω/2π (Hz); 0 = as fast as max_speed_deg_s allows

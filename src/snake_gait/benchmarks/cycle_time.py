@@ -305,7 +305,16 @@ def run(args: argparse.Namespace) -> dict[str, object]:
                    if r in ok and all(abs(a - b) < 1e-6 for a, b in zip(r['goal'], closing))]
         periods_phys = [tb - ta for (ia, ta), (ib, tb) in zip(done_at, done_at[1:])
                         if ib - ia == per_cycle]
+        # Where a row's time goes: publish -> its first frame at the board, and the gap from
+        # the end of a move (its last servo arriving) to the next row's first frame.
+        latency = [1000.0 * (min(j['t_command'] for j in r['joints']) - r['t_target'])
+                   for r in complete]
+        gaps = [1000.0 * (min(j['t_command'] for j in b['joints'])
+                          - max(j['t_arrival'] for j in a['joints']))
+                for a, b in zip(rows, rows[1:]) if a in complete and b in complete]
         phys = {'phys_rows': len(rows), 'phys_complete': len(complete), 'phys_reached': len(ok),
+                'latency_ms_median': statistics.median(latency) if latency else None,
+                'gap_ms_median': statistics.median(gaps) if gaps else None,
                 'phys_spread_ms_median': statistics.median(phys_spreads) if phys_spreads else None,
                 'phys_spread_ms_max': max(phys_spreads) if phys_spreads else None,
                 'phys_cycle_s': statistics.fmean(periods_phys) if periods_phys else None,
@@ -360,6 +369,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"      board_sim servos: rows physically reached {r['phys_reached']}/{r['phys_rows']}"
               f" (all joints commanded in {r['phys_complete']}); arrival spread median"
               f" {_ms(r['phys_spread_ms_median'])}, max {_ms(r['phys_spread_ms_max'])};"
+              + f" publish to first frame median {_ms(r['latency_ms_median'])}, end of a move to"
+              f" the next row's first frame median {_ms(r['gap_ms_median'])};"
               + (f" physical cycle {cyc:.4f} s over {r['phys_cycles']} = ratio"
                  f" {cyc / r['limit_s']:.4f}" if cyc else ' physical cycle n/a (closing row not reached)'))
     return 0

@@ -56,10 +56,10 @@ def declare_parameters(n: Node) -> None:
         description='timed stepping: extra time (s) added to every move for the serial'
                     ' line and the servos (0 = exactly max|Δθ| / max speed)',
         floating_point_range=_float_range(0.0, 10.0)))
-    n.declare_parameter('predict_arrival', True, d(
+    n.declare_parameter('predict_arrival', False, d(
         description='closed loop: send the next row at the end of the move predicted from'
                     ' the last two joint_states (every joint keeping its speed) instead of'
-                    ' waiting for the report that shows it; false: wait for that report'))
+                    ' waiting for the report that shows it (experimental, see BENCHMARKS.md)'))
     n.declare_parameter('autostart', True, d(
         description='start the gait at once (false: wait for gait/start or gait/step);'
                     ' control cmd_vel always waits for cmd_vel', read_only=True))

@@ -8,14 +8,14 @@ tolerance of its target (closed loop); a closed-loop move that overruns its time
 and holds instead of running on blind. In closed loop, feedback that stops mid-gait (a
 driver that died) holds the gait too; it resumes only on start(), from the pose then measured.
 
-Closed loop also predicts the end of a move from the last two reports (every joint going
-at its commanded speed): when that end comes before the next report would, the next row
-goes out at the predicted end instead of one report late, from the pose the joints are
-then at (the row's target). A joint that does not keep up gives no prediction, so the move
-waits for feedback and faults on its timeout as before.
+With ``predict_arrival`` (off by default) closed loop also predicts the end of a move from
+the last two reports (every joint going at its commanded speed): when that end comes before
+the next report would, the next row goes out at the predicted end instead of one report
+late, from the pose the joints are then at (the row's target). A joint that does not keep
+up gives no prediction, so the move waits for feedback and faults on its timeout as before.
 
-The control phases change only through TRANSITIONS (snake_gait.planner_types), a table of (phase, event) -> phase;
-what else an event does is in the method that raises it. ``next_wakeup_s`` tells an
+The control phases change only through TRANSITIONS (snake_gait.planner_types), a table of
+(phase, event) -> phase; what else an event does is in the method that raises it. ``next_wakeup_s`` tells an
 event-driven caller when to tick next without new input (a deadline, a timeout, a
 predicted end); feedback, services and settings changes are events of their own.
 """

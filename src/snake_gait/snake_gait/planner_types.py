@@ -108,7 +108,7 @@ class PlannerConfig:
     feedback_max_age_s: float = 1.0
     limit_deg: float = JOINT_LIMIT_DEG
     timed_margin_s: float = 0.0
-    predict_arrival: bool = True
+    predict_arrival: bool = False
 
     def validated(self) -> 'PlannerConfig':
         """Return self, or raise PlannerError naming the first bad setting."""

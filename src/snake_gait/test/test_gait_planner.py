@@ -452,7 +452,7 @@ def _row2_reports(planner, t0, row2, fractions, dt):
 
 
 def _row2_published():
-    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
+    planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1, predict_arrival=True))
     planner.measure(0.0, KHAN_TABLE_1_DEG[0])
     planner.tick(0.0)
     (row2,) = follow(planner, 0.0, KHAN_TABLE_1_DEG[0])

@@ -192,6 +192,19 @@ if [ -n "$one_process" ]; then
 else
   start servo_driver servo_driver "${ros[@]}" -p "port:=$port" -p "baudrate:=$baud"
   start kinematics kinematics "${ros[@]}"
+  # The planner waits for the recorder to take joint_targets, but the kinematics' outputs
+  # would be missing from the bag's first cycle when DDS discovery between the recorder
+  # and the kinematics runs late (seen: 3 s, one SPDP announcement period, under load).
+  # So the gait starts once the recorder says it records body_poses (or after 15 s).
+  wait_s=15 deadline=$((SECONDS + wait_s))
+  until grep -q "subscribed to ${ns%/}/body_poses " "$logdir/recorder.log" 2>/dev/null; do
+    if [ $SECONDS -ge $deadline ]; then
+      echo "  (the recorder has not found ${ns%/}/body_poses within ${wait_s} s; starting the gait anyway)"
+      break
+    fi
+    alive "${pids[0]}" || break   # the recorder died: run.sh reports it below
+    sleep 0.1
+  done
   start gait_planner gait_planner "${ros[@]}" "${planner_args[@]}"
   echo "  servo_driver, kinematics, gait_planner, recorder started"
 fi

@@ -232,9 +232,15 @@ class Recorder(Node):
             self.destroy_subscription(entry.subscription)
         if entry.schema is None:  # fails here, not at the first message, if a .msg is missing
             entry.schema = schema_mod.full_text(entry.type)
+        first = entry.subscription is None and entry.profile is None
         entry.profile = profile
         entry.subscription = self.create_subscription(
             message_class(entry.type), entry.name, self._callback_for(entry), profile, raw=True)
+        if first:
+            # One line per topic, when its publishers are first seen: scripts/run.sh waits
+            # for these before it starts the gait, so the bag holds all of it.
+            self.get_logger().info(contract.cap_reason(
+                f'subscribed to {entry.name} ({entry.type})'))
 
     def _discover(self) -> None:
         """Subscribe to newly seen topics and re-match QoS to the publishers of each topic."""

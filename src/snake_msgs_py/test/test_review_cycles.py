@@ -270,3 +270,33 @@ def test_total_turn_and_heading_over_the_complete_cycles(tmp_path: Path) -> None
         sum(math.degrees(c.turn_rad) for c in s.cycle_list), abs=1e-6)
     chord = run.centroid(end) - run.centroid(start)
     assert s.heading_rad == pytest.approx(math.atan2(chord[1], chord[0]), abs=0.005)
+
+
+def test_a_cycle_the_body_poses_do_not_span_gets_no_body_figures(tmp_path: Path) -> None:
+    # As when the recorder found the kinematics node after the gait began: the body poses
+    # start in the middle of cycle 1. Its displacement must not come out short.
+    full = tmp_path / 'full'
+    write_gait_run(full, plan(2), turn_deg_per_s=4.0)
+    late = tmp_path / 'late'
+    reader = BagReader(full)
+    first_target_ns = min(m.log_time_ns for m in reader.messages()
+                          if m.topic == '/snake/joint_targets')
+    cut_ns = first_target_ns + round(1.5 * 1e9)
+    with BagWriter(late, chunk_size=16384) as writer:
+        channels = {t.name: writer.add_topic(t.name, t.type) for t in reader.topics.values()}
+        for m in reader.messages():
+            if m.topic.endswith('body_poses') and m.log_time_ns < cut_ns:
+                continue
+            writer.write(channels[m.topic], m.data, m.log_time_ns)
+    whole = analysis.summarise(BagReader(full))
+    s = analysis.summarise(BagReader(late))
+    first, second = s.cycle_list
+    assert first.start_s < 1.5 and not first.body_covered
+    assert math.isnan(first.displacement_m) and math.isnan(first.turn_rad)
+    assert second.body_covered
+    assert second.displacement_m == pytest.approx(whole.cycle_list[1].displacement_m, rel=1e-6)
+    assert s.displacement_per_cycle_m[1:] == pytest.approx(whole.displacement_per_cycle_m[1:])
+    assert all(math.isfinite(v) for v in s.cycle_times_s)   # the rows still time the cycle
+    out = tmp_path / 'report'
+    assert cli.main(['report', str(late), '--out', str(out)]) == 0
+    assert '| 1 | yes (no body poses over all of it) |' in (out / 'report.md').read_text()

@@ -63,6 +63,8 @@ from snake_msgs_py.review.serial_timing import SerialTiming, joint_channel
 
 MOVING_TOLERANCE_DEG = 2.0
 ROW_MATCH_TOLERANCE_DEG = 0.1
+# A cycle's body figures need body poses within this of its start and end (s).
+BODY_COVER_MARGIN_S = 0.2
 MAX_SAMPLES_PER_MOVE = 20_000
 # A move is resolved when states this much newer than its end (s) have been seen.
 MOVE_SETTLE_S = 1.0
@@ -333,7 +335,15 @@ class _Analyser:
                                   False)
             result.append(cycle)
         if len(self.body_t) >= 1:
+            first_body, last_body = self.body_t[0], self.body_t[-1]
             for cycle in result:
+                # np.interp holds the first/last sample outside the record: a cycle that
+                # began before the first body pose (a recorder that found the kinematics
+                # late) would come out short, so it gets no body figures at all.
+                if (cycle.start_s < first_body - BODY_COVER_MARGIN_S
+                        or cycle.end_s > last_body + BODY_COVER_MARGIN_S):
+                    cycle.body_covered = False
+                    continue
                 a, yaw_a = self.body_at(cycle.start_s)
                 b, yaw_b = self.body_at(cycle.end_s)
                 cycle.displacement_m = float(np.linalg.norm(b - a))
@@ -409,7 +419,7 @@ def summarise(reader: BagReader) -> RunSummary:
         a, _ = analyser.body_at(analyser.body_t[0])
         b, _ = analyser.body_at(analyser.body_t[-1])
         summary.total_displacement_m = float(np.linalg.norm(b - a))
-        complete = summary.complete_cycle_list
+        complete = [c for c in summary.complete_cycle_list if c.body_covered]
         if complete:
             # Heading and turn between cycle boundaries, where the body has the same shape
             # (from the first pose to the last, the shape change would count as a turn).

@@ -21,7 +21,8 @@ def _cycle(c: Cycle) -> dict[str, Any]:
             'start_s': c.start_s, 'end_s': c.end_s, 'duration_s': c.duration_s,
             'displacement_m': _finite(c.displacement_m), 'speed_m_s': _finite(c.speed_m_s),
             'turn_deg': _finite(c.turn_rad, 180 / math.pi),
-            'heading_deg': _finite(c.heading_rad, 180 / math.pi)}
+            'heading_deg': _finite(c.heading_rad, 180 / math.pi),
+            'body_covered': c.body_covered}
 
 
 def numbers(summary: RunSummary) -> dict[str, Any]:
@@ -120,7 +121,10 @@ def _rows(n: dict[str, Any]) -> list[tuple[str, str]]:
 def _cycle_table(n: dict[str, Any]) -> list[tuple[str, ...]]:
     rows: list[tuple[str, ...]] = []
     for c in n['cycles']:
-        rows.append((str(c['index']), 'yes' if c['complete'] else 'PARTIAL', str(c['rows']),
+        complete = 'yes' if c['complete'] else 'PARTIAL'
+        if not c.get('body_covered', True):
+            complete += ' (no body poses over all of it)'
+        rows.append((str(c['index']), complete, str(c['rows']),
                      f'{c["duration_s"]:.3f}', _fmt(c['displacement_m'], '', 4),
                      _fmt(c['speed_m_s'], '', 4), _fmt(c['turn_deg'], '', 1),
                      _fmt(c['heading_deg'], '', 1)))

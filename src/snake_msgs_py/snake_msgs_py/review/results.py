@@ -132,6 +132,8 @@ class Cycle:
     complete: bool
     displacement_m: float = math.nan
     turn_rad: float = math.nan
+    # False when the body poses do not span the cycle: its body figures stay NaN.
+    body_covered: bool = True
     heading_rad: float = math.nan
 
     @property

@@ -40,7 +40,7 @@ from snake_servo_driver.calibration import joint_calibration
 TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
            (1, -17, 28, -37), (-36, 27, -16, 0), (-45, 45, -45, 45)]
 CAL = joint_calibration('servo')
-MAX_SPEED = 95.0
+MAX_SPEED = contract.JOINT_SPEED_LIMIT_DEG_S
 # (sync_mode, max_filler_bytes) runs; the first is the paper's way, the baseline.
 CONFIGS = ('paper 0', 'synchronised 48', 'synchronised 0')
 

@@ -34,7 +34,7 @@ from snake_servo_driver.driver import DriverConfig, ServoDriverCore
 
 TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
            (1, -17, 28, -37), (-36, 27, -16, 0), (-45, 45, -45, 45)]
-MAX_SPEED_DEG_S = 95.0
+MAX_SPEED_DEG_S = contract.JOINT_SPEED_LIMIT_DEG_S
 ROW_TIMEOUT_S = 5.0   # next row anyway after this long (a lost reply must not stall the run)
 
 

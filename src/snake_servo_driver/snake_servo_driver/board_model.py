@@ -19,7 +19,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
-from snake_servo_driver import protocol
+from snake_servo_driver import motion, protocol
 from snake_servo_driver.calibration import JointCalibration, joint_calibration
 
 POSITION_INITIAL = 811  # 0° by Table 2
@@ -64,10 +64,7 @@ class SimServo:
             return self.angle0_deg
         if t >= m.t_arrival:
             return m.target_deg
-        if t <= m.t_command:
-            return m.start_deg
-        step = m.speed_deg_s * (t - m.t_command)
-        return m.start_deg + step if m.target_deg >= m.start_deg else m.start_deg - step
+        return motion.toward(m.start_deg, m.target_deg, motion.distance_deg(t - m.t_command, m.speed_deg_s))
 
     def value_at(self, t: float) -> int:
         """Position value the board reports at ``t``."""
@@ -197,7 +194,7 @@ class BoardModel:
         # Speed 0 is "no speed control": the servo runs flat out (and would oscillate).
         speed_deg_s = self.calibration.speed_deg_s(frame.speed if frame.speed else protocol.SPEED_MAX)
         move = Move(frame.channel, t, start, target, frame.position, frame.speed, speed_deg_s,
-                    t + abs(target - start) / speed_deg_s)
+                    t + motion.travel_s(abs(target - start), speed_deg_s))
         servo.move = move
         self.moves.append(move)
         self.counts['moves'] += 1

@@ -15,15 +15,18 @@ from typing import Mapping, Sequence
 
 import yaml
 
+from snake_msgs_py import contract
+
 from snake_servo_driver import protocol
 from snake_servo_driver.errors import CalibrationError
 
 # Paper Table 2: angle (deg) -> controller position value.
 PAPER_POSITION_TABLE: tuple[tuple[float, float], ...] = ((-45.0, 420.0), (0.0, 811.0), (45.0, 1202.0))
-# Paper Table 3: speed (deg/s) -> controller speed value.
+# Paper Table 3: speed (deg/s) -> controller speed value. Its top speed (value 63) is the
+# servos' top speed, contract.JOINT_SPEED_LIMIT_DEG_S, which the planner takes as its default.
 PAPER_SPEED_TABLE: tuple[tuple[float, float], ...] = (
     (2.0, 1.0), (13.0, 10.0), (26.0, 20.0), (43.0, 30.0),
-    (50.0, 40.0), (64.0, 50.0), (82.0, 60.0), (95.0, 63.0))
+    (50.0, 40.0), (64.0, 50.0), (82.0, 60.0), (contract.JOINT_SPEED_LIMIT_DEG_S, 63.0))
 
 
 def interpolate(x: float, xs: Sequence[float], ys: Sequence[float], *, extrapolate: bool) -> float:

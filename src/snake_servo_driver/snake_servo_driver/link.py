@@ -123,7 +123,7 @@ class SerialLink:
             raise LinkError(f'{self.port} is not open')
         try:
             # read() (not in_waiting) so a vanished device raises instead of reading as idle.
-            data = self._serial.read(4096)
+            data: bytes = self._serial.read(4096)
         except (serial.SerialException, OSError) as err:
             raise self._fail('read from', err) from err
         self.bytes_received += len(data)

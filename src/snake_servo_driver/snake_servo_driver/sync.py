@@ -20,7 +20,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Callable, Iterator, Sequence
 
-from snake_servo_driver import protocol
+from snake_msgs_py import contract
+
+from snake_servo_driver import motion, protocol
 from snake_servo_driver.calibration import JointCalibration
 
 # Below this |Δθ| a joint is already there: its frame goes last and is left out of the spread.
@@ -86,16 +88,10 @@ class PlannedFrame:
         replaces pending follow-ups)."""
         if self.start_deg is None:
             return None
-        run = 0.0
         switch = self.switch_s if self.switch_s is not None and self.switch_s <= switch_cutoff else None
-        if t > self.done_s:
-            if switch is not None and t > switch:
-                run = ((switch - self.done_s) * self.speed_deg_s
-                       + (t - switch) * self.final_speed_deg_s)
-            else:
-                run = (t - self.done_s) * self.speed_deg_s
-        d = self.target_deg - self.start_deg
-        return self.target_deg if run >= abs(d) else self.start_deg + math.copysign(run, d)
+        run = motion.distance_deg(t - self.done_s, self.speed_deg_s,
+                                  math.inf if switch is None else switch - self.done_s, self.final_speed_deg_s)
+        return motion.toward(self.start_deg, self.target_deg, run)
 
 
 @dataclass(frozen=True)
@@ -122,6 +118,14 @@ def _delta(goal: JointGoal) -> float | None:
         return None
     cal = goal.calibration
     return abs(cal.angle_deg(cal.position_value(goal.target_deg)) - goal.start_deg)
+
+
+def _known_delta(goal: JointGoal) -> float:
+    # Only for goals whose start is known (the synchronised planner checks that first).
+    d = _delta(goal)
+    if d is None:
+        raise ValueError(f'{goal.name}: start angle unknown')
+    return d
 
 
 def ideal_move_time_s(goals: Sequence[JointGoal]) -> float:
@@ -182,12 +186,12 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
             burst += frame
             done = len(burst) * byte_s
         d = _delta(g)
-        travel = None if d is None else d / g.calibration.speed_deg_s(speeds[i])
+        travel = None if d is None else motion.travel_s(d, g.calibration.speed_deg_s(speeds[i]))
         final = switch = None
         if i in switches and d is not None:
             final, x = switches[i]
-            w0, w1 = g.calibration.speed_deg_s(speeds[i]), g.calibration.speed_deg_s(final)
-            travel = x + (d - w0 * x) / w1
+            travel = motion.travel_s(d, g.calibration.speed_deg_s(speeds[i]), x,
+                                     g.calibration.speed_deg_s(final))
             switch = done + x
             followups.append((switch - protocol.FRAME_BYTES * byte_s,
                               protocol.encode_position(g.channel, position, final)))
@@ -196,10 +200,14 @@ def _assemble(mode: str, goals: Sequence[JointGoal], order: Sequence[int], speed
             g.name, g.channel, position, speeds[i], start_s, done, travel,
             d is not None and d >= MIN_MOVE_DEG, final, switch, g.start_deg, cal.angle_deg(position),
             cal.speed_deg_s(speeds[i]), cal.speed_deg_s(final if final is not None else speeds[i])))
-    arrivals = [f.arrival_s for f in frames if f.moving]
-    known = all(f.travel_s is not None for f in frames)
-    move_s = max((f.arrival_s for f in frames), default=0.0) if known else None
-    spread = (max(arrivals) - min(arrivals)) if known and arrivals else (0.0 if known else None)
+    arrivals = [f.arrival_s for f in frames]
+    known = [a for a in arrivals if a is not None]
+    if len(known) == len(arrivals):
+        move_s: float | None = max(known, default=0.0)
+        spread = contract.arrival_spread_s(f.done_s + f.travel_s for f in frames
+                                           if f.moving and f.travel_s is not None) or 0.0
+    else:
+        move_s = spread = None
     return MovePlan(mode, tuple(frames), bytes(burst), tuple(requests), ideal_s, move_s, spread,
                     tuple(sorted(followups)))
 
@@ -210,7 +218,7 @@ def _slow_start(goal: JointGoal, speed: int, late_by_s: float, burst_s: float, d
     the follow-up frame after the burst, clear of the other follow-ups in ``busy`` (wire
     intervals), and landing well before the servo arrives; None if impossible."""
     cal = goal.calibration
-    d = _delta(goal)
+    d = _known_delta(goal)
     w = cal.speed_deg_s(speed)
     for slow in range(speed - 1, protocol.SPEED_MIN - 1, -1):
         w0 = cal.speed_deg_s(slow)
@@ -268,14 +276,14 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
     tau = protocol.byte_time_s(baud)
     frame_s = protocol.FRAME_BYTES * tau
     ideal = ideal_move_time_s(goals)
-    moving = [i for i, g in enumerate(goals) if _delta(g) >= MIN_MOVE_DEG]
+    moving = [i for i, g in enumerate(goals) if _known_delta(g) >= MIN_MOVE_DEG]
     still = [i for i in range(len(goals)) if i not in moving]
     if not moving:
         return _assemble('synchronised', goals, list(range(len(goals))),
                          [_paper_speed(g, ideal) for g in goals],
                          [protocol.FRAME_BYTES * k for k in range(len(goals))], tau, ideal, request_channels)
     # travel[i][s]: time joint i needs at speed value s (index 0 unused: 0 is never sent).
-    travel = {i: [math.inf] + [_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
+    travel = {i: [math.inf] + [_known_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
                                for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
     neg_travel = {i: [-t for t in travel[i][1:]] for i in moving}   # increasing, for bisect
     max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
@@ -289,7 +297,7 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
     steps = max(1, min(24, math.ceil((t_hi - t_lo) / (tau / 4))))
-    best = None
+    best: tuple[float, list[tuple[int, int, int]]] | None = None
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
         options = {}
@@ -315,12 +323,12 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
         # option at or after the end of the previous frame (pushed later if none is free).
-        order = sorted(moving, key=lambda i: (options[i][0][2], -_delta(goals[i])))
+        order = sorted(moving, key=lambda i: (options[i][0][2], -_known_delta(goals[i])))
         free_b = 0
         chosen = []
         for i in order:
             tr = travel[i]
-            pick = None
+            pick: tuple[float, int, int] | None = None
             for _, s, b in options[i]:
                 b2 = max(b, free_b)
                 e = miss((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
@@ -328,16 +336,18 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
                     pick = (e, s, b2)
                 if b >= free_b:
                     break   # options are sorted by error: the first free one is the best free one
+            assert pick is not None   # every joint has its always-offered options
             chosen.append((i, pick[1], pick[2]))
             free_b = pick[2] + protocol.FRAME_BYTES
         shift = chosen[0][2]
         arrivals = [(b - shift + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen]
-        spread = max(arrivals) - min(arrivals)
+        spread = contract.arrival_spread_s(arrivals) or 0.0
         # Spread left here is removed below by slow starts (timer-timed, so less exact than
         # the wire): with fillers allowed prefer plans that need few; without, move time.
         cost = early_weight * spread + STRETCH_WEIGHT * max(0.0, max(arrivals) - ideal)
         if best is None or cost < best[0]:
             best = (cost, [(i, s, b - shift) for i, s, b in chosen])
+    assert best is not None   # steps >= 1: at least one candidate plan
     chosen = best[1]
     end_b = chosen[-1][2] + protocol.FRAME_BYTES
     order = [i for i, _, _ in chosen] + still

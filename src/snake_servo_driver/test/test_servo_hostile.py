@@ -2,30 +2,16 @@
 
 import math
 import time
-from importlib import util as _util
-from pathlib import Path
 
 import pytest
 
 from snake_msgs_py.testing import wait_until
 
 from snake_servo_driver import protocol
+from snake_servo_driver import testing as hostile
 from snake_servo_driver.driver import ERROR, OK, WARN
-
-
-
-def _load(name):
-    # The tests run with --import-mode=importlib: load sibling helper modules by path.
-    spec = _util.spec_from_file_location(f'servo_{name}', Path(__file__).with_name(f'{name}.py'))
-    module = _util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-hostile = _load('hostile')
-HostileProxy, Impostor = hostile.HostileProxy, hostile.Impostor
-_link = _load('test_servo_link')
-NAMES, make_core, pump_until = _link.NAMES, _link.make_core, _link.pump_until
+from snake_servo_driver.ros_testing import Topics, call_service
+from snake_servo_driver.testing import NAMES, HostileProxy, Impostor, make_core, pump_until
 
 
 def _frames(data: bytes) -> list:
@@ -154,9 +140,6 @@ def test_clean_board_stays_ok_and_health_counts_nothing_bad(make_board):
     assert core.bad_reply_share(time.monotonic())[0] <= 0.05
 
 
-_node = _load('test_servo_node')
-
-
 def _oversized_targets():
     """The issue-11 probes: each must be rejected, cheaply, with a short reason."""
     from sensor_msgs.msg import JointState
@@ -174,7 +157,7 @@ def test_oversized_targets_rejected_while_states_and_diagnostics_flow_and_sigter
     env, probe = ros_probe
     sim, path = processes.board_sim(env)
     drv = processes.servo_driver(env, f'port:={path}', 'diagnostics_period_s:=0.1')
-    t = _node.Topics(probe.node, path)
+    t = Topics(probe.node, path)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states from servo_driver')
     wait_until(lambda: t.pub.get_subscription_count() > 0, 30, 'the driver to subscribe')
     rejected = 0
@@ -210,13 +193,13 @@ def test_port_parameter_moves_the_driver_off_an_impostor_without_a_restart(ros_p
     link = str(tmp_path / 'usb-board-link')
     sim_a, _ = processes.board_sim(env, '--link', link)
     drv = processes.servo_driver(env, f'port:={link}', 'diagnostics_period_s:=0.1')
-    t = _node.Topics(probe.node, link)
+    t = Topics(probe.node, link)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states through the link')
 
     def set_param(name, value):
         v = (ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str)
              else ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
-        return _node._call(probe, SetParameters, '/servo_driver/set_parameters',
+        return call_service(probe, SetParameters, '/servo_driver/set_parameters',
                            SetParameters.Request(parameters=[Parameter(name=name, value=v)])).results[0]
 
     refused = set_param('poll_rate_hz', 0.0)
@@ -240,7 +223,7 @@ def test_port_parameter_moves_the_driver_off_an_impostor_without_a_restart(ros_p
         missing = set_param('port', str(tmp_path / 'no-such-device'))
         assert not missing.successful and 'does not exist' in missing.reason
         assert set_param('port', path_b).successful
-        t_b = _node.Topics(probe.node, path_b)
+        t_b = Topics(probe.node, path_b)
         wait_until(lambda: (v := t_b.diag_values()) and v[0] == b'\x00' and v, 60, 'OK on the new port')
         wait_until(lambda: (t.publish_deg(NAMES, [12.0] * 4),
                             any(e['kind'] == 'frame' for e in read_events(events)))[1],
@@ -283,7 +266,7 @@ def test_hostile_board_published_joint_states_within_3_deg_and_levels(ros_probe,
     probe.node.create_subscription(JointState, _contract.JOINT_STATES, on_state, qos.STATES)
     try:
         drv = processes.servo_driver(env, f'port:={proxy.path}', 'diagnostics_period_s:=0.1')
-        t = _node.Topics(probe.node, proxy.path)
+        t = Topics(probe.node, proxy.path)
         wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states through the hostile board')
         levels = set()
         for angles in ((30, -30, 30, -30), (-30, 30, -30, 30), (10, 20, -20, -10), (0, 0, 0, 0)) * 2:

@@ -13,20 +13,7 @@ from snake_servo_driver.driver import ERROR, OK, WARN, DriverConfig, ServoDriver
 from snake_servo_driver.errors import LinkError
 from snake_servo_driver.link import Backoff, SerialLink
 
-NAMES = ('joint_1', 'joint_2', 'joint_3', 'joint_4')
-
-
-def make_core(port: str, **kw) -> ServoDriverCore:
-    cfg = DriverConfig(port=port, joint_names=NAMES, channels=(1, 2, 3, 4),
-                       calibration=default_calibration(NAMES), **kw)
-    return ServoDriverCore(cfg, time.monotonic)
-
-
-def pump_until(core, predicate, timeout_s=20.0, what='condition'):
-    def step():
-        core.service()
-        return predicate()
-    return wait_until(step, timeout_s, what, interval_s=0.002)
+from snake_servo_driver.testing import NAMES, make_core, pump_until
 
 
 def test_link_writes_frames_and_reads_replies(make_board):
@@ -248,4 +235,5 @@ def test_link_loss_forgets_follow_ups(make_board):
 def test_bad_configuration_is_named(kw, match):
     args = {'channels': (1, 2, 3, 4), **kw}
     with pytest.raises(Exception, match=match):
-        DriverConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args).check()
+        ServoDriverCore(DriverConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args),
+                        time.monotonic)

@@ -13,52 +13,7 @@ from snake_msgs_py.testing import wait_until
 
 from snake_servo_driver import protocol
 from snake_servo_driver.board_sim import read_events
-
-
-class Topics:
-    """Collects joint_states, servo_commands and /diagnostics on the probe."""
-
-    def __init__(self, node, port: str) -> None:
-        self.port = port   # /diagnostics of this test's driver only (hardware_id = port)
-        self.lock = threading.Lock()
-        self.states: list[JointState] = []
-        self.commands = bytearray()
-        self.diags: list = []
-        node.create_subscription(JointState, contract.JOINT_STATES, self._state, qos.STATES)
-        node.create_subscription(UInt8MultiArray, contract.SERVO_COMMANDS, self._cmd, qos.COMMANDS)
-        node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._diag, qos.DIAGNOSTICS)
-        self.pub = node.create_publisher(JointState, contract.JOINT_TARGETS, qos.COMMANDS)
-        self.node = node
-
-    def _state(self, msg):
-        with self.lock:
-            self.states.append(msg)
-
-    def _cmd(self, msg):
-        with self.lock:
-            self.commands += bytes(msg.data)
-
-    def _diag(self, msg):
-        with self.lock:
-            self.diags += [s for s in msg.status if 'servo_driver' in s.name and s.hardware_id == self.port]
-
-    def latest_deg(self):
-        with self.lock:
-            if not self.states:
-                return None
-            return [math.degrees(p) for p in self.states[-1].position]
-
-    def diag_values(self):
-        with self.lock:
-            if not self.diags:
-                return None
-            s = self.diags[-1]
-            return s.level, s.message, {kv.key: kv.value for kv in s.values}
-
-    def publish_deg(self, names, angles_deg, speeds_deg_s=()):
-        self.pub.publish(messages.joint_state(self.node.get_clock().now().to_msg(), names,
-                                              [math.radians(a) for a in angles_deg],
-                                              [math.radians(v) for v in speeds_deg_s]))
+from snake_servo_driver.ros_testing import Topics, call_service
 
 
 def test_target_to_joint_states_through_board_sim(ros_probe, processes, tmp_path):
@@ -197,14 +152,6 @@ def test_flood_of_hostile_targets_never_puts_bad_bytes_on_the_wire(ros_probe, pr
     assert 'target rejected' in drv.stderr()
 
 
-def _call(probe, srv_type, name, request):
-    client = probe.node.create_client(srv_type, name)
-    wait_until(lambda: client.service_is_ready(), 60, f'service {name}')
-    future = client.call_async(request)
-    wait_until(future.done, 30, f'reply of {name}')
-    return future.result()
-
-
 def test_enable_service_and_parameters(ros_probe, processes, tmp_path):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
@@ -218,25 +165,25 @@ def test_enable_service_and_parameters(ros_probe, processes, tmp_path):
 
     def set_param(name, value):
         p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
-        return _call(probe, SetParameters, '/servo_driver/set_parameters',
+        return call_service(probe, SetParameters, '/servo_driver/set_parameters',
                      SetParameters.Request(parameters=[p])).results[0]
 
     loosen = set_param('joint_limit_deg', 45.0)
     assert not loosen.successful and 'loosen' in loosen.reason
     assert set_param('joint_limit_deg', 20.0).successful
-    port = _call(probe, SetParameters, '/servo_driver/set_parameters', SetParameters.Request(parameters=[
+    port = call_service(probe, SetParameters, '/servo_driver/set_parameters', SetParameters.Request(parameters=[
         Parameter(name='port', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='/dev/x'))]))
     assert not port.results[0].successful and 'does not exist' in port.results[0].reason   # kept the current port
 
     def frames():
         return [e for e in read_events(events) if e['kind'] == 'frame']
 
-    assert _call(probe, SetBool, 'servo/enable', SetBool.Request(data=False)).success
+    assert call_service(probe, SetBool, 'servo/enable', SetBool.Request(data=False)).success
     wait_until(lambda: (v := t.diag_values()) and v[0] == b'\x01' and 'disabled' in v[1], 30, 'WARN disabled')
     for _ in range(3):
         t.publish_deg(contract.JOINT_NAMES, [10.0] * 4)
     wait_until(lambda: int(t.diag_values()[2]['targets_ignored_disabled']) >= 1, 30, 'ignored targets')
-    assert _call(probe, SetBool, 'servo/enable', SetBool.Request(data=True)).success
+    assert call_service(probe, SetBool, 'servo/enable', SetBool.Request(data=True)).success
     n = int(t.diag_values()[2]['requests_sent'])
     wait_until(lambda: int(t.diag_values()[2]['requests_sent']) > n + 20, 30, 'polling after enabling')
     assert frames() == []                                # enabling replayed nothing

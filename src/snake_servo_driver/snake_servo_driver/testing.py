@@ -1,4 +1,7 @@
-"""Hostile serial devices for the driver's tests, on real pseudo-terminals (test support only).
+"""Test support of snake_servo_driver (imported by its tests; not used at run time).
+
+A driver core factory and a pump for tests against board_sim, and hostile serial devices
+on real pseudo-terminals.
 
 ``Impostor``: another program's pseudo-terminal, optionally behind a symlink the driver
 was told to use; it stays silent or answers whatever it is sent with random bytes, and
@@ -14,10 +17,18 @@ import os
 import random
 import select
 import threading
+import time
 import tty
 from pathlib import Path
 
+from typing import Any, Callable, Iterable
+
+from snake_msgs_py.testing import wait_until
+
 from snake_servo_driver import protocol
+from snake_servo_driver.board_model import Move, SimServo
+from snake_servo_driver.calibration import default_calibration, joint_calibration
+from snake_servo_driver.driver import DriverConfig, ServoDriverCore
 
 
 def _pty() -> tuple[int, int, str]:
@@ -148,16 +159,30 @@ class HostileProxy(_Pump):
             os.close(fd)
 
 
-def true_angle_deg(moves, channel: int, t: float, initial_deg: float = 0.0) -> float:
+def true_angle_deg(moves: Iterable[Move], channel: int, t: float, initial_deg: float = 0.0) -> float:
     """Where the simulated servo on ``channel`` was at clock time ``t`` (deg), from the board
     model's record of moves (SimServo.angle_at knows only its latest move)."""
     latest = None
     for mv in moves:
         if mv.channel == channel and mv.t_command <= t:
             latest = mv
-    if latest is None:
-        return initial_deg
-    if t >= latest.t_arrival:
-        return latest.target_deg
-    step = latest.speed_deg_s * (t - latest.t_command)
-    return latest.start_deg + (step if latest.target_deg >= latest.start_deg else -step)
+    return SimServo(channel, joint_calibration('servo'), initial_deg, latest).angle_at(t)
+
+
+NAMES = ('joint_1', 'joint_2', 'joint_3', 'joint_4')
+
+
+def make_core(port: str, clock: Callable[[], float] = time.monotonic, **kw: Any) -> ServoDriverCore:
+    """A driver core for joints 1-4 on channels 1-4 with the paper's calibration."""
+    cfg = DriverConfig(port=port, joint_names=NAMES, channels=(1, 2, 3, 4),
+                       calibration=default_calibration(NAMES), **kw)
+    return ServoDriverCore(cfg, clock)
+
+
+def pump_until(core: ServoDriverCore, predicate: Callable[[], Any], timeout_s: float = 20.0,
+               what: str = 'condition') -> Any:
+    """Service the core until ``predicate()`` is truthy (its value), or fail after timeout_s."""
+    def step() -> Any:
+        core.service()
+        return predicate()
+    return wait_until(step, timeout_s, what, interval_s=0.002)

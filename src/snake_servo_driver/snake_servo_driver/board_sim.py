@@ -28,7 +28,7 @@ import threading
 import time
 import tty
 from pathlib import Path
-from typing import Callable, Sequence, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 from snake_servo_driver.board_model import BoardModel, Faults, Move
 
@@ -72,7 +72,7 @@ class ArrivalsWriter:
         self.rows += 1
 
 
-def read_arrivals(path: str | Path) -> list[dict]:
+def read_arrivals(path: str | Path) -> list[dict[str, int | None]]:
     """The arrivals CSV a board_sim process wrote, as dicts of ints (arrival_time_ns None if superseded)."""
     rows = []
     with open(path, newline='') as f:
@@ -192,7 +192,7 @@ class PtyBoard:
                     self._log({'kind': 'tx', 't': self.clock(), 'hex': out.hex()})
 
     # ---- event log and arrivals ----------------------------------------------------------
-    def _log(self, event: dict) -> None:
+    def _log(self, event: dict[str, object]) -> None:
         if self._events is not None:
             self._events.write(json.dumps(event) + '\n')
             self._events.flush()
@@ -200,19 +200,19 @@ class PtyBoard:
     def _on_model_event(self, kind: str, item: object) -> None:
         """Stream the model's events out as they happen (the model keeps only recent ones)."""
         if kind == 'arrival':
-            if self.arrivals is not None:
+            if self.arrivals is not None and isinstance(item, Move):
                 self.arrivals.write(item)
             return
         if self._events is None:
             return
-        if kind == 'frame':
+        if kind == 'frame' and isinstance(item, tuple):
             t, f = item
             self._log({'kind': 'frame', 't': t, 'channel': f.channel, 'position': f.position, 'speed': f.speed})
-        elif kind == 'move':
+        elif kind == 'move' and isinstance(item, Move):
             self._log({'kind': 'move', 'channel': item.channel, 't_command': item.t_command,
                        't_arrival': item.t_arrival, 'start_deg': item.start_deg,
                        'target_deg': item.target_deg, 'speed': item.speed})
-        elif kind == 'request':
+        elif kind == 'request' and isinstance(item, tuple):
             t, ch = item
             self._log({'kind': 'request', 't': t, 'channel': ch})
         # 'rx' is logged by run(), which knows the chunk as read from the port.
@@ -225,7 +225,7 @@ class PtyBoard:
             self.close_port()
 
 
-def read_events(path: str | Path) -> list[dict]:
+def read_events(path: str | Path) -> list[dict[str, Any]]:
     """The JSON-lines event log a board_sim process wrote (complete lines only)."""
     events = []
     for line in Path(path).read_text().splitlines():

@@ -1,5 +1,7 @@
 """Exceptions of snake_servo_driver: one root, so callers can catch the package's failures."""
 
+from snake_msgs_py.errors import ConfigurationError
+
 
 class ServoDriverError(Exception):
     """Root of every error raised by snake_servo_driver."""
@@ -19,3 +21,7 @@ class SafetyError(ServoDriverError, ValueError):
 
 class LinkError(ServoDriverError):
     """The serial port cannot be opened, read or written."""
+
+
+class ServoConfigurationError(ServoDriverError, ConfigurationError):
+    """The driver's start-up configuration is unusable (names the parameter and value): exit 2."""

@@ -3,24 +3,23 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from typing import Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
 from std_srvs.srv import SetBool
-from diagnostic_msgs.msg import DiagnosticArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 
 from snake_servo_driver.calibration import default_calibration, load_calibration
-from snake_servo_driver.driver import (MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore,
-                                       check_limit_deg)
-from snake_servo_driver.errors import SafetyError, ServoDriverError
+from snake_servo_driver.driver import MAX_LIMIT_DEG, SYNC_MODES, DriverConfig, ServoDriverCore
+from snake_servo_driver.errors import SafetyError, ServoConfigurationError, ServoDriverError
+from snake_servo_driver.sc16a import SC16ABoard
 from snake_servo_driver.sync import DEFAULT_FILLER_BYTES
 
 # Longest device path accepted for ``port`` (Linux PATH_MAX).
@@ -33,6 +32,13 @@ def _poll_rate_reason(rate_hz: float) -> str:
         return ''
     return (f'poll_rate_hz {rate_hz} stops every position reply: no joint_states, no check of'
             ' the device after a reconnect; expected > 0')
+
+
+def _sync_mode_reason(mode: object) -> str:
+    """Why ``mode`` is not a sync mode ('' if it is)."""
+    if mode in SYNC_MODES:
+        return ''
+    return f'sync_mode {contract.quote(mode)}; expected one of {list(SYNC_MODES)}'
 
 
 def port_change_reason(port: object) -> str:
@@ -61,7 +67,15 @@ def _descriptor(description: str, type_: int, read_only: bool = False,
 
 
 class ServoDriverNode(Node):
-    """joint_targets -> SC16A frames on a serial port; position replies -> joint_states."""
+    """joint_targets -> SC16A frames on a serial port; position replies -> joint_states.
+
+    servo_commands: one message per write burst (the bytes written by one serial service
+    call, a move's burst, a follow-up frame, a position request, or two of them), published
+    right after the write. The bytes of one message leave the wire back to back, 10 bits per
+    byte at ``baudrate`` (8N1), the first when the line is free (at most one request's
+    bytes after the publish); so byte i of a message left the wire (i + 1) × 10 / baud s after
+    its first byte began.
+    """
 
     def __init__(self) -> None:
         super().__init__('servo_driver')
@@ -124,51 +138,59 @@ class ServoDriverNode(Node):
         g = self.get_parameter
         self._port = g('port').value
         self._names = contract.joint_names(max(1, len(g('channels').value)))
-        self.core: ServoDriverCore | None = None
-        self._config_error = ''
-        try:
-            path = g('calibration_file').value
-            calibration = (load_calibration(path, self._names) if path else default_calibration(self._names))
-            config = DriverConfig(
-                port=self._port, joint_names=self._names, channels=tuple(g('channels').value),
-                calibration=calibration, baudrate=g('baudrate').value,
-                limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
-                sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
-                max_filler_bytes=g('max_filler_bytes').value,
-                reply_timeout_s=g('reply_timeout_s').value, check_replies=g('check_replies').value,
-                reply_tolerance_deg=g('reply_tolerance_deg').value,
-                speed_tolerance=g('speed_tolerance').value, health_window_s=g('health_window_s').value,
-                max_bad_reply_share=g('max_bad_reply_share').value)
-            reason = _poll_rate_reason(config.poll_rate_hz)
-            if reason:
-                raise SafetyError(reason)
-            self.core = ServoDriverCore(config, time.monotonic)
-        except ServoDriverError as err:
-            # Keep running (and saying why on /diagnostics) instead of dying: nothing is written.
-            self._config_error = f'configuration rejected, no output: {err}'
-            self.get_logger().error(self._config_error)
-
-        group = MutuallyExclusiveCallbackGroup()
+        self.core = self._make_core()
         self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
         self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS, qos.COMMANDS)
-        self._diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS,
-                                 callback_group=group)
-        self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable, callback_group=group)
-        self.create_timer(g('io_period_s').value, self._on_io, callback_group=group)
-        self.create_timer(g('diagnostics_period_s').value, self._on_diagnostics, callback_group=group)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS)
+        self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
+        self.create_timer(g('io_period_s').value, self._service)
+        self._diagnostics = diagnostics.Updater(self, g('diagnostics_period_s').value, self._port)
+        self._diagnostics.add(self.core.board.name, self._diagnose)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self._last_state_t = float('-inf')
         self._was_open = False
         self._was_checked = False
         self.get_logger().info(f'servo_driver on {self._port!r} at {g("baudrate").value} baud,'
                                f' channels {list(g("channels").value)}')
 
+    def _make_core(self) -> ServoDriverCore:
+        """The core from the parameters; ServoConfigurationError naming the bad one (exit 2)."""
+        g = self.get_parameter
+
+        def bad(name: str, err: Exception) -> ServoConfigurationError:
+            return ServoConfigurationError(
+                contract.cap_reason(f'parameter {name} = {contract.quote(g(name).value)}: {err}'))
+        try:
+            path = g('calibration_file').value
+            calibration = (load_calibration(path, self._names) if path else default_calibration(self._names))
+        except ServoDriverError as err:
+            raise bad('calibration_file', err) from err
+        for name, reason in (('poll_rate_hz', _poll_rate_reason(g('poll_rate_hz').value)),
+                             ('sync_mode', _sync_mode_reason(g('sync_mode').value))):
+            if reason:
+                raise bad(name, SafetyError(reason))
+        try:
+            board = SC16ABoard(self._names, tuple(g('channels').value), calibration, g('baudrate').value)
+        except ServoDriverError as err:
+            raise bad('channels', err) from err
+        config = DriverConfig(
+            port=self._port, joint_names=self._names, channels=tuple(g('channels').value),
+            calibration=calibration, baudrate=g('baudrate').value,
+            limit_deg=g('joint_limit_deg').value, poll_rate_hz=g('poll_rate_hz').value,
+            sync_mode=g('sync_mode').value, max_stretch=g('max_move_stretch').value,
+            max_filler_bytes=g('max_filler_bytes').value,
+            reply_timeout_s=g('reply_timeout_s').value, check_replies=g('check_replies').value,
+            reply_tolerance_deg=g('reply_tolerance_deg').value,
+            speed_tolerance=g('speed_tolerance').value, health_window_s=g('health_window_s').value,
+            max_bad_reply_share=g('max_bad_reply_share').value)
+        try:
+            return ServoDriverCore(config, time.monotonic, board=board)
+        except ServoDriverError as err:
+            raise bad('joint_limit_deg', err) from err
+
     # ---- callbacks -----------------------------------------------------------------------
     def _on_target(self, msg: JointState) -> None:
-        if self.core is None:
-            self.get_logger().error(self._config_error, throttle_duration_sec=2.0)
-            return
         # submit_target checks sizes first and caps its reason: bounded work per message.
         reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
         if reason:
@@ -177,9 +199,6 @@ class ServoDriverNode(Node):
         self._service()   # a free line takes the target now, not at the next tick
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        if self.core is None:
-            response.success, response.message = False, self._config_error
-            return response
         self.core.set_enabled(request.data)
         response.success = True
         response.message = ('enabled: the next joint_targets message is sent' if request.data else
@@ -187,15 +206,13 @@ class ServoDriverNode(Node):
         self.get_logger().warning(response.message)
         return response
 
-    def _on_io(self) -> None:
-        if self.core is not None:
-            self._service()
-
     def _service(self) -> None:
         core = self.core
         core.service()
-        for chunk in core.take_written():
-            self._commands.publish(UInt8MultiArray(data=list(chunk)))
+        chunks = core.take_written()
+        if chunks:
+            # One message per write burst (see the class docstring for the byte timing).
+            self._commands.publish(UInt8MultiArray(data=b''.join(chunks)))
         if core.checked != self._was_checked:
             self._was_checked = core.checked
             if core.checked:
@@ -218,74 +235,73 @@ class ServoDriverNode(Node):
         oldest = core.oldest_report_t()
         if oldest is not None and oldest > self._last_state_t:
             positions = core.positions_rad(time.monotonic())
-            if positions is not None:
-                self._last_state_t = core.newest_report_t()
+            newest = core.newest_report_t()
+            if positions is not None and newest is not None:
+                self._last_state_t = newest
                 self._states.publish(messages.joint_state(
                     self.get_clock().now().to_msg(), self._names, positions))
 
-    def _on_diagnostics(self) -> None:
-        name = f'{self.get_fully_qualified_name()}: SC16A servo board'
-        if self.core is None:
-            st = diagnostics.status(name, diagnostics.ERROR, self._config_error, self._port)
-        else:
-            now = time.monotonic()
-            level, message = self.core.status(now)
-            st = diagnostics.status(name, bytes([level]), message, self._port, self.core.values(now))
-        self._diag.publish(diagnostics.array(self.get_clock().now().to_msg(), [st]))
+    def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:
+        now = time.monotonic()
+        level, message = self.core.status(now)
+        stat.summary(diagnostics.level_of(level), message)
+        stat.update(self.core.values(now))
 
-    def _on_set_parameters(self, params: Sequence) -> SetParametersResult:
-        core = self.core
-        for p in params:   # check every change first, so a refused batch changes nothing
-            try:
-                if p.name == 'joint_limit_deg':
-                    check_limit_deg(p.value)
-                    if core is not None:
-                        core.check_limit_change(p.value)
-                elif p.name == 'sync_mode' and p.value not in SYNC_MODES:
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f'sync_mode {contract.quote(p.value)}; expected one of {list(SYNC_MODES)}')
-                elif p.name == 'poll_rate_hz' and _poll_rate_reason(p.value):
-                    return SetParametersResult(successful=False, reason=_poll_rate_reason(p.value))
-                elif p.name == 'port' and port_change_reason(p.value):
-                    return SetParametersResult(successful=False, reason=port_change_reason(p.value))
-            except ServoDriverError as err:
-                return SetParametersResult(successful=False, reason=str(err))
-        if core is not None:
-            for p in params:
-                if p.name == 'joint_limit_deg':
-                    core.set_limit_deg(p.value)
-                    self.get_logger().warning(f'joint limit tightened to ±{p.value}°')
-                elif p.name == 'sync_mode':
-                    core.config.sync_mode = p.value
-                elif p.name == 'poll_rate_hz':
-                    core.config.poll_rate_hz = p.value
-                elif p.name == 'max_move_stretch':
-                    core.config.max_stretch = p.value
-                elif p.name == 'max_filler_bytes':
-                    core.config.max_filler_bytes = p.value
-                elif p.name in ('reply_tolerance_deg', 'speed_tolerance', 'health_window_s',
-                                'max_bad_reply_share'):
-                    setattr(core.config, p.name, p.value)
-                elif p.name == 'port' and p.value != core.config.port:
-                    old = self._port
-                    core.set_port(p.value)
-                    self._port = p.value
-                    self._was_open = self._was_checked = False
-                    self.get_logger().warning(f'port changed from {old} to {p.value}: checking the new'
-                                              ' device before any position frame')
+    def _check_parameters(self, params: Sequence) -> SetParametersResult:
+        """Refuse the whole batch if any change is bad (nothing applied yet: post-set applies)."""
+        for p in params:
+            reason = ''
+            if p.name == 'joint_limit_deg':
+                try:
+                    self.core.check_limit_change(p.value)
+                except ServoDriverError as err:
+                    reason = str(err)
+            elif p.name == 'sync_mode':
+                reason = _sync_mode_reason(p.value)
+            elif p.name == 'poll_rate_hz':
+                reason = _poll_rate_reason(p.value)
+            elif p.name == 'port':
+                reason = port_change_reason(p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=contract.cap_reason(reason))
         return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: Sequence) -> None:
+        """Apply an accepted batch (all of it was checked by _check_parameters)."""
+        core = self.core
+        for p in params:
+            if p.name == 'joint_limit_deg':
+                core.set_limit_deg(p.value)
+                self.get_logger().warning(f'joint limit tightened to ±{p.value}°')
+            elif p.name == 'sync_mode':
+                core.config.sync_mode = p.value
+            elif p.name == 'poll_rate_hz':
+                core.config.poll_rate_hz = p.value
+            elif p.name == 'max_move_stretch':
+                core.config.max_stretch = p.value
+            elif p.name == 'max_filler_bytes':
+                core.config.max_filler_bytes = p.value
+            elif p.name in ('reply_tolerance_deg', 'speed_tolerance', 'health_window_s',
+                            'max_bad_reply_share'):
+                setattr(core.config, p.name, p.value)
+            elif p.name == 'port' and p.value != core.config.port:
+                old = self._port
+                core.set_port(p.value)
+                self._port = p.value
+                self._diagnostics.setHardwareID(p.value)
+                self._was_open = self._was_checked = False
+                self.get_logger().warning(f'port changed from {old} to {p.value}: checking the new'
+                                          ' device before any position frame')
 
     def destroy_node(self) -> None:
         """Close the port, then the node."""
-        if self.core is not None:
-            self.core.close()
+        self.core.close()
         super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Console entry point: servo_driver --ros-args -p port:=/dev/pts/N."""
-    spin.run(ServoDriverNode, args)
+    """Console entry point: servo_driver --ros-args -p port:=/dev/pts/N (exit 2 on bad configuration)."""
+    sys.exit(spin.run(ServoDriverNode, args))
 
 
 if __name__ == '__main__':

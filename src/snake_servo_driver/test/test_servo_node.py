@@ -216,19 +216,24 @@ def test_calibration_file_parameter(ros_probe, processes, tmp_path):
     assert first == {1: 985, 2: 985, 3: 637, 4: 985}   # 811 ± 391/45 * 20
 
 
-def test_invalid_calibration_file_reports_and_writes_nothing(ros_probe, processes, tmp_path):
-    env, probe = ros_probe
+def test_invalid_calibration_file_exits_2_naming_it_and_writes_nothing(ros_probe, processes, tmp_path):
+    env, _ = ros_probe
     cal = tmp_path / 'bad.yaml'
     cal.write_text('default:\n  speed: [[2, 1], [50, 0]]\n')
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
-    drv = processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}', 'diagnostics_period_s:=0.2')
-    t = Topics(probe.node, path)
-    level, message, _ = wait_until(t.diag_values, 60, 'diagnostics')
-    assert level == b'\x02' and 'speed[1]' in message and 'outside 1–63' in message
-    t.publish_deg(contract.JOINT_NAMES, [10.0] * 4)
-    n = len(t.diags)
-    wait_until(lambda: len(t.diags) > n + 3, 30, 'more diagnostics')
-    assert drv.alive()
+    drv = processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}')
+    wait_until(lambda: not drv.alive(), 60, 'servo_driver to exit on its bad calibration')
+    err = drv.stderr()
+    assert drv.stop() == 2, err
+    assert 'calibration_file' in err and 'speed[1]' in err and 'outside 1–63' in err, err
     assert not [e for e in read_events(events) if e['kind'] == 'rx']
-    assert drv.stop(signal.SIGINT) == 0
+
+
+def test_bad_channels_exit_2_naming_the_parameter(processes):
+    from snake_msgs_py.testing import isolated_env
+    drv = processes.servo_driver(isolated_env(), 'port:=/dev/null', 'channels:=[1, 2, 2, 4]')
+    wait_until(lambda: not drv.alive(), 60, 'servo_driver to exit on repeated channels')
+    err = drv.stderr()
+    assert drv.stop() == 2, err
+    assert 'channels' in err and 'repeat a channel' in err, err

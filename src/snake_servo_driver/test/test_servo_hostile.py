@@ -34,15 +34,14 @@ def test_impostor_on_the_old_path_gets_no_frame_and_a_port_change_finds_the_boar
     try:
         pump_until(core, lambda: core.link.is_open and core.counters.reconnects == 1, what='reopen of the path')
         assert core.device == impostor.path
-        # Valid targets keep arriving while the impostor is on the line.
-        deadline = time.monotonic() + 1.5
+        # Valid targets keep arriving while the impostor is on the line (one per service call).
         k = 0
 
         def target_and_wait():
             nonlocal k
             k += 1
             assert core.submit_target(NAMES, [math.radians(5.0 + k % 10)] * 4, [], time.monotonic()) == ''
-            return time.monotonic() > deadline and len(impostor.received()) >= 40
+            return k >= 300 and len(impostor.received()) >= 40
         pump_until(core, target_and_wait, what='requests at the impostor')
         level, message = core.status(time.monotonic())
         assert level == ERROR and 'no position frame until every joint answers plausibly' in message

@@ -154,22 +154,33 @@ def test_garbage_and_truncated_replies_are_survived(make_board):
     assert all(abs(math.degrees(a) - 10.0) < 0.2 for p in seen for a in p)
 
 
+def _written_over(core, offset, seconds, step_s=0.004):
+    """Service the core while its injected clock moves ``seconds`` on; the bytes it wrote."""
+    out = bytearray()
+    for _ in range(round(seconds / step_s)):
+        offset[0] += step_s
+        core.service()
+        out += b''.join(core.take_written())
+    return bytes(out)
+
+
 def test_emergency_stop_writes_no_frame_and_does_not_replay(make_board):
     board = make_board()
-    core = make_core(board.path)
-    pump_until(core, lambda: core.positions_rad(time.monotonic()) is not None, what='positions')
+    offset = [0.0]   # the core's clock runs ahead of wall time by this much (s)
+    core = make_core(board.path, clock=lambda: time.monotonic() + offset[0])
+    pump_until(core, lambda: core.positions_rad(core.clock()) is not None, what='positions')
     core.set_enabled(False)
-    assert core.submit_target(NAMES, [0.3] * 4, [], time.monotonic()).startswith('servo output disabled')
-    deadline = time.monotonic() + 0.3
-    pump_until(core, lambda: time.monotonic() > deadline, what='a while disabled')
-    assert core.status(time.monotonic())[0] == WARN
+    assert core.submit_target(NAMES, [0.3] * 4, [], core.clock()).startswith('servo output disabled')
+    core.take_written()
+    disabled = _written_over(core, offset, 0.3)
+    assert core.status(core.clock())[0] == WARN
     core.set_enabled(True)
-    deadline = time.monotonic() + 0.3
-    pump_until(core, lambda: time.monotonic() > deadline, what='a while enabled')
-    with board.lock:
-        assert not board.model.frames            # the target sent while disabled never went out
-        assert len(board.model.requests) > 0     # polling went on
-    assert core.submit_target(NAMES, [0.1] * 4, [], time.monotonic()) == ''
+    enabled = _written_over(core, offset, 0.3)
+    items = protocol.CommandDecoder().feed(disabled + enabled)
+    # The target sent while disabled never went out; polling went on.
+    assert not [i for i in items if isinstance(i, protocol.PositionFrame)]
+    assert len([i for i in items if isinstance(i, protocol.PositionRequest)]) > 0
+    assert core.submit_target(NAMES, [0.1] * 4, [], core.clock()) == ''
     pump_until(core, lambda: len(board.model.frames) == 4, what='frames after enabling')
     assert {f.position for _, f in board.model.frames} == {round(811 + 391 / 45 * math.degrees(0.1))}
 

@@ -8,6 +8,7 @@ YAML or built from the paper's defaults. No rclpy.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -133,6 +134,11 @@ class JointCalibration:
     def speed_deg_s(self, speed_value: float) -> float:
         """Servo speed in deg/s commanded by ``speed_value`` (Table 3 read backwards, clamped)."""
         return self.speed.to_input(speed_value, extrapolate=False)
+
+    @functools.cached_property
+    def speeds_deg_s(self) -> tuple[float, ...]:
+        """speed_deg_s(v) for every speed value v = 0..63, computed once (the planner's hot path)."""
+        return tuple(self.speed_deg_s(v) for v in range(protocol.SPEED_MAX + 1))
 
     @property
     def max_speed_deg_s(self) -> float:

@@ -276,15 +276,16 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
     tau = protocol.byte_time_s(baud)
     frame_s = protocol.FRAME_BYTES * tau
     ideal = ideal_move_time_s(goals)
-    moving = [i for i, g in enumerate(goals) if _known_delta(g) >= MIN_MOVE_DEG]
+    # Each joint's |Δθ| once: the search below needs it thousands of times (issue 15, item 4).
+    delta = [_known_delta(g) for g in goals]
+    moving = [i for i in range(len(goals)) if delta[i] >= MIN_MOVE_DEG]
     still = [i for i in range(len(goals)) if i not in moving]
     if not moving:
         return _assemble('synchronised', goals, list(range(len(goals))),
                          [_paper_speed(g, ideal) for g in goals],
                          [protocol.FRAME_BYTES * k for k in range(len(goals))], tau, ideal, request_channels)
     # travel[i][s]: time joint i needs at speed value s (index 0 unused: 0 is never sent).
-    travel = {i: [math.inf] + [_known_delta(goals[i]) / goals[i].calibration.speed_deg_s(s)
-                               for s in range(1, protocol.SPEED_MAX + 1)] for i in moving}
+    travel = {i: [math.inf] + [delta[i] / w for w in goals[i].calibration.speeds_deg_s[1:]] for i in moving}
     neg_travel = {i: [-t for t in travel[i][1:]] for i in moving}   # increasing, for bisect
     max_b = min(max_filler_bytes, int(MAX_OFFSET_S / tau))
     # Arriving late stretches the move; arriving early a slow start can fix (less exactly
@@ -323,7 +324,7 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
         # option at or after the end of the previous frame (pushed later if none is free).
-        order = sorted(moving, key=lambda i: (options[i][0][2], -_known_delta(goals[i])))
+        order = sorted(moving, key=lambda i: (options[i][0][2], -delta[i]))
         free_b = 0
         chosen = []
         for i in order:

@@ -81,6 +81,9 @@
     # SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count [read-
     # only]
     channels: [1, 2, 3, 4]
+    # events: rclpy's C++ EventsExecutor (a target reaches the callback sooner); python:
+    # rclpy's SingleThreadedExecutor [read-only]
+    executor: events
     # Period of /diagnostics (s) [read-only]
     diagnostics_period_s: 1.0
     # Window (s) of the lost and discarded reply share

@@ -132,12 +132,20 @@ class ServoDriverNode(Node):
             True, float_range=(0.001, 5.0)))
         self.declare_parameter('io_period_s', 0.008, _descriptor(
             'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
+        self.declare_parameter('executor', 'events', _descriptor(
+            "events: rclpy's C++ EventsExecutor (a target reaches the callback sooner: issue 15,"
+            " item 4, BENCHMARKS.md); python: rclpy's SingleThreadedExecutor",
+            P.PARAMETER_STRING, True, constraints=' or '.join(spin.EXECUTOR_KINDS)))
         self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))
 
         g = self.get_parameter
         self._port = g('port').value
         self._names = contract.joint_names(max(1, len(g('channels').value)))
+        self.executor_kind = g('executor').value
+        if self.executor_kind not in spin.EXECUTOR_KINDS:
+            raise ServoConfigurationError(f'parameter executor = {contract.quote(self.executor_kind)};'
+                                          f' expected one of {list(spin.EXECUTOR_KINDS)}')
         self.core = self._make_core()
         self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
         self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS, qos.COMMANDS)
@@ -301,7 +309,7 @@ class ServoDriverNode(Node):
 
 def main(args: Sequence[str] | None = None) -> None:
     """Console entry point: servo_driver --ros-args -p port:=/dev/pts/N (exit 2 on bad configuration)."""
-    sys.exit(spin.run(ServoDriverNode, args))
+    sys.exit(spin.run(ServoDriverNode, args, executor_kind=lambda node: node.executor_kind))
 
 
 if __name__ == '__main__':

@@ -309,7 +309,12 @@ class ServoDriverNode(Node):
 
 def main(args: Sequence[str] | None = None) -> None:
     """Console entry point: servo_driver --ros-args -p port:=/dev/pts/N (exit 2 on bad configuration)."""
-    sys.exit(spin.run(ServoDriverNode, args, executor_kind=lambda node: node.executor_kind))
+    sys.exit(spin.run(ServoDriverNode, args, executor_kind=_executor_kind))
+
+
+def _executor_kind(node: Node) -> str:
+    """The executor the node's ``executor`` parameter chose."""
+    return node.executor_kind if isinstance(node, ServoDriverNode) else 'python'
 
 
 if __name__ == '__main__':

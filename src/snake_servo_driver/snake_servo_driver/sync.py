@@ -42,6 +42,11 @@ FILLER_WINDOW_S = 0.02
 SWITCH_SPREAD_WEIGHT = 1e-3
 # A joint this much earlier than the last one gets a slow start and a follow-up frame.
 SWITCH_MIN_S = 0.5e-3
+# Candidate move times the search tries (between the shortest and max_stretch over the ideal).
+# 8 instead of 24: 0.54 against 1.3 ms per plan on this machine, the same plans for 296 of
+# 300 random moves and the same worst spread, the other 4 moves 1.6 ms longer on average
+# (issue 15, item 4: the search was the largest part of the driver's latency at 115200 baud).
+MAX_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -297,8 +302,15 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
         return e if e >= 0 else -e * early_weight
     t_lo = ideal + frame_s
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
-    steps = max(1, min(24, math.ceil((t_hi - t_lo) / (tau / 4))))
+    steps = max(1, min(MAX_STEPS, math.ceil((t_hi - t_lo) / (tau / 4))))
     best: tuple[float, list[tuple[int, int, int]]] | None = None
+    # The search below runs for every target (issue 15, item 4: it was the largest part of
+    # the driver's latency at 115200 baud): loop invariants hoisted, miss() inlined.
+    fb = protocol.FRAME_BYTES
+    frame_tau = fb * tau
+    window_lo, window_hi = (fb - 2) * tau, (fb + max_b + 2) * tau
+    slot_ends = [(slot + 1) * fb * tau for slot in range(len(moving))]
+    bisect_left, bisect_right, floor, ceil = bisect.bisect_left, bisect.bisect_right, math.floor, math.ceil
     for k in range(steps + 1):
         target = t_lo + (t_hi - t_lo) * k / steps
         options = {}
@@ -307,19 +319,20 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
             opts = []
             # travel falls as s rises: only s with travel in the offset window can fit.
             neg = neg_travel[i]
-            s_first = 1 + bisect.bisect_left(neg, -(target - (protocol.FRAME_BYTES - 2) * tau))
-            s_last = bisect.bisect_right(neg, -(target - (protocol.FRAME_BYTES + max_b + 2) * tau))
+            s_first = 1 + bisect_left(neg, -(target - window_lo))
+            s_last = bisect_right(neg, -(target - window_hi))
             for s in range(s_first, s_last + 1):
-                ideal_b = (target - tr[s]) / tau - protocol.FRAME_BYTES
-                for b in (2 * math.floor(ideal_b / 2), 2 * math.ceil(ideal_b / 2)):
+                ideal_b = (target - tr[s]) / tau - fb
+                for b in (2 * floor(ideal_b / 2), 2 * ceil(ideal_b / 2)):
                     if 0 <= b <= max_b:
-                        opts.append((miss((b + protocol.FRAME_BYTES) * tau + tr[s] - target), s, b))
+                        e = (b + fb) * tau + tr[s] - target
+                        opts.append((e if e >= 0 else -e * early_weight, s, b))
             # Always offered: for each slot a frame may end up in, the slowest speed on time
             # from there (a slow start fixes the earliness), or flat out if none is.
-            for slot in range(len(moving)):
-                end = (slot + 1) * protocol.FRAME_BYTES * tau
-                s_on = min(protocol.SPEED_MAX, 1 + bisect.bisect_left(neg, -(target - end)))
-                opts.append((miss(protocol.FRAME_BYTES * tau + tr[s_on] - target), s_on, 0))
+            for end in slot_ends:
+                s_on = min(protocol.SPEED_MAX, 1 + bisect_left(neg, -(target - end)))
+                e = frame_tau + tr[s_on] - target
+                opts.append((e if e >= 0 else -e * early_weight, s_on, 0))
             opts.sort()
             options[i] = opts
         # Greedy in order of each joint's preferred start byte: a frame takes its best
@@ -331,15 +344,16 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
             tr = travel[i]
             pick: tuple[float, int, int] | None = None
             for _, s, b in options[i]:
-                b2 = max(b, free_b)
-                e = miss((b2 + protocol.FRAME_BYTES) * tau + tr[s] - target)
+                b2 = b if b > free_b else free_b
+                e = (b2 + fb) * tau + tr[s] - target
+                e = e if e >= 0 else -e * early_weight
                 if pick is None or e < pick[0]:
                     pick = (e, s, b2)
                 if b >= free_b:
                     break   # options are sorted by error: the first free one is the best free one
             assert pick is not None   # every joint has its always-offered options
             chosen.append((i, pick[1], pick[2]))
-            free_b = pick[2] + protocol.FRAME_BYTES
+            free_b = pick[2] + fb
         shift = chosen[0][2]
         arrivals = [(b - shift + protocol.FRAME_BYTES) * tau + travel[i][s] for i, s, b in chosen]
         spread = contract.arrival_spread_s(arrivals) or 0.0

@@ -278,18 +278,22 @@ class ServoDriverCore:
             self.counters.frames_sent += 1
             self.counters.followups_sent += 1
             return True
-        request_s = self.board.request_bytes * self.byte_s
-        if self._followups and self._followups[0][0] - now < request_s:
+        # A poll round (a request for every joint not still awaited) is one write burst, so
+        # servo_commands carries one message per round, not one per request.
+        waiting = {ch for ch, _, _ in self._outstanding}
+        round_ = [ch for ch in self.config.channels if ch not in waiting]
+        round_s = len(round_) * self.board.request_bytes * self.byte_s
+        if self._followups and self._followups[0][0] - now < round_s:
             return False   # keep the line clear for a follow-up frame that is almost due
         rate_hz = self.config.poll_rate_hz if self.replies.checked else max(self.config.poll_rate_hz, CHECK_POLL_HZ)
-        if rate_hz > 0 and now >= self._next_poll_at:
-            interval = 1.0 / (rate_hz * len(self.config.channels))
+        if rate_hz > 0 and now >= self._next_poll_at and round_:
+            interval = 1.0 / rate_hz
             self._next_poll_at = max(self._next_poll_at + interval, now - interval)
-            if len(self._outstanding) < len(self.config.channels):
-                ch = next(self._poll_cycle)
-                done = self._write(self.board.request(ch))
-                self._register_request(ch, done)
-                return True
+            data = b''.join(self.board.request(ch) for ch in round_)
+            start = self._write(data) - len(data) * self.byte_s
+            for k, ch in enumerate(round_, 1):
+                self._register_request(ch, start + k * self.board.request_bytes * self.byte_s)
+            return True
         return False
 
     def _register_request(self, channel: int, done: float) -> None:

@@ -8,6 +8,7 @@ YAML or built from the paper's defaults. No rclpy.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,15 +16,18 @@ from typing import Mapping, Sequence
 
 import yaml
 
+from snake_msgs_py import contract
+
 from snake_servo_driver import protocol
 from snake_servo_driver.errors import CalibrationError
 
 # Paper Table 2: angle (deg) -> controller position value.
 PAPER_POSITION_TABLE: tuple[tuple[float, float], ...] = ((-45.0, 420.0), (0.0, 811.0), (45.0, 1202.0))
-# Paper Table 3: speed (deg/s) -> controller speed value.
+# Paper Table 3: speed (deg/s) -> controller speed value. Its top speed (value 63) is the
+# servos' top speed, contract.JOINT_SPEED_LIMIT_DEG_S, which the planner takes as its default.
 PAPER_SPEED_TABLE: tuple[tuple[float, float], ...] = (
     (2.0, 1.0), (13.0, 10.0), (26.0, 20.0), (43.0, 30.0),
-    (50.0, 40.0), (64.0, 50.0), (82.0, 60.0), (95.0, 63.0))
+    (50.0, 40.0), (64.0, 50.0), (82.0, 60.0), (contract.JOINT_SPEED_LIMIT_DEG_S, 63.0))
 
 
 def interpolate(x: float, xs: Sequence[float], ys: Sequence[float], *, extrapolate: bool) -> float:
@@ -130,6 +134,11 @@ class JointCalibration:
     def speed_deg_s(self, speed_value: float) -> float:
         """Servo speed in deg/s commanded by ``speed_value`` (Table 3 read backwards, clamped)."""
         return self.speed.to_input(speed_value, extrapolate=False)
+
+    @functools.cached_property
+    def speeds_deg_s(self) -> tuple[float, ...]:
+        """speed_deg_s(v) for every speed value v = 0..63, computed once (the planner's hot path)."""
+        return tuple(self.speed_deg_s(v) for v in range(protocol.SPEED_MAX + 1))
 
     @property
     def max_speed_deg_s(self) -> float:

@@ -23,8 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from snake_msgs_py.bag.reader import BagReader  # noqa: E402
-from snake_msgs_py.review.analysis import (  # noqa: E402
-    _stamp_s, body_path, joint_series, topic_for)
+from snake_msgs_py.review.analysis import summarise, topic_for  # noqa: E402
 
 from snake_gait.drive import plan_twist  # noqa: E402
 from snake_gait.gaits import DEFAULT_GAIT, load_gait  # noqa: E402
@@ -43,6 +42,15 @@ def kind(linear_x: float, angular_z: float) -> str:
     if abs(angular_z) < 1e-9:
         return 'straight'
     return 'left' if angular_z > 0.0 else 'right'
+
+
+def _stamp_s(msg: object, log_time_ns: int, origin: int) -> float:
+    """The message's header stamp (or its log time when it has none), s after origin."""
+    stamp = getattr(getattr(msg, 'header', None), 'stamp', None)
+    ns = log_time_ns
+    if stamp is not None and (stamp.sec or stamp.nanosec):
+        ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return (ns - origin) / 1e9
 
 
 def segments(reader: BagReader, origin: int) -> list[tuple[str, float, float, float, float]]:
@@ -82,9 +90,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     reader = BagReader(args.bag)
     origin = reader.start_ns
-    body = body_path(reader, origin)
+    summary = summarise(reader)   # the review's one pass: body path and targets
+    body, targets = summary.path, summary.targets
+    if body is None or targets is None:
+        raise SystemExit('drive_path: the bag needs body_poses and joint_targets')
     segs = segments(reader, origin)
-    targets = joint_series(reader, topic_for(reader, 'joint_targets'), origin)
     steering = steering_map_for(load_gait(args.gait))
     t_odom, yaw = odom_yaw(reader, origin)
     centroid = body.centroid

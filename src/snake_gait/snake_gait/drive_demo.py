@@ -41,6 +41,11 @@ class Segment:
     duration_s: float
 
 
+# The node that takes cmd_vel (snake_gait's gait_planner) and how long to wait for it (s).
+PLANNER_NODE = 'gait_planner'
+PLANNER_WAIT_S = 30.0
+
+
 def scripted_drive(steering: 'SteeringMap', cycles: float = 3.0, stop_s: float = 1.0,
                    max_speed_deg_s: float = JOINT_SPEED_LIMIT_DEG_S) -> list[Segment]:
     """Straight, left, right for ``cycles`` gait cycles each, then a zero twist for stop_s (s)."""
@@ -100,6 +105,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     pub = node.create_publisher(kind, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
     log = node.get_logger()
     try:
+        # The first segment counts only once the planner takes cmd_vel: a drive published
+        # into a graph still starting would lose its straight part (the recorder, also a
+        # cmd_vel subscriber, does not count).
+        topic = pub.topic_name
+        deadline = time.monotonic() + PLANNER_WAIT_S
+        while not stop.requested and not any(
+                info.node_name == PLANNER_NODE
+                for info in node.get_subscriptions_info_by_topic(topic)):
+            if time.monotonic() > deadline:
+                log.warning(f'no {PLANNER_NODE} subscribed to {topic} within'
+                            f' {PLANNER_WAIT_S:g} s; driving anyway')
+                break
+            time.sleep(0.05)   # polling the graph with a deadline
         period = 1.0 / args.rate_hz
         for seg in segments:
             log.info(f'{seg.name}: linear.x {seg.linear_x_m_s:.4f} m/s, angular.z'

@@ -26,21 +26,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from snake_kinematics import body, friction, world  # noqa: E402
+from snake_gait.tables import KHAN_TABLE_1_DEG  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 DOCS = ROOT / 'docs'
 
-# Table 1 of Khan et al. (section 2.3), degrees; a local copy (packages depend only on
-# snake_msgs_py, so this script does not import snake_gait). Row 7 repeats row 1.
-TABLE1_DEG = np.array([
-    (-45, 45, -45, 45),
-    (-3, 19, -30, 38),
-    (35, -25, 13, 3),
-    (45, -45, 45, -45),
-    (1, -17, 28, -37),
-    (-36, 27, -16, 0),
-    (-45, 45, -45, 45),
-], dtype=float)
+# Table 1 of Khan et al. (section 2.3), degrees, row 7 repeating row 1: snake_gait's own
+# table (a script may import several packages; the packages themselves do not).
+TABLE1_DEG = np.array(KHAN_TABLE_1_DEG, dtype=float)
 
 L = 1.0                      # results in units of l
 GEOM = body.CrossGeometry(L)

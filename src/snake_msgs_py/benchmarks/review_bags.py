@@ -59,7 +59,7 @@ def write_bag(bag: Path, duration_s: float, states_hz: float) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
 
-    from snake_msgs_py import cdr, contract, messages
+    from snake_msgs_py import contract, messages
     from snake_msgs_py.bag import BagWriter
 
     def stamp(t: float) -> Time:
@@ -100,26 +100,63 @@ def write_bag(bag: Path, duration_s: float, states_hz: float) -> dict:
             elif topic == 'servo_commands':
                 data = serialize_message_bytes(bytes([0x40, 0x41 + counts[topic] % 4]))
             elif topic == 'body_poses':
-                data = cdr.pose_array(sec, nsec, 'odom', [
+                data = serialize_message(pose_array(stamp(t), [
                     (0.01 * t - 0.1 * k, 0.03 * math.sin(phase - k), 0.0, 0.0, 0.0,
                      math.sin(0.1 * math.sin(phase)), math.cos(0.1 * math.sin(phase)))
-                    for k in range(5)])
+                    for k in range(5)]))
             elif topic == 'odom':
-                data = cdr.odometry(sec, nsec, 'odom', 'link_0',
-                                    (0.01 * t, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), (0.01,) + (0.0,) * 5)
+                data = serialize_message(odometry(stamp(t), 0.01 * t))
             elif topic == 'markers':
-                data = cdr.marker_array(sec, nsec, 'odom', [
-                    cdr.PointsMarker('crosses', 5, 0.004, (0.2, 0.2, 0.2, 1.0),
-                                     [0.01 * k for k in range(60)]),
-                    cdr.PointsMarker('tips', 7, 0.01, (1.0, 0.0, 0.0, 1.0),
-                                     [0.02 * k for k in range(30)], id=1),
-                    cdr.PointsMarker('path', 4, 0.003, (0.0, 0.0, 1.0, 1.0),
-                                     [0.001 * k for k in range(150)], id=2)])
+                data = serialize_message(marker_array(stamp(t), [
+                    ('crosses', 5, 0.004, (0.2, 0.2, 0.2, 1.0), [0.01 * k for k in range(60)]),
+                    ('tips', 7, 0.01, (1.0, 0.0, 0.0, 1.0), [0.02 * k for k in range(30)]),
+                    ('path', 4, 0.003, (0.0, 0.0, 1.0, 1.0), [0.001 * k for k in range(150)])]))
             else:
                 data = diag
             writer.write(channels[topic], data, T0 + round(t * 1e9))
             writer.flush_if_due()
     return counts
+
+
+def pose_array(stamp: object, poses: list[tuple[float, ...]]) -> object:
+    """geometry_msgs/PoseArray in odom of (x, y, z, qx, qy, qz, qw) tuples."""
+    from geometry_msgs.msg import Pose, PoseArray
+    msg = PoseArray()
+    msg.header.stamp, msg.header.frame_id = stamp, 'odom'
+    for x, y, z, qx, qy, qz, qw in poses:
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = x, y, z
+        o = pose.orientation
+        o.x, o.y, o.z, o.w = qx, qy, qz, qw
+        msg.poses.append(pose)
+    return msg
+
+
+def odometry(stamp: object, x: float) -> object:
+    """nav_msgs/Odometry of base_link at (x, 0) moving at 0.01 m/s."""
+    from nav_msgs.msg import Odometry
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, 'odom', 'base_link'
+    msg.pose.pose.position.x = x
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x = 0.01
+    return msg
+
+
+def marker_array(stamp: object, markers: list[tuple]) -> object:
+    """visualization_msgs/MarkerArray of POINTS-like markers (ns, type, scale, rgba, coords)."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+    out = MarkerArray()
+    for i, (ns, kind, scale, rgba, coords) in enumerate(markers):
+        m = Marker()
+        m.header.stamp, m.header.frame_id = stamp, 'odom'
+        m.ns, m.id, m.type = ns, i, kind
+        m.scale.x = m.scale.y = m.scale.z = scale
+        m.color.r, m.color.g, m.color.b, m.color.a = rgba
+        m.points = [Point(x=c, y=-c, z=0.0) for c in coords]
+        out.markers.append(m)
+    return out
 
 
 def serialize_message_bytes(payload: bytes) -> bytes:

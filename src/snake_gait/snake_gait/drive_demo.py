@@ -41,8 +41,7 @@ class Segment:
     duration_s: float
 
 
-# The node that takes cmd_vel (snake_gait's gait_planner) and how long to wait for it (s).
-PLANNER_NODE = 'gait_planner'
+# Longest wait for the planner's first row of a moving segment before timing it anyway (s).
 PLANNER_WAIT_S = 30.0
 
 
@@ -68,6 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of drive_demo: publish the scripted drive on cmd_vel, exit 0 when done."""
     import rclpy
     from geometry_msgs.msg import Twist, TwistStamped
+    from sensor_msgs.msg import JointState
     from rclpy.utilities import remove_ros_args
 
     from snake_msgs_py import contract, qos
@@ -105,25 +105,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     pub = node.create_publisher(kind, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
     log = node.get_logger()
     try:
-        # The first segment counts only once the planner takes cmd_vel: a drive published
-        # into a graph still starting would lose its straight part (the recorder, also a
-        # cmd_vel subscriber, does not count).
-        topic = pub.topic_name
-        deadline = time.monotonic() + PLANNER_WAIT_S
-        while not stop.requested and not any(
-                info.node_name == PLANNER_NODE
-                for info in node.get_subscriptions_info_by_topic(topic)):
-            if time.monotonic() > deadline:
-                log.warning(f'no {PLANNER_NODE} subscribed to {topic} within'
-                            f' {PLANNER_WAIT_S:g} s; driving anyway')
-                break
-            time.sleep(0.05)   # polling the graph with a deadline
+        # A segment's time counts from the first joint_targets row it brought: a drive
+        # published into a graph still starting (the planner waiting for its subscribers,
+        # discovery running late) would otherwise lose its straight part.
+        rows_seen = [0]
+        node.create_subscription(JointState, contract.JOINT_TARGETS,
+                                 lambda _msg: rows_seen.__setitem__(0, rows_seen[0] + 1),
+                                 qos.for_topic(contract.JOINT_TARGETS))
         period = 1.0 / args.rate_hz
         for seg in segments:
             log.info(f'{seg.name}: linear.x {seg.linear_x_m_s:.4f} m/s, angular.z'
                      f' {seg.angular_z_rad_s:+.4f} rad/s for {seg.duration_s:.1f} s')
-            end = time.monotonic() + seg.duration_s
-            while time.monotonic() < end and not stop.requested:
+            moving = seg.linear_x_m_s > 0.0
+            rows_before = rows_seen[0]
+            started = None if moving else time.monotonic()
+            give_up = time.monotonic() + PLANNER_WAIT_S
+            while not stop.requested:
+                now = time.monotonic()
+                if started is None and (rows_seen[0] > rows_before or now > give_up):
+                    if rows_seen[0] == rows_before:
+                        log.warning(f'no joint_targets within {PLANNER_WAIT_S:g} s of'
+                                    f' driving {seg.name}; timing it from now')
+                    started = now
+                if started is not None and now >= started + seg.duration_s:
+                    break
                 msg = kind()
                 twist = msg.twist if args.stamped else msg
                 if args.stamped:
@@ -131,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 twist.linear.x = seg.linear_x_m_s
                 twist.angular.z = seg.angular_z_rad_s
                 pub.publish(msg)
-                time.sleep(period)  # a publishing rate, not a synchronisation
+                rclpy.spin_once(node, timeout_sec=period)   # the publishing rate
             if stop.requested:
                 break
         log.info('drive done')

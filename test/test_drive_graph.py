@@ -9,6 +9,7 @@ depend on which link odom's frame follows.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 
@@ -34,6 +35,8 @@ TOLERANCE = 0.15
 MEASURED_CYCLES = 2
 # Share of the curvature range commanded in the turns.
 CURVATURE_SHARE = 0.5
+# Longest gap (s) between two odom stamps a joint_states stamp's yaw is interpolated across.
+ODOM_GAP_S = 0.15
 
 
 def _key(stamp) -> tuple[int, int]:
@@ -133,18 +136,35 @@ def heading_at(driver: Driver, index: int, start_pose) -> float:
     """
     targets, states, odom = driver.snapshot()
     t0, t1 = targets[index][0], targets[index + 1][0] + 0.2
-    window = [s for s in states if t0 <= s[0] <= t1 and s[1] in odom]
-    assert len(window) >= 2, 'no joint_states with odom while the cycle ended'
+    # The kinematics keeps only the newest joint_states, so not every sample has an odom of
+    # its own stamp: the yaw of the others is interpolated between the odom stamps around
+    # them (at most ODOM_GAP_S apart).
+    stamps = sorted((sec + 1e-9 * nsec, yaw) for (sec, nsec), yaw in odom.items())
+    times = [t for t, _ in stamps]
+    yaws = unwrap_all([y for _, y in stamps])
+
+    def yaw_of(key: tuple[int, int]) -> float | None:
+        t = key[0] + 1e-9 * key[1]
+        k = bisect.bisect_left(times, t)
+        if k < len(times) and times[k] == t:
+            return yaws[k]
+        if 0 < k < len(times) and times[k] - times[k - 1] <= ODOM_GAP_S:
+            f = (t - times[k - 1]) / (times[k] - times[k - 1])
+            return yaws[k - 1] + f * (yaws[k] - yaws[k - 1])
+        return None
+
+    window = [(s, yaw) for s in states if t0 <= s[0] <= t1
+              for yaw in [yaw_of(s[1])] if yaw is not None]
+    assert len(window) >= 2, 'no joint_states with odom around them while the cycle ended'
     best = None
-    for a, b in zip(window, window[1:]):
+    for (a, ya), (b, yb) in zip(window, window[1:]):
         d = [q - p for p, q in zip(a[2], b[2])]
         e = [g - p for p, g in zip(a[2], start_pose)]
         dd = sum(x * x for x in d)
         lam = min(max(sum(x * y for x, y in zip(d, e)) / dd, 0.0), 1.0) if dd else 0.0
         miss = sum((p + lam * x - g) ** 2 for p, x, g in zip(a[2], d, start_pose))
         if best is None or miss < best[0]:
-            ya, yb = odom[a[1]], odom[b[1]]
-            best = (miss, ya + lam * unwrap(ya, yb))
+            best = (miss, ya + lam * (yb - ya))
     return best[1]
 
 
@@ -158,6 +178,14 @@ def drive_segment(driver: Driver, command, gait, cycles: int, timeout_s: float) 
     first = ends[0]
     last = ends[cycles]
     return first, last
+
+
+def unwrap_all(yaws: list[float]) -> list[float]:
+    """The yaws (rad) made continuous: each within π of the one before."""
+    out: list[float] = []
+    for y in yaws:
+        out.append(y if not out else out[-1] + unwrap(out[-1], y))
+    return out
 
 
 def unwrap(a: float, b: float) -> float:

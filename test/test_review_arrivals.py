@@ -28,6 +28,8 @@ TOLERANCE_S = 0.002
 # machine, with arrival errors up to 90 ms). The run is repeated once in that case.
 DRIVER_LATE_LIMIT_S = 0.020
 ATTEMPTS = 2
+# Moves 1..6 of the cycle with a true spread to compare against (of 6; see the test).
+MIN_CHECKED_MOVES = 4
 
 
 def _run_once(work: Path) -> tuple[Path, list[dict]]:
@@ -94,9 +96,12 @@ def test_reported_spread_matches_board_sim_truth(table1_run, tmp_path: Path,
     reported = {m['move']: m for m in numbers['arrival_spread_per_move']}
     summary = analysis.summarise(BagReader(bag))
     truth = _true_spreads(summary, rows)
-    # Every move after the start pose (whose start the bag cannot see) is checked.
+    # Every move after the start pose (whose start the bag cannot see) that has a truth is
+    # checked. A move has none when one of its joints was superseded before it arrived: in
+    # closed loop the planner sends the next row once every joint is within 2°, so a slow
+    # joint's last frame can be replaced on its way (board_sim marks it superseded).
     checked = [k for k in truth if k > 0]
-    assert len(checked) >= 6, (sorted(truth), sorted(reported))
+    assert len(checked) >= MIN_CHECKED_MOVES, (sorted(truth), sorted(reported))
     misses = []
     for k in checked:
         assert k in reported, f'move {k} has no reported spread'

@@ -123,8 +123,13 @@ def _same(a, b, tol=1e-6) -> bool:
 
 
 def cycle_ends(targets, start_pose) -> list[int]:
-    """Indices of the targets to start_pose (a cycle end of that gait) that were followed by another."""
-    return [i for i, (_t, pose) in enumerate(targets[:-1]) if _same(pose, start_pose)]
+    """Indices of the targets to start_pose (a cycle end of that gait) that were followed by another.
+
+    The very first target is left out: it takes the body from wherever it lay to the gait's
+    start pose, it ends no cycle, and the kinematics may still be settling on its first
+    joint_states then (in clean-clone runs no odom came near its samples).
+    """
+    return [i for i, (_t, pose) in enumerate(targets[:-1]) if i > 0 and _same(pose, start_pose)]
 
 
 def heading_at(driver: Driver, index: int, start_pose) -> float:

@@ -60,3 +60,10 @@ def by_topic(bag: Path) -> dict[str, list]:
         for _schema, channel, _message, msg in reader.iter_decoded_messages():
             result[channel.topic].append(msg)
     return dict(result)
+
+
+def recorded(reports: list, topic: str) -> int:
+    """The recorder's latest count for a topic, from its /diagnostics reports (DiagnosticArrays)."""
+    counts = [int(kv.value) for arr in list(reports) for st in arr.status
+              if st.name.startswith(f'{NS}/recorder') for kv in st.values if kv.key == topic]
+    return counts[-1] if counts else 0

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bag_contents import EXPECTED_TOPICS, NS, TABLE_1_DEG, decoded, topic_counts_rosbags
+from bag_contents import EXPECTED_TOPICS, NS, TABLE_1_DEG, decoded, recorded, topic_counts_rosbags
 
 @pytest.fixture(scope='module')
 def one_cycle_run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
@@ -94,12 +94,6 @@ def test_ctrl_c_stops_every_process_and_finalises_the_bag(tmp_path):
     env = isolated_env()
     run = NodeProcess(['bash', str(repo / 'scripts' / 'run.sh'), '--cycles', '0', '--bag', str(bag)],
                       env, name='run_sh', workdir=tmp_path)
-
-    def recorded(reports: list, topic: str) -> int:
-        """The recorder's latest count for a topic, from its /diagnostics."""
-        counts = [int(kv.value) for arr in list(reports) for st in arr.status
-                  if st.name.startswith(f'{NS}/recorder') for kv in st.values if kv.key == topic]
-        return counts[-1] if counts else 0
     try:
         with GraphProbe(env) as probe:
             reports = probe.collect(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)

@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from bag_contents import NS, decoded, topic_counts_rosbags
+from bag_contents import NS, decoded, recorded, topic_counts_rosbags
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import GraphProbe, NodeProcess, wait_until
 from snake_servo_driver import protocol
@@ -37,13 +37,6 @@ def recorder_pid(run_pid: int) -> int | None:
         if re.search(r'(^|/)recorder\s', cmdline.split(' --ros-args')[0] + ' '):
             return pid
     return None
-
-
-def recorded(reports: list, topic: str) -> int:
-    """The recorder's latest count for a topic, from its /diagnostics."""
-    counts = [int(kv.value) for arr in list(reports) for st in arr.status
-              if st.name.startswith(f'{NS}/recorder') for kv in st.values if kv.key == topic]
-    return counts[-1] if counts else 0
 
 
 def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):

@@ -38,10 +38,11 @@ if [ "$want" != "$have" ]; then
     grep -v '^ros-jazzy-' "$SNAKE_ROOT/requirements.txt" > "$reqs"
   fi
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$reqs"
-  # The four packages, editable, so the source tree is what runs.
+  # The five packages, editable, so the source tree is what runs.
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
     -e "$SNAKE_ROOT/src/snake_msgs_py" -e "$SNAKE_ROOT/src/snake_gait" \
-    -e "$SNAKE_ROOT/src/snake_kinematics" -e "$SNAKE_ROOT/src/snake_servo_driver"
+    -e "$SNAKE_ROOT/src/snake_kinematics" -e "$SNAKE_ROOT/src/snake_servo_driver" \
+    -e "$SNAKE_ROOT/src/snake_bringup"
   echo "$want" > "$VENV/.snake-stamp"
 fi
 

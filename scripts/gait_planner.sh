@@ -6,7 +6,7 @@ gait_planner.sh [--gait NAME|FILE] [--cycles N] [--ns NS] [--params FILE] [-- RO
   --gait NAME|FILE  built-in gait (khan, serpenoid) or a YAML/CSV gait file
   --cycles N        gait cycles (0 = forever)
   --ns NS           ROS namespace (default /snake)
-  --params FILE     parameter file (default config/snake.yaml)
+  --params FILE     parameter file (default src/snake_bringup/config/snake.yaml)
 TXT
 }
 node_option() {

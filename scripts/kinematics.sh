@@ -4,7 +4,7 @@ node_usage() {
   cat <<'TXT'
 kinematics.sh [--ns NS] [--params FILE] [-- ROS_ARGS...]
   --ns NS           ROS namespace (default /snake)
-  --params FILE     parameter file (default config/snake.yaml)
+  --params FILE     parameter file (default src/snake_bringup/config/snake.yaml)
 TXT
 }
 node_option() { return 1; }

@@ -2,13 +2,13 @@
 #
 #   <script> [--ns NS] [--params FILE] [node options] [-- more ROS arguments]
 #
-# --ns defaults to /snake, --params to config/snake.yaml (every parameter of the graph);
+# --ns defaults to /snake, --params to src/snake_bringup/config/snake.yaml (every parameter of the graph);
 # arguments after `--` are passed on after `--ros-args` (e.g. -p name:=value, -r a:=b).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 
 node_ns=/snake
-node_params="$SNAKE_ROOT/config/snake.yaml"
+node_params="$SNAKE_ROOT/src/snake_bringup/config/snake.yaml"
 node_ros_args=()
 node_extra=()
 

@@ -5,7 +5,7 @@ node_usage() {
 recorder.sh --output DIR [--ns NS] [--params FILE] [-- ROS_ARGS...]
   --output DIR      bag directory to create (must not exist)
   --ns NS           ROS namespace whose topics are recorded (default /snake)
-  --params FILE     parameter file (default config/snake.yaml)
+  --params FILE     parameter file (default src/snake_bringup/config/snake.yaml)
 TXT
 }
 node_option() {

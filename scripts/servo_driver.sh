@@ -7,7 +7,7 @@ servo_driver.sh --port DEVICE [--board sc16a|dynamixel] [--baud BAUD] [--ns NS] 
   --board BOARD   sc16a (default) or dynamixel (ROBOTIS X series through a U2D2)
   --baud BAUD     line rate (default: the parameter file's, 9600 for sc16a, 57600 for dynamixel)
   --ns NS         ROS namespace (default /snake)
-  --params FILE   parameter file (default config/snake.yaml)
+  --params FILE   parameter file (default src/snake_bringup/config/snake.yaml)
 TXT
 }
 node_option() {

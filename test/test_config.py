@@ -1,4 +1,4 @@
-"""config/snake.yaml holds every parameter of the graph, and the nodes accept it."""
+"""src/snake_bringup/config/snake.yaml holds every parameter of the graph, and the nodes accept it."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import yaml
 from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / 'config' / 'snake.yaml'
+CONFIG = REPO / 'src' / 'snake_bringup' / 'config' / 'snake.yaml'
 # Parameters every rclpy node has; they are not the graph's own.
 ROS_OWN = {'use_sim_time', 'start_type_description_service'}
 
@@ -26,7 +26,7 @@ def node_classes():
 
 
 def config_sections() -> dict[str, dict]:
-    """node name -> its ros__parameters in config/snake.yaml (keys like /**/name)."""
+    """node name -> its ros__parameters in src/snake_bringup/config/snake.yaml (keys like /**/name)."""
     data = yaml.safe_load(CONFIG.read_text())
     return {key.rsplit('/', 1)[-1]: value['ros__parameters'] for key, value in data.items()}
 
@@ -44,11 +44,11 @@ def test_every_declared_parameter_is_in_the_config(tmp_path):
                 node = cls()
                 declared = set(node._parameters) - ROS_OWN
                 node.destroy_node()
-                assert name in sections, f'config/snake.yaml has no section for {name}'
+                assert name in sections, f'src/snake_bringup/config/snake.yaml has no section for {name}'
                 missing = declared - set(sections[name])
                 unknown = set(sections[name]) - declared
-                assert not missing, f'{name} parameters missing from config/snake.yaml: {sorted(missing)}'
-                assert not unknown, f'{name} parameters in config/snake.yaml it does not declare: {sorted(unknown)}'
+                assert not missing, f'{name} parameters missing from src/snake_bringup/config/snake.yaml: {sorted(missing)}'
+                assert not unknown, f'{name} parameters in src/snake_bringup/config/snake.yaml it does not declare: {sorted(unknown)}'
         finally:
             rclpy.try_shutdown()
 

@@ -23,8 +23,20 @@ stamp_inputs() {
 want=$(stamp_inputs | sha256sum | cut -d' ' -f1)
 have=$(cat "$VENV/.snake-stamp" 2>/dev/null || true)
 
+# A test hook: a set-up made slow on purpose (seconds), as a first use whose pip takes minutes.
+case "${SNAKE_SETUP_DELAY_S:-}" in
+  '') ;;
+  *[!0-9]*) echo "env.sh: SNAKE_SETUP_DELAY_S wants whole seconds, got '$SNAKE_SETUP_DELAY_S'" >&2; exit 2 ;;
+  *) echo "Setting up (delayed ${SNAKE_SETUP_DELAY_S} s on purpose: SNAKE_SETUP_DELAY_S) ..." >&2
+     sleep "$SNAKE_SETUP_DELAY_S" ;;
+esac
+
 if [ "$want" != "$have" ]; then
-  echo "Setting up $VENV (first use or changed requirements) ..." >&2
+  if [ -x "$VENV/bin/python" ]; then
+    echo "Updating $VENV (the requirements or packages changed) ..." >&2
+  else
+    echo "Setting up $VENV: first use, about 2 minutes (pip installs the ROS 2 wheels and the stack) ..." >&2
+  fi
   if [ ! -x "$VENV/bin/python" ]; then
     if [ "$ros_sourced" = 1 ]; then
       "$PYTHON_BIN" -m venv --system-site-packages "$VENV"
@@ -37,13 +49,16 @@ if [ "$want" != "$have" ]; then
     reqs=$(mktemp)
     grep -v '^ros-jazzy-' "$SNAKE_ROOT/requirements.txt" > "$reqs"
   fi
+  echo "  1/2 pip install -r requirements.txt (pinned third-party packages)" >&2
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$reqs"
+  echo "  2/2 pip install -e src/* (the five packages, editable)" >&2
   # The five packages, editable, so the source tree is what runs.
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
     -e "$SNAKE_ROOT/src/snake_msgs_py" -e "$SNAKE_ROOT/src/snake_gait" \
     -e "$SNAKE_ROOT/src/snake_kinematics" -e "$SNAKE_ROOT/src/snake_servo_driver" \
     -e "$SNAKE_ROOT/src/snake_bringup"
   echo "$want" > "$VENV/.snake-stamp"
+  echo "$VENV is ready." >&2
 fi
 
 export PATH="$VENV/bin:$PATH"

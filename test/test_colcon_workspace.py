@@ -17,6 +17,7 @@ PACKAGES = {
     'snake_gait': ['gait_planner', 'drive_demo'],
     'snake_kinematics': ['kinematics'],
     'snake_servo_driver': ['servo_driver', 'board_sim'],
+    'snake_bringup': ['snake_bringup'],
 }
 
 

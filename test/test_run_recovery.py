@@ -1,9 +1,8 @@
-"""scripts/run.sh recovers the bag itself when the recorder is killed mid-run (issue 11 item 5)."""
+"""scripts/run.sh recovers the bag itself when the recorder is killed mid-run."""
 
 from __future__ import annotations
 
 import os
-import re
 import signal
 from pathlib import Path
 
@@ -12,31 +11,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from bag_contents import NS, decoded, recorded, topic_counts_rosbags
+from graph import child_pid, children
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import GraphProbe, NodeProcess, wait_until
 from snake_servo_driver import protocol
 from snake_servo_driver.board_sim import read_arrivals
-
-
-def children(pid: int) -> list[tuple[int, str]]:
-    """(pid, command line) of the direct children of process ``pid``."""
-    found = []
-    for task in Path(f'/proc/{pid}/task').iterdir():
-        for child in (task / 'children').read_text().split():
-            try:
-                cmdline = Path(f'/proc/{child}/cmdline').read_bytes().replace(b'\0', b' ').decode()
-            except FileNotFoundError:
-                continue   # it exited meanwhile
-            found.append((int(child), cmdline))
-    return found
-
-
-def recorder_pid(run_pid: int) -> int | None:
-    """The recorder node run.sh started (its console script on the command line), if running."""
-    for pid, cmdline in children(run_pid):
-        if re.search(r'(^|/)recorder\s', cmdline.split(' --ros-args')[0] + ' '):
-            return pid
-    return None
 
 
 def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):
@@ -53,7 +32,7 @@ def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):
                                 and recorded(reports, f'{NS}/{contract.JOINT_STATES}') > 0)
                        or not run.alive(), 120, 'the recorder to record joint_targets and joint_states')
         assert run.alive(), run.stdout() + run.stderr()
-        pid = recorder_pid(run.proc.pid)
+        pid = child_pid(run.proc.pid, 'recorder')
         assert pid is not None, children(run.proc.pid)
         # The recorder closes a chunk at least every second: let two more reach the disk, so
         # that targets, frames and states are in them, before killing it.
@@ -68,7 +47,7 @@ def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):
         run.stop()
     out = run.stdout() + run.stderr()
     assert code == 1, out   # the run did not complete: the recording stopped
-    assert 'The recorder was killed (signal 9)' in out
+    assert 'The recorder was killed by signal 9 (SIGKILL)' in out
     recovered = Path(f'{bag}_recovered')
     assert f'Recovered bag: {recovered}' in out
     assert f'Bag:  {recovered}' in out

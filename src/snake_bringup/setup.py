@@ -22,4 +22,9 @@ setup(
     description='Bring-up of the snake robot graph: starts, watches and stops the nodes (simulated or real board), records the run, and holds the configuration, launch files and robot model.',
     license='Apache-2.0',
     tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'snake_bringup = snake_bringup.bringup:main',
+        ],
+    },
 )

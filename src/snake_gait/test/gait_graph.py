@@ -2,25 +2,11 @@
 
 from __future__ import annotations
 
-import shutil
-import sys
-from pathlib import Path
-
 
 import pytest
 
-from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_until
+from snake_msgs_py.testing import GraphProbe, NodeProcess, executable, isolated_env, wait_until
 
-
-def executable(name: str) -> str:
-    """Path of a console script of the venv running the tests."""
-    here = Path(sys.executable).parent / name
-    if here.exists():
-        return str(here)
-    found = shutil.which(name)
-    if found is None:
-        raise FileNotFoundError(f'{name} is not installed next to {sys.executable} or on PATH')
-    return found
 
 
 def exit_code(proc: NodeProcess, timeout_s: float, what: str) -> int:
@@ -32,7 +18,7 @@ def exit_code(proc: NodeProcess, timeout_s: float, what: str) -> int:
     return code
 
 
-class Graph(GraphProbe):
+class GaitProbe(GraphProbe):
     """A test node in an isolated ROS graph, spinning from construction; ``env`` for node processes."""
 
     def __init__(self) -> None:
@@ -42,8 +28,8 @@ class Graph(GraphProbe):
 
 @pytest.fixture
 def graph():
-    """A Graph for one test, closed after it."""
-    g = Graph()
+    """A GaitProbe for one test, closed after it."""
+    g = GaitProbe()
     yield g
     g.close()
 
@@ -54,7 +40,7 @@ class FakeServo:
     ``frozen`` stops the joints (joint_states keep coming); ``silent`` stops joint_states.
     """
 
-    def __init__(self, graph: Graph, start_deg, rate_hz: float = 50.0) -> None:
+    def __init__(self, graph: GaitProbe, start_deg, rate_hz: float = 50.0) -> None:
         import math
         import time
 
@@ -110,7 +96,7 @@ class FakeServo:
 class Collector:
     """Collects every message of a topic (thread-safe snapshot via .items())."""
 
-    def __init__(self, graph: Graph, msg_type, topic: str, qos_profile) -> None:
+    def __init__(self, graph: GaitProbe, msg_type, topic: str, qos_profile) -> None:
         self._graph = graph
         self._items: list = []
         graph.node.create_subscription(msg_type, topic, self._on_msg, qos_profile)
@@ -137,7 +123,7 @@ def gait_status(diag_msg) -> dict | None:
     return None
 
 
-def call_trigger(graph: Graph, service: str, timeout_s: float = 20.0):
+def call_trigger(graph: GaitProbe, service: str, timeout_s: float = 20.0):
     """Call a std_srvs/Trigger service of the graph; the response."""
     from std_srvs.srv import Trigger
 
@@ -151,7 +137,7 @@ def call_trigger(graph: Graph, service: str, timeout_s: float = 20.0):
     return future.result()
 
 
-def set_parameters(graph: Graph, node_name: str, **values):
+def set_parameters(graph: GaitProbe, node_name: str, **values):
     """Set parameters on a remote node; the list of SetParametersResult."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter

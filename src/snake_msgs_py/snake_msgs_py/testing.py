@@ -9,12 +9,14 @@ from __future__ import annotations
 import fcntl
 import os
 import random
-import signal
-import subprocess
 import tempfile
-import time
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Mapping
+
+from snake_msgs_py.deadline import call_service, wait_until
+from snake_msgs_py.process import NodeProcess, executable
+
+__all__ = ['GraphProbe', 'NodeProcess', 'call_service', 'executable', 'isolated_env', 'wait_until']
 
 
 # Domain ids this process holds (lock files stay open until the process exits), so test
@@ -50,97 +52,6 @@ def isolated_env(domain_id: int | None = None, base: Mapping[str, str] | None = 
     env['PYTHONUNBUFFERED'] = '1'
     env.pop('ROS_LOCALHOST_ONLY', None)
     return env
-
-
-def wait_until(predicate: Callable[[], object], timeout_s: float, what: str,
-               interval_s: float = 0.01) -> object:
-    """Poll ``predicate`` until it returns a truthy value; TimeoutError naming ``what`` after timeout_s."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise TimeoutError(f'timed out after {timeout_s:.1f} s waiting for {what}')
-        time.sleep(interval_s)
-
-
-
-def call_service(client, request, what: str, timeout_s: float = 30.0, resend_s: float = 2.0,
-                 spin: Callable[[], object] | None = None):
-    """Send ``request`` on ``client`` and return the reply, sending it again every ``resend_s``.
-
-    A server that has just been discovered may answer before its reply writer has matched
-    this client (DDS discovery is per endpoint), and that reply is lost: a request that stays
-    unanswered is sent again, so use it for requests that may be applied twice. ``spin`` runs
-    the client's executor if nothing else does; TimeoutError naming ``what`` after timeout_s.
-    """
-    deadline = time.monotonic() + timeout_s
-    while True:
-        future = client.call_async(request)
-        try:
-            wait_until(lambda: (spin is None or spin(), future.done())[1],
-                       max(0.0, min(resend_s, deadline - time.monotonic())), what)
-            return future.result()
-        except TimeoutError:
-            client.remove_pending_request(future)
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'timed out after {timeout_s:.1f} s waiting for {what}') from None
-
-def _default_sigint() -> None:
-    """In the child: SIGINT back to its default, as a terminal's shell starts a program.
-
-    A test run launched in the background inherits SIGINT ignored, and a shell that starts
-    with it ignored cannot trap it, so Ctrl-C behaviour could not be tested there.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-class NodeProcess:
-    """One executable of the stack run as its own process, output captured to files."""
-
-    def __init__(self, argv: Sequence[str], env: Mapping[str, str], name: str | None = None,
-                 workdir: str | os.PathLike | None = None) -> None:
-        self.name = name or Path(argv[0]).name
-        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f'{self.name}-'))
-        self.stdout_path = self._dir / f'{self.name}.out'
-        self.stderr_path = self._dir / f'{self.name}.err'
-        self._out = open(self.stdout_path, 'wb')
-        self._err = open(self.stderr_path, 'wb')
-        self.proc = subprocess.Popen(list(argv), env=dict(env), stdout=self._out,
-                                     stderr=self._err, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, preexec_fn=_default_sigint)
-
-    def stdout(self) -> str:
-        """Everything the process printed on stdout so far."""
-        return self.stdout_path.read_text(errors='replace')
-
-    def stderr(self) -> str:
-        """Everything the process printed on stderr so far."""
-        return self.stderr_path.read_text(errors='replace')
-
-    def alive(self) -> bool:
-        """True while the process runs."""
-        return self.proc.poll() is None
-
-    def stop(self, sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int:
-        """Send ``sig``, wait up to timeout_s (then SIGKILL the group); the exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        self._out.close()
-        self._err.close()
-        return self.proc.returncode
-
-    def __enter__(self) -> 'NodeProcess':
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
 
 class GraphProbe:

@@ -32,7 +32,7 @@ N_COMMANDS = 5
 TIMEOUT_S = 60.0
 
 
-class Graph:
+class RecorderProbe:
     """The test's own rclpy context in the recorder's domain: publishers and a /diagnostics tap."""
 
     def __init__(self, env: dict[str, str], workdir: Path) -> None:
@@ -70,11 +70,11 @@ class Graph:
 
 @pytest.fixture
 def graph(monkeypatch: pytest.MonkeyPatch,
-          tmp_path: Path) -> Iterator[tuple[Graph, dict[str, str]]]:
+          tmp_path: Path) -> Iterator[tuple[RecorderProbe, dict[str, str]]]:
     env = isolated_env()
     monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    g = Graph(env, tmp_path)
+    g = RecorderProbe(env, tmp_path)
     yield g, env
     g.close()
 
@@ -85,7 +85,7 @@ def _recorder(env: dict[str, str], bag: Path, tmp_path: Path, *extra: str) -> No
                        env, name='recorder', workdir=tmp_path)
 
 
-def _record(graph: Graph, env: dict[str, str], tmp_path: Path, sig: int,
+def _record(graph: RecorderProbe, env: dict[str, str], tmp_path: Path, sig: int,
             *extra: str) -> tuple[Path, list]:
     bag = tmp_path / 'bag'
     # A burst of N_STATES: a keep-last history of 10 on the sending side would drop the
@@ -208,7 +208,7 @@ def test_discovered_topics_and_matched_qos(graph, tmp_path: Path) -> None:
     assert {m.data for _, m in reader.decoded([f'{NAMESPACE}/extra'])} == {'hello'}
 
 
-def _publish_states(g: Graph, count: int) -> None:
+def _publish_states(g: RecorderProbe, count: int) -> None:
     burst = QoSProfile(depth=2 * count, reliability=qos.STATES.reliability,
                        durability=qos.STATES.durability)
     states = g.node.create_publisher(JointState, contract.JOINT_STATES, burst)

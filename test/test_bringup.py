@@ -58,7 +58,7 @@ def test_servo_commands_are_sc16a_frames(one_cycle_run):
     for msg in commands:
         data = bytes(msg.data)
         assert data, 'empty servo command'
-        # Only a frame's first byte has bit 6 set (SPEC §3).
+        # Only a frame's first byte has bit 6 set (docs/design.md#sc16a-protocol).
         assert data[0] & 0x40
 
 

@@ -227,8 +227,8 @@
     discovery_period_s: 0.5
     # regular expressions: never record discovered topics matching one [read-only]
     exclude: ['']
-    # python: rclpy's Python executor, publish_time = the sender's source timestamp (SPEC
-    # §5); events: rclpy's C++ events executor, about a fifth of the CPU per message, but
+    # python: rclpy's Python executor, publish_time = the sender's source timestamp (see
+    # docs/design.md#bag-layout); events: rclpy's C++ events executor, about a fifth of the CPU per message, but
     # publish_time = receive time (it cannot pass message info to raw subscriptions in rclpy
     # 7.1) [read-only]
     executor: python

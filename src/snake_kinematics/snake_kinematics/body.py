@@ -1,6 +1,6 @@
 """Body shape of the snake: the chain of crosses for any joint vector θ (no rclpy).
 
-Conventions (SPEC §2, top view, x-y plane, angles counter-clockwise, REP 103):
+Conventions (docs/design.md#conventions, top view, x-y plane, angles counter-clockwise, REP 103):
 
 - Each link is a rigid cross: a centre member of length 2l along the chain and a transverse
   member of half-length w (w = l for the paper's symmetric crosses, so a scale tip is

@@ -1,6 +1,6 @@
 """The chained four-bars of the body (links 1–2–3, 3–4–5, …) on fixed grips, solved from θ1.
 
-Links 1, 3, 5, … grip the ground each with one scale tip, all on the same side (SPEC §2).
+Links 1, 3, 5, … grip the ground each with one scale tip, all on the same side (docs/design.md#figure-reconstruction).
 Link 1 turns about its tip, link 2 is the coupler, link 3 turns about its tip and is at the
 same time the crank of the next four-bar (3–4–5), and so on: one degree of freedom, driven
 by θ1. This module maps the body frame (body.py) to the paper frame of paper_equations.py,

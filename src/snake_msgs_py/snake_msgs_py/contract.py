@@ -1,7 +1,7 @@
 """The ROS 2 contract of the snake stack: names, joints, frames, QoS and units (no rclpy).
 
 Every node takes its topic, service and joint names from here, so the graph can be
-renamed or pushed into a namespace in one place. Names are relative (SPEC §4) except
+renamed or pushed into a namespace in one place. Names are relative (docs/design.md#names-and-namespaces) except
 ``/diagnostics``, which ROS tools expect at the root.
 """
 
@@ -62,7 +62,7 @@ LINK_FRAMES = link_frames()
 # package takes it from here; configured limits may only be tighter.
 JOINT_LIMIT_DEG = 45.0
 JOINT_LIMIT_RAD = math.radians(JOINT_LIMIT_DEG)
-# Top speed of the joints' servos (Cytron C36S at SC16A speed 63: 0→180° in ≈1.9 s, SPEC §3,
+# Top speed of the joints' servos (Cytron C36S at SC16A speed 63: 0→180° in ≈1.9 s, docs/design.md#servo-calibration,
 # the top row of the paper's Table 3). The driver's calibration table ends at it and the
 # planner takes it as its default speed limit.
 JOINT_SPEED_LIMIT_DEG_S = 95.0

@@ -99,7 +99,7 @@ def test_rosbags_lists_and_decodes_with_its_own_cdr(bag: Path) -> None:
         for connection, _, raw in reader.messages():
             raws[connection.topic].append(bytes(raw))
             if connection.topic == '/snake/joint_states':
-                # SPEC §5 quirk: Fast CDR pads the empty trailing float64[] with 4 bytes,
+                # Reader quirk (docs/design.md#reader-quirks): Fast CDR pads the empty trailing float64[] with 4 bytes,
                 # more than rosbags' decoder accepts. The bytes stay as published.
                 with pytest.raises(Exception, match='size mismatch'):
                     reader.deserialize(raw, connection.msgtype)

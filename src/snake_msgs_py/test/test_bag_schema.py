@@ -1,4 +1,4 @@
-"""Schema text of bag channels: rosbag2's concatenation rule (SPEC §5)."""
+"""Schema text of bag channels: rosbag2's concatenation rule (docs/design.md#schema-rule)."""
 
 from __future__ import annotations
 

@@ -126,4 +126,4 @@ def test_arrival_spread_and_joint_facts():
     assert contract.arrival_spread_s([1.0, 1.25, 1.1]) == pytest.approx(0.25)
     assert contract.arrival_spread_s([]) is None
     assert contract.JOINT_LIMIT_RAD == pytest.approx(math.radians(contract.JOINT_LIMIT_DEG))
-    assert contract.JOINT_SPEED_LIMIT_DEG_S == 95.0   # SPEC §3: speed 63, 0→180° in ≈1.9 s
+    assert contract.JOINT_SPEED_LIMIT_DEG_S == 95.0   # docs/design.md#servo-calibration: speed 63, 0→180° in ≈1.9 s

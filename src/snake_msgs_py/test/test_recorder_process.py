@@ -134,7 +134,7 @@ def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int, execut
     assert counts[f'{NAMESPACE}/joint_states'] == N_STATES
     assert counts[f'{NAMESPACE}/servo_commands'] == N_COMMANDS
 
-    # rosbags opens and lists (its own CDR decoder rejects Fast CDR's padding, SPEC §5).
+    # rosbags opens and lists (its own CDR decoder rejects Fast CDR's padding, docs/design.md#reader-quirks).
     with AnyReader([bag]) as reader:
         listed = {c.topic: c.msgcount for c in reader.connections}
         assert listed[f'{NAMESPACE}/joint_states'] == N_STATES

@@ -1,4 +1,4 @@
-"""Cytron SC16A serial protocol (SPEC §3): frame encoders and streaming decoders, no I/O.
+"""Cytron SC16A serial protocol (docs/design.md#sc16a-protocol): frame encoders and streaming decoders, no I/O.
 
 Host -> board: position+speed frame ``0x40|ch, pos>>6, pos&0x3F, speed`` and position
 request ``0x40, 0x40|ch``. Board -> host: reply ``0x40|ch, pos>>6, pos&0x3F``. Only the

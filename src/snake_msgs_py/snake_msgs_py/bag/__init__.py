@@ -1,4 +1,4 @@
-"""rosbag2-compatible MCAP bags without rclpy: schemas, metadata, writer, reader (SPEC §5)."""
+"""rosbag2-compatible MCAP bags without rclpy: schemas, metadata, writer, reader (docs/design.md#bag-format)."""
 
 from snake_msgs_py.bag.files import recover_command, recovered_path
 from snake_msgs_py.bag.index import TopicSummary

@@ -1,6 +1,6 @@
 """Message schemas for MCAP bags from the `.msg` files, as rosbag2 Jazzy builds them; no rclpy.
 
-rosbag2's ``LocalMessageDefinitionSource`` (SPEC §5) stores, for a type, its ``.msg`` text
+rosbag2's ``LocalMessageDefinitionSource`` (docs/design.md#schema-rule) stores, for a type, its ``.msg`` text
 followed by each dependency once, depth-first, dependencies of each type visited in sorted
 order; each dependency is preceded by a newline, a line of 80 ``=`` and ``MSG: <name>``,
 where the name is spelled as in the field (a bare ``Foo`` in package ``p`` becomes ``p/Foo``).
@@ -119,7 +119,7 @@ def file_loader(type_name: str, extension: str) -> str | None:
 
 
 def full_text(type_name: str, loader: Loader = file_loader) -> Schema:
-    """The complete schema of ``type_name`` per SPEC §5 (rosbag2's concatenation rule)."""
+    """The complete schema of ``type_name`` per docs/design.md#schema-rule (rosbag2's concatenation rule)."""
     root = normalise_type(type_name)
     text = loader(type_name, '.msg')
     if text is not None:

@@ -1,6 +1,6 @@
 """A rosbag2-compatible MCAP bag writer (no rclpy): ``<dir>/<dir>_0.mcap`` plus metadata.yaml.
 
-Layout (SPEC §5, as rosbag2 Jazzy's MCAP storage writes it): header profile ``ros2``; one
+Layout (docs/design.md#bag-layout, as rosbag2 Jazzy's MCAP storage writes it): header profile ``ros2``; one
 schema per type (``ros2msg``, rosbag2's concatenation of the .msg files); one channel per
 topic (encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``); messages
 with log_time = receive time and publish_time = send time (ns since the epoch), chunked,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-# SC16A position requests (SPEC §3) are 0x40, 0x40|channel; frames start 0x40|channel.
+# SC16A position requests (docs/design.md#sc16a-protocol) are 0x40, 0x40|channel; frames start 0x40|channel.
 REQUEST_MARKER = 0x40
 BITS_PER_BYTE = 10  # 8N1
 DEFAULT_BAUD = 9600.0

@@ -217,7 +217,10 @@ class ServoDriverCore(CoreBase):
             self._outstanding.popleft()
             self.replies.lost(now)
         _, _, t_sample = self._outstanding.popleft()
-        self.replies.accept(name, Measurement(value, angle_deg, now, t_sample), now)
+        # The reply's bytes took their wire time to come back: the board read the servo no
+        # later than that before ``now``.
+        t_latest = now - self.board.reply_bytes * self.byte_s
+        self.replies.accept(name, Measurement(value, angle_deg, now, t_sample, t_latest), now)
 
     def _expire(self, now: float) -> None:
         while self._outstanding and self._outstanding[0][1] < now:

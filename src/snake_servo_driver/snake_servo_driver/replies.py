@@ -81,8 +81,11 @@ class ReplyChecker:
         self.measured[name] = m
 
     def _consistent(self, name: str, a: Measurement, b: Measurement) -> bool:
-        """True if a servo at full speed can get from report a to report b (plus tolerances)."""
-        reach = self._max_speed(name) * (1.0 + self.cfg.speed_tolerance) * abs(b.t_sample - a.t_sample)
+        """True if a servo at full speed can get from report a to report b (plus tolerances),
+        wherever in their sampling intervals the board read them."""
+        first, second = (a, b) if a.t_sample <= b.t_sample else (b, a)
+        span = max(0.0, second.t_latest - first.t_sample)
+        reach = self._max_speed(name) * (1.0 + self.cfg.speed_tolerance) * span
         return abs(b.angle_deg - a.angle_deg) <= reach + self.cfg.reply_tolerance_deg
 
     def _check_reply(self, name: str, m: Measurement, now: float) -> None:
@@ -139,13 +142,24 @@ class ReplyChecker:
             in_effect = (math.inf if m.angle_deg >= prev.angle_deg else -math.inf, self._max_speed(name))
         moves = [in_effect, *later]
         speed = max(v for _, v in moves)
-        reach = speed * (1.0 + self.cfg.speed_tolerance) * max(0.0, m.t_sample - prev.t_sample)
+        # The longest the servo can have moved between the two reads: from the earliest
+        # the previous one can have been to the latest this one can have been.
+        reach = speed * (1.0 + self.cfg.speed_tolerance) * max(0.0, m.t_latest - prev.t_sample)
         lo = max(prev.angle_deg - reach, min(prev.angle_deg, *(t for t, _ in moves))) - tol
         hi = min(prev.angle_deg + reach, max(prev.angle_deg, *(t for t, _ in moves))) + tol
         if not lo <= m.angle_deg <= hi:
             return False
-        predicted = self.tracker.predicted_deg(name, m.t_sample)
-        return predicted is None or abs(m.angle_deg - predicted) <= TRUST_PLAN_DEG + tol
+        # Near the plan somewhere in the sampling interval. A board that answers late by
+        # L = t_latest - t_sample also took the frames late, by as much: its servo may then
+        # trail the plan by L, so the plan counts from t_sample - L (the plan is monotonic
+        # along a move, so the interval's ends bound it).
+        late = m.t_latest - m.t_sample
+        ends = [p for p in (self.tracker.predicted_deg(name, m.t_sample - late),
+                            self.tracker.predicted_deg(name, m.t_latest)) if p is not None]
+        if not ends:
+            return True
+        off = max(0.0, min(ends) - m.angle_deg, m.angle_deg - max(ends))
+        return off <= TRUST_PLAN_DEG + tol
 
     # ---- what the node and /diagnostics read ---------------------------------------------
     def positions_rad(self, now: float) -> list[float] | None:

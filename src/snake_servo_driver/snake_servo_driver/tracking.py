@@ -18,16 +18,25 @@ TRUST_PLAN_DEG = 2.0
 
 @dataclass
 class Measurement:
-    """A position report of one joint: t when it arrived, t_sample when the board read it (s)."""
+    """A position report of one joint: t when it arrived, t_sample when the board read it (s).
+
+    t_sample is the estimate (the request's last byte on the wire); the board read the servo
+    at some time in [t_sample, t_latest], where t_latest is the arrival less the reply's own
+    wire time. The two differ when the board (or a simulator on a busy machine) answers late:
+    the checks then allow for the whole interval instead of taking the estimate as exact.
+    """
 
     value: int
     angle_deg: float
     t: float
     t_sample: float = math.nan
+    t_latest: float = math.nan
 
     def __post_init__(self) -> None:
         if math.isnan(self.t_sample):
             self.t_sample = self.t
+        if math.isnan(self.t_latest) or self.t_latest < self.t_sample:
+            self.t_latest = self.t_sample
 
 
 class MoveTracker:

@@ -111,7 +111,9 @@ def test_spoiled_replies_never_put_a_position_3_deg_off_and_health_is_graded(mak
             pump_until(core, arrived, 30, what=f'arrival at {angles}')
         print(f'spoiled replies: {proxy.counts}; {published} published, worst {worst:.2f}° from the servo;'
               f' {core.counters.implausible_replies} discarded, {core.counters.timeouts} lost')
-        assert published > 100
+        # Enough fresh rounds to judge every move by (how many is the machine's speed, not a
+        # property of the driver: a busy machine polls fewer rounds in the same move time).
+        assert published >= 5 * len(rows), f'only {published} fresh rounds over {len(rows)} moves'
         assert worst <= 3.0, f'a published position {worst:.2f}° from the servo'
         c = core.counters
         assert c.implausible_replies > 0 and c.timeouts > 0 and proxy.counts['forged'] > 20

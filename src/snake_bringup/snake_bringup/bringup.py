@@ -94,8 +94,7 @@ class Run:
         """Raise Interrupted or Failed when a signal came or a node died."""
         if self.signal is not None:
             raise Interrupted(signal.Signals(self.signal).name)
-        assert self.graph is not None
-        dead = self.graph.died()
+        dead = self.graph.died() if self.graph is not None else None
         if dead is not None:
             name, code = dead
             raise Failed(f'{name} {describe_exit(code)}')
@@ -135,6 +134,9 @@ class Run:
         self.graph = graph = Graph(env, o.namespace, o.log_dir)
         from snake_bringup.watch import GraphWatch as Watch
         self.watch = Watch(o.namespace, on_change=self._wake.set)
+        if o.attach:
+            self.out.say(f'Watching the snake graph under {o.namespace} (started elsewhere)')
+            return
         self.out.say(f'Starting the snake graph under {o.namespace} (logs in {o.log_dir})')
         common = self._ros_common()
         if not o.one_process:
@@ -196,7 +198,7 @@ class Run:
     def begin(self) -> None:
         """Start the gait (table control) or the drive, and say what happens next."""
         o, ns = self.o, self.o.namespace
-        assert self.watch is not None and self.graph is not None
+        assert self.watch is not None
         if not o.drive:
             deadline = time.monotonic() + START_TIMEOUT_S
             while True:
@@ -208,9 +210,11 @@ class Run:
                 if time.monotonic() > deadline:
                     raise Failed(f'the gait did not start: {message}')
                 self._wake.wait(0.5)
-            self.out.say(f'Running {o.cycles} gait cycle(s) ...' if o.cycles
+            cycles = self.cycles()
+            self.out.say(f'Running {cycles} gait cycle(s) ...' if cycles
                          else 'Running the gait until Ctrl-C ...')
         elif o.demo:
+            assert self.graph is not None
             proc = self.graph.start('drive_demo', extra_args=['--cycles', str(o.demo_cycles)])
             self.graph.expect_exit('drive_demo')
             self.out.say('Driving the scripted drive (drive_demo: straight, left, right, stop) ...')
@@ -223,6 +227,16 @@ class Run:
             self.out.say('Recording until Ctrl-C ...' if o.cycles == 0
                          else f'Recording until {o.cycles} cycles are driven ...')
 
+    def cycles(self) -> int:
+        """The cycles the run lasts (0: until Ctrl-C); attached, the planner's own setting."""
+        if not self.o.attach or self.watch is None:
+            return self.o.cycles
+        st = self.watch.status('gait_planner')
+        try:
+            return int(st.values.get('cycles', '0')) if st is not None else 0
+        except ValueError:
+            return 0
+
     def planner_done(self) -> str | None:
         """The planner's summary once its /diagnostics say the gait is done, else None."""
         assert self.watch is not None
@@ -234,17 +248,18 @@ class Run:
     def supervise(self) -> str:
         """Until the run completes (its summary), a signal (Interrupted) or a failure (Failed)."""
         o = self.o
-        assert self.graph is not None
         if o.demo:
+            assert self.graph is not None
             demo = self.graph.processes['drive_demo']
             self._wait(lambda: not demo.alive(), float('inf'), 'the scripted drive')
             code = demo.proc.wait()
             if code != 0:
                 raise Failed(f'drive_demo {describe_exit(code)}')
             return 'the scripted drive'
-        if o.cycles == 0:
+        cycles = self.cycles()
+        if cycles == 0:
             self._wait(lambda: False, float('inf'), 'Ctrl-C')
-        limit = 0.0 if o.drive else FINISH_BASE_S + FINISH_PER_CYCLE_S * o.cycles
+        limit = 0.0 if o.drive else FINISH_BASE_S + FINISH_PER_CYCLE_S * cycles
         summary: list[str] = []
 
         def done() -> bool:
@@ -259,7 +274,7 @@ class Run:
             if 'not within' in str(err):
                 st = self.watch.status('gait_planner') if self.watch else None
                 said = f' (the planner says: {st.message})' if st is not None else ''
-                raise Failed(f'gait_planner did not finish {o.cycles} cycles within {limit:.0f} s'
+                raise Failed(f'gait_planner did not finish {cycles} cycles within {limit:.0f} s'
                              f' of the gait\'s start{said}') from None
             raise
         return summary[0]
@@ -358,6 +373,8 @@ class Run:
 
     def execute(self) -> int:
         """The whole run; its exit code."""
+        if self.o.attach:
+            return self.execute_attached()
         self.install_signals()
         self.o.log_dir.mkdir(parents=True, exist_ok=True)
         self.o.bag.parent.mkdir(parents=True, exist_ok=True)
@@ -407,6 +424,26 @@ class Run:
                      ' scripts/env.sh first)')
         self.out.say(f'      ros2 bag info {self.bag}                    (from a ROS 2 Jazzy install)')
         self.out.say(f'      or open {self.bag.name}_0.mcap in Foxglove.')
+        return EXIT_OK
+
+
+    def execute_attached(self) -> int:
+        """Ready, gait/start, done, for a graph someone else started; the exit code."""
+        self.install_signals()
+        try:
+            self.start()
+            self.wait_ready()
+            self.begin()
+            summary = self.supervise()
+        except Interrupted:
+            self.out.say('Interrupted.')
+            return EXIT_INTERRUPTED
+        except (Failed, StartError) as err:
+            self.out.err(f'snake_bringup: the run did not complete: {err}')
+            return EXIT_FAILED
+        finally:
+            self.stop()
+        self.out.say(f'Run complete: {summary}')
         return EXIT_OK
 
 

@@ -45,6 +45,7 @@ class RunOptions:
     demo_cycles: int = 3            # with demo: cycles per segment
     arrivals: Path | None = None    # the simulator's arrival truth file
     one_process: bool = False
+    attach: bool = False            # watch a graph started by someone else (ros2 launch)
     executor: str = ''              # '' = each node's own default
     sim_args: tuple[str, ...] = field(default_factory=tuple)
 
@@ -79,6 +80,10 @@ def _parser() -> argparse.ArgumentParser:
                    ' default 3); the run ends with it')
     p.add_argument('--arrivals', help='the simulator writes each servo move\'s exact arrival'
                    ' here (CSV, epoch ns)')
+    p.add_argument('--attach', action='store_true', help='start no process: wait until the'
+                   ' graph under --ns (started by e.g. ros2 launch) is ready, start the gait,'
+                   ' exit 0 when the planner says it is done (its own cycles parameter counts;'
+                   ' 1 if it fails, 130 on Ctrl-C)')
     p.add_argument('--one-process', action='store_true', help='servo_driver, kinematics,'
                    ' gait_planner and recorder in one process on one executor (snake_container)')
     p.add_argument('--executor', default='', help='python or events: every node\'s executor'
@@ -142,6 +147,9 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
         raise OptionError('--arrivals is the simulator\'s ground truth; a real board (--port) has none')
     if args.port and args.sim_args:
         raise OptionError('--sim-args are the simulator\'s options; a real board (--port) has none')
+    if args.attach and (args.demo or args.arrivals or args.sim_args or args.one_process):
+        raise OptionError('--attach starts no process: --demo, --arrivals, --sim-args and'
+                          ' --one-process belong to the graph\'s own start')
     if args.port and not Path(args.port).exists():
         raise OptionError(f'serial device {args.port!r} does not exist (check the cable, or omit'
                           ' --port to simulate)')
@@ -167,4 +175,5 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
                       board=args.board, port=args.port, baud=baud, namespace=_namespace(args.ns),
                       report=not args.no_report, drive=drive, demo=args.demo,
                       demo_cycles=demo_cycles, arrivals=arrivals, one_process=args.one_process,
+                      attach=args.attach,
                       executor=executor, sim_args=sim_args)

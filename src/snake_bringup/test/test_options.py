@@ -79,3 +79,10 @@ def test_two_runs_in_one_second_get_two_log_folders(tmp_path):
     first.mkdir(parents=True)
     second = parse(['--log-root', str(tmp_path)], now=0).log_dir
     assert second != first and second.parent == Path(tmp_path)
+
+
+def test_attach_starts_nothing_so_the_graph_start_options_are_refused():
+    assert parse(['--attach']).attach
+    for extra in (['--demo'], ['--one-process'], ['--sim-args', '--mute']):
+        with pytest.raises(OptionError, match='--attach starts no process'):
+            parse(['--attach', *extra])

@@ -158,3 +158,104 @@ def test_nothing_exportable_exits_non_zero(tmp_path: Path, capsys: pytest.Captur
     err = capsys.readouterr().err
     assert 'nothing exported' in err and '/idl_topic' in err and '/broken' in err
     assert not (tmp_path / 'csv').exists() or not any((tmp_path / 'csv').iterdir())
+
+
+# -- service events as rosbag2 Jazzy stores them: the .srv text, request '---' response -----
+SRV_EVENT = 'test_msgs/srv/BasicTypes_Event'
+
+
+def write_srv_event_bag(bag: Path) -> None:
+    """Four BasicTypes service events (two requests, two responses), schema as rosbag2 writes."""
+    from rclpy.serialization import serialize_message
+    from test_msgs.srv import BasicTypes_Event, BasicTypes_Request, BasicTypes_Response
+
+    from snake_msgs_py.bag import schema as schema_mod
+    srv_schema = schema_mod.full_text(SRV_EVENT)
+    assert '\n---\n' in srv_schema.text.split(DELIMITER)[0]  # the .srv text, not a message
+    with BagWriter(bag) as writer:
+        events = writer.add_topic('/basic/_service_event', SRV_EVENT, type_hash='',
+                                  schema=srv_schema)
+        for k in range(4):
+            event = BasicTypes_Event()
+            event.info.event_type = k
+            event.info.stamp.sec = 200 + k
+            event.info.sequence_number = k // 2 + 1
+            if k % 2 == 0:
+                event.request = [BasicTypes_Request(int32_value=-7 - k, string_value=f'q{k}',
+                                                    float64_value=0.25)]
+            else:
+                event.response = [BasicTypes_Response(uint64_value=2 ** 40 + k,
+                                                      bool_value=True, string_value=f'a{k}')]
+            writer.write(events, serialize_message(event), T0 + k * 1_000_000)
+
+
+def _check_srv_csv(path: Path) -> None:
+    rows = _rows(path)
+    assert len(rows) == 4
+    assert [r['info.event_type'] for r in rows] == ['0', '1', '2', '3']
+    request = json.loads(rows[2]['request'])
+    assert len(request) == 1 and request[0]['int32_value'] == -9
+    assert request[0]['string_value'] == 'q2' and request[0]['float64_value'] == 0.25
+    assert json.loads(rows[2]['response']) == []
+    response = json.loads(rows[3]['response'])
+    assert response[0]['uint64_value'] == 2 ** 40 + 3 and response[0]['bool_value'] == 1
+    assert response[0]['string_value'] == 'a3'
+
+
+def test_srv_text_service_events_export_with_rclpy_and_from_the_schema(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    bag = tmp_path / 'srv_events'
+    write_srv_event_bag(bag)
+    reader = BagReader(bag)
+    fast = export_csv(reader, tmp_path / 'rclpy')
+    assert reader.decoder_names == {'/basic/_service_event': 'rclpy'}, fast.skipped
+    _check_srv_csv(fast.written['/basic/_service_event'])
+    monkeypatch.setattr(decoding, 'installed_decoder', lambda schema: None)
+    reader = BagReader(bag)
+    slow = export_csv(reader, tmp_path / 'schema')
+    assert reader.decoder_names == {'/basic/_service_event': 'mcap_ros2'}, slow.skipped
+    assert slow.written['/basic/_service_event'].read_text() == \
+        fast.written['/basic/_service_event'].read_text()
+
+
+def _foreign_ros_env(tmp_path: Path) -> dict[str, str]:
+    """The environment of a process started from another ROS-wheels venv: bootstrap marked
+    done, and a library path where rclpy loads but test_msgs' C type support does not."""
+    import os
+    import sys
+    own = Path(sys.prefix) / 'lib'
+    other = tmp_path / 'other_venv_lib'
+    other.mkdir()
+    for lib in own.glob('*.so*'):
+        if not lib.name.startswith('libtest_msgs'):
+            (other / lib.name).symlink_to(lib)
+    parts = [str(other) if Path(p) == own else p
+             for p in os.environ.get('LD_LIBRARY_PATH', '').split(os.pathsep) if p]
+    env = dict(os.environ, _ROS_WHEELS_BOOTSTRAP_COMPLETE='1',
+               LD_LIBRARY_PATH=os.pathsep.join(parts or [str(other)]))
+    return env
+
+
+def test_export_in_another_ros_venv_falls_back_to_the_schemas_without_a_traceback(
+        samples: Path, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    env = _foreign_ros_env(tmp_path)
+    bag = tmp_path / 'srv_events'
+    write_srv_event_bag(bag)
+    expected = export_csv(BagReader(samples / 'cdr_test'), tmp_path / 'here')
+    for source, topics in ((samples / 'cdr_test', 2), (samples / 'talker', 2), (bag, 1)):
+        out = tmp_path / f'{source.name}_csv'
+        proc = subprocess.run(
+            [str(Path(sys.executable).parent / 'snake_bag'), 'export', str(source),
+             '--out', str(out)], env=env, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        assert 'Traceback' not in proc.stderr, proc.stderr
+        assert len(list(out.glob('*.csv'))) == topics, proc.stdout + proc.stderr
+        if source.name != 'talker':  # std_msgs' support is where rclpy's is; test_msgs' not
+            assert proc.stderr.count('snake_bag: note: ') == 1, proc.stderr
+            assert 'decoded from the bag\'s embedded schemas' in proc.stderr
+            assert 'test_msgs' in proc.stderr and ' mcap_ros2)' in proc.stdout
+    _check_srv_csv(tmp_path / 'srv_events_csv' / 'basic__service_event.csv')
+    for topic, path in expected.written.items():
+        assert (tmp_path / 'cdr_test_csv' / path.name).read_text() == path.read_text(), topic

@@ -1,8 +1,9 @@
 """From a bag's schema to a function CDR bytes -> message object (no rclpy needed).
 
 The fastest correct decoder at hand: rclpy's C deserializer when the type is installed and
-its definition is the one in the bag (same schema text), else mcap_ros2's decoder built from
-the bag's own schema.
+its definition is the one in the bag (same schema text) and its C type support loads, else
+mcap_ros2's decoder built from the bag's own schema (a service event stored as ``.srv`` text
+is first turned into its event message, ``schema.service_event_schema``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ from snake_msgs_py.errors import BagError
 Decoder = Callable[[bytes], Any]
 
 
+class TypeSupportUnavailable(BagError):
+    """The type is installed with the bag's definition, but rclpy cannot load its C support."""
+
+
 def message_class(type_name: str) -> Any:
     """The Python message class of 'pkg/msg/Type'; BagError if it is not installed."""
     package, namespace, name = schema_mod.split_type(type_name)
@@ -29,7 +34,11 @@ def message_class(type_name: str) -> Any:
 
 
 def installed_decoder(schema: schema_mod.Schema) -> Decoder | None:
-    """rclpy's deserializer for a schema whose type is installed with the same definition."""
+    """rclpy's deserializer for a schema whose type is installed with the same definition.
+
+    TypeSupportUnavailable when rclpy cannot load the type's C support (e.g. a process that
+    inherited another ROS venv's library path): the caller decodes from the schema instead.
+    """
     try:
         from rclpy.serialization import deserialize_message
         cls = message_class(schema.name)
@@ -37,6 +46,20 @@ def installed_decoder(schema: schema_mod.Schema) -> Decoder | None:
             return None  # another version of the type: only the bag's own schema is right
     except (ImportError, AttributeError, BagError, OSError):
         return None
+    try:
+        from rclpy.exceptions import NoTypeSupportImportedException
+        from rclpy.type_support import check_for_type_support
+        from rosidl_generator_py.import_type_support_impl import UnsupportedTypeSupport
+    except ImportError:
+        return None
+    try:
+        # Loaded now, not at the first message: a failure there would end the whole pass.
+        check_for_type_support(cls)
+    except (UnsupportedTypeSupport, NoTypeSupportImportedException, ImportError,
+            AttributeError, OSError) as err:
+        raise TypeSupportUnavailable(
+            f'rclpy cannot load the type support of {schema.name} ({type(err).__name__}:'
+            f' {str(err)[:120]})') from err
     return lambda data: deserialize_message(data, cls)
 
 
@@ -78,20 +101,29 @@ def parseable_schema(schema: schema_mod.Schema) -> schema_mod.Schema:
 
 
 def schema_decoder(topic: str, type_name: str, schema: schema_mod.Schema | None,
-                   schema_id: int = 0) -> tuple[Decoder, str]:
-    """(decoder, 'rclpy' or 'mcap_ros2') for a topic's schema; BagError saying why if none."""
+                   schema_id: int = 0,
+                   notes: dict[str, str] | None = None) -> tuple[Decoder, str]:
+    """(decoder, 'rclpy' or 'mcap_ros2') for a topic's schema; BagError saying why if none.
+
+    ``notes`` gets topic -> why rclpy was not used, when its type support failed to load.
+    """
     if schema is None:
         raise BagError(f'{topic}: the bag holds no schema for {type_name or "its type"}')
     if schema.encoding != 'ros2msg':
         raise BagError(f'{topic}: schema encoding {schema.encoding!r}; only ros2msg'
                        ' schemas are decoded')
-    decoder = installed_decoder(schema)
+    try:
+        decoder = installed_decoder(schema)
+    except TypeSupportUnavailable as err:
+        decoder = None
+        if notes is not None:
+            notes[topic] = str(err)
     if decoder is not None:
         return decoder, 'rclpy'
     from mcap_ros2.decoder import DecoderFactory
 
     try:
-        usable = parseable_schema(schema)
+        usable = parseable_schema(schema_mod.service_event_schema(schema))
         record = McapSchema(id=schema_id, name=usable.name, encoding=usable.encoding,
                             data=usable.data)
         decoder = DecoderFactory().decoder_for('cdr', record)

@@ -56,6 +56,8 @@ class BagReader:
         self._validate_crcs = validate_crcs
         self._decoders: dict[str, Callable[[bytes], Any]] = {}
         self.decoder_names: dict[str, str] = {}
+        # topic -> why rclpy could not decode it (its type support did not load).
+        self.decoder_notes: dict[str, str] = {}
         try:
             self._index = (index_mod.read_summary(self.file_path, validate_crcs) if self.finished
                            else index_mod.scan(self.file_path, validate_crcs))
@@ -146,7 +148,7 @@ class BagReader:
         The fastest correct decoder at hand (``decoding.schema_decoder``): rclpy's C
         deserializer when the type is installed and its definition is the one in the bag,
         else mcap_ros2's decoder built from the bag's own schema. ``decoder_names`` records
-        which one each topic got.
+        which one each topic got, ``decoder_notes`` why rclpy's type support was not used.
         """
         decoder = self._decoders.get(topic)
         if decoder is not None:
@@ -155,7 +157,7 @@ class BagReader:
         if summary is None:
             raise BagError(f'{self.file_path}: no topic {topic}')
         decoder, name = decoding.schema_decoder(topic, summary.type, summary.schema,
-                                                summary.channel_id)
+                                                summary.channel_id, self.decoder_notes)
         self._decoders[topic] = decoder
         self.decoder_names[topic] = name
         return decoder

@@ -5,6 +5,9 @@ followed by each dependency once, depth-first, dependencies of each type visited
 order; each dependency is preceded by a newline, a line of 80 ``=`` and ``MSG: <name>``,
 where the name is spelled as in the field (a bare ``Foo`` in package ``p`` becomes ``p/Foo``).
 When a type has no ``.msg`` file the same is done with ``.idl`` files (encoding ``ros2idl``).
+A service event type (``pkg/srv/Name_Event``) is stored as its ``.srv`` text (request, a line
+``---``, response) and the dependencies of both halves; ``service_event_schema`` turns such a
+schema into the event message it describes (``event_message_schema``).
 The type hash (RIHS01) comes from the ``.json`` type description next to the ``.msg``.
 """
 
@@ -121,6 +124,11 @@ def file_loader(type_name: str, extension: str) -> str | None:
 def full_text(type_name: str, loader: Loader = file_loader) -> Schema:
     """The complete schema of ``type_name`` per SPEC §5 (rosbag2's concatenation rule)."""
     root = normalise_type(type_name)
+    service = service_of_event(root)
+    if service is not None:
+        text = loader(service, '.srv')
+        if text is not None:
+            return Schema(root, 'ros2msg', _concatenate(service, text, '.msg', 'MSG', loader))
     text = loader(type_name, '.msg')
     if text is not None:
         return Schema(root, 'ros2msg', _concatenate(type_name, text, '.msg', 'MSG', loader))
@@ -176,6 +184,77 @@ def type_hash(type_name: str) -> str:
         if entry.get('type_name') == wanted:
             return str(entry.get('hash_string', ''))
     return ''
+
+
+# The event of a service call, as rosidl generates it for every service (pkg/srv/Name_Event):
+# the call's info, and the request or the response (at most one of each).
+EVENT_SUFFIX = '_Event'
+SERVICE_SEPARATOR = '---'
+EVENT_INFO_TYPE = 'service_msgs/ServiceEventInfo'
+# service_msgs/msg/ServiceEventInfo (Jazzy), used when the package is not installed.
+EVENT_INFO_TEXT = (
+    'uint8 REQUEST_SENT = 0\nuint8 REQUEST_RECEIVED = 1\nuint8 RESPONSE_SENT = 2\n'
+    'uint8 RESPONSE_RECEIVED = 3\nuint8 event_type\nbuiltin_interfaces/Time stamp\n'
+    'char[16] client_gid\nint64 sequence_number\n')
+TIME_TYPE = 'builtin_interfaces/Time'
+TIME_TEXT = 'int32 sec\nuint32 nanosec\n'
+_SEPARATOR_LINE = re.compile(r'(?m)^---[ \t]*\r?$')
+
+
+def service_of_event(type_name: str) -> str | None:
+    """'pkg/srv/Name_Event' -> 'pkg/srv/Name'; None for any other type."""
+    try:
+        package, namespace, name = split_type(type_name)
+    except BagError:
+        return None
+    if namespace != 'srv' or not name.endswith(EVENT_SUFFIX) or name == EVENT_SUFFIX:
+        return None
+    return f'{package}/srv/{name[:-len(EVENT_SUFFIX)]}'
+
+
+def _installed_or(type_name: str, fallback: str) -> str:
+    try:
+        text = file_loader(type_name, '.msg')
+    except BagError:
+        text = None
+    return fallback if text is None else text
+
+
+def service_event_schema(schema: Schema) -> Schema:
+    """A service event's schema as its event message (``event_message_schema``) when it is
+    stored as ``.srv`` text (request ``---`` response); any other schema unchanged."""
+    if schema.encoding != 'ros2msg' or service_of_event(schema.name) is None:
+        return schema
+    parts = split_full_text(schema.text)
+    halves = _SEPARATOR_LINE.split(parts[0].text)
+    if len(halves) != 2:
+        return schema  # already the event message (or not a .srv text: left to the parser)
+    return event_message_schema(schema.name, halves[0], halves[1], parts[1:])
+
+
+def event_message_schema(type_name: str, request: str, response: str,
+                         deps: Sequence[SchemaPart] = ()) -> Schema:
+    """The ros2msg schema of service event ``type_name`` from its request and response texts.
+
+    Its root is ``service_msgs/ServiceEventInfo info``, ``<Name>_Request[<=1] request`` and
+    ``<Name>_Response[<=1] response``; the halves become ``MSG: pkg/<Name>_Request`` and
+    ``_Response`` definitions, followed by ``deps`` and ServiceEventInfo (with Time) if absent.
+    """
+    service = service_of_event(type_name)
+    if service is None:
+        raise BagError(f'{type_name!r} is not a service event type (pkg/srv/Name_Event)')
+    package, _, name = split_type(service)
+    root = (f'{EVENT_INFO_TYPE} info\n{name}_Request[<=1] request\n'
+            f'{name}_Response[<=1] response\n')
+    pieces = [root, f'MSG: {package}/{name}_Request\n{request}',
+              f'MSG: {package}/{name}_Response\n{response}']
+    have = {part.name for part in deps}
+    pieces += [f'MSG: {part.name}\n{part.text}' for part in deps]
+    if not have & {EVENT_INFO_TYPE, 'service_msgs/msg/ServiceEventInfo'}:
+        pieces.append(f'MSG: {EVENT_INFO_TYPE}\n{_installed_or(EVENT_INFO_TYPE, EVENT_INFO_TEXT)}')
+    if not have & {TIME_TYPE, 'builtin_interfaces/msg/Time'}:
+        pieces.append(f'MSG: {TIME_TYPE}\n{_installed_or(TIME_TYPE, TIME_TEXT)}')
+    return Schema(normalise_type(type_name), 'ros2msg', ('\n' + DELIMITER).join(pieces))
 
 
 @dataclass(frozen=True)

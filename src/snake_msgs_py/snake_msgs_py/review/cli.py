@@ -2,7 +2,9 @@
 compare (two runs side by side), recover (finish a killed recorder's bag).
 
 Any problem with the bag itself (missing, not MCAP, corrupt) is reported as one line
-naming the file and the problem, with exit code 2. An unfinished bag (the recorder was
+naming the file and the problem, with exit code 2; so is anything unforeseen (one line, no
+traceback). Where rclpy cannot load a type's C support, messages are decoded from the bag's
+embedded schemas, with one line on stderr saying so. An unfinished bag (the recorder was
 killed: no summary) is read up to its last complete chunk by every verb, which says so on
 stderr with the exact ``snake_bag recover`` command that makes a finished copy.
 """
@@ -34,6 +36,16 @@ def open_bag(path: str, err: TextIO | None = None) -> BagReader:
               f' complete chunks, the rest is lost. Make a finished copy with:'
               f' {reader.recover_command}', file=err or sys.stderr)
     return reader
+
+
+def note_fallbacks(reader: BagReader, err: TextIO | None = None) -> None:
+    """One line on stderr if some topics were decoded from their schema for want of rclpy."""
+    notes = reader.decoder_notes
+    if notes:
+        first = next(iter(notes.values()))
+        print(f'snake_bag: note: {len(notes)} topic(s) decoded from the bag\'s embedded'
+              f' schemas, not rclpy ({first}{"; ..." if len(notes) > 1 else ""})',
+              file=err or sys.stderr)
 
 
 def format_info(reader: BagReader) -> str:
@@ -89,6 +101,7 @@ def cmd_export(args: argparse.Namespace, out: TextIO) -> int:
     from snake_msgs_py.review.export import export_csv
     reader = open_bag(args.bag)
     result = export_csv(reader, _out_dir(args, reader, 'csv'))
+    note_fallbacks(reader)
     for topic, path in result.written.items():
         print(f'{topic}: {path} ({result.rows.get(topic, 0)} rows,'
               f' {reader.decoder_names.get(topic, "?")})', file=out)
@@ -107,6 +120,7 @@ def cmd_plot(args: argparse.Namespace, out: TextIO) -> int:
     from snake_msgs_py.review.plots import plot_all
     reader = open_bag(args.bag)
     figures = plot_all(summarise(reader), _out_dir(args, reader, 'plots'))
+    note_fallbacks(reader)
     for path in figures.values():
         print(path, file=out)
     if not figures:
@@ -121,6 +135,7 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     from snake_msgs_py.review.report import write_report
     reader = open_bag(args.bag)
     path = write_report(summarise(reader), _out_dir(args, reader, 'report'), args.format)
+    note_fallbacks(reader)
     print(path, file=out)
     return 0
 
@@ -134,6 +149,8 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     target = Path(args.out) if args.out else (
         first.bag_dir.parent / f'{first.bag_dir.name}_vs_{second.bag_dir.name}')
     files = write_compare(a, b, target)
+    note_fallbacks(first)
+    note_fallbacks(second)
     print(format_table(a, b), file=out)
     print(f'figure: {files["figure"]}', file=out)
     print(f'page:   {files["page"]}', file=out)
@@ -219,6 +236,10 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     except SnakeMsgsError as err:
         print(f'snake_bag: error: {err}', file=sys.stderr)
         code = 1
+    except Exception as err:  # noqa: BLE001  the command line's last word: one line, no traceback
+        print(f'snake_bag: error: {args.command} failed on an unforeseen problem:'
+              f' {type(err).__name__}: {str(err)[:200]}', file=sys.stderr)
+        code = EXIT_BAG_ERROR
     if argv is None:
         sys.exit(code)
     return code

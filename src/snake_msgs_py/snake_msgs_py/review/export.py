@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, TextIO
 
 from snake_msgs_py.bag.reader import BagMessage, BagReader
+from snake_msgs_py.bag.schema import service_event_schema
 from snake_msgs_py.errors import BagError
 from snake_msgs_py.review.fast import header_stamp_ns, review_decoder
 from snake_msgs_py.review.flatten import ARRAY_COLUMNS, Row, SchemaFlattener, as_int
@@ -188,7 +189,8 @@ def export_csv(reader: BagReader, out_dir: Path) -> ExportResult:
             if rows_of is None:
                 if topic.schema is None:
                     raise BagError('no schema in the bag')
-                flattener = SchemaFlattener(topic.type, topic.schema.text)
+                flattener = SchemaFlattener(topic.type,
+                                            service_event_schema(topic.schema).text)
         except BagError as err:
             result.skipped[name] = str(err)[:MAX_REASON_CHARS]
             continue

@@ -17,6 +17,13 @@ from snake_msgs_py.errors import ContractError
 JOINT_TARGETS = 'joint_targets'
 JOINT_STATES = 'joint_states'
 SERVO_COMMANDS = 'servo_commands'
+# The servo driver's configuration as the bag review needs it (board, baud rate, channels or
+# IDs, calibration), one JSON text, latched: a bag then carries what timed its bytes.
+SERVO_CONFIG = 'servo_config'
+# servo_commands layout.dim: one entry per write, size = its bytes, label = this prefix and
+# 'before,after': the ROS clock (ns since the epoch) around the write call; the device had
+# the bytes in between (each then takes its wire time, behind any still on the line).
+WRITE_LABEL_PREFIX = 'write_ns='
 BODY_POSES = 'body_poses'
 ODOM = 'odom'
 MARKERS = 'markers'
@@ -101,12 +108,15 @@ QOS_OUTPUTS = QosSpec(depth=10)
 QOS_CMD_VEL = QosSpec(depth=1, reliable=False)
 # /diagnostics as the diagnostic_updater publishes it.
 QOS_DIAGNOSTICS = QosSpec(depth=10)
+# A fact published once that late joiners (the recorder) still get: reliable, latched.
+QOS_LATCHED = QosSpec(depth=1, transient_local=True)
 
 # QoS per topic of the contract, the recorder's default topic list.
 TOPIC_QOS: dict[str, QosSpec] = {
     JOINT_TARGETS: QOS_COMMANDS,
     JOINT_STATES: QOS_STATES,
     SERVO_COMMANDS: QOS_COMMANDS,
+    SERVO_CONFIG: QOS_LATCHED,
     BODY_POSES: QOS_OUTPUTS,
     ODOM: QOS_OUTPUTS,
     MARKERS: QOS_OUTPUTS,
@@ -119,6 +129,7 @@ TOPIC_TYPES: dict[str, str] = {
     JOINT_TARGETS: 'sensor_msgs/msg/JointState',
     JOINT_STATES: 'sensor_msgs/msg/JointState',
     SERVO_COMMANDS: 'std_msgs/msg/UInt8MultiArray',
+    SERVO_CONFIG: 'std_msgs/msg/String',
     BODY_POSES: 'geometry_msgs/msg/PoseArray',
     ODOM: 'nav_msgs/msg/Odometry',
     MARKERS: 'visualization_msgs/msg/MarkerArray',

@@ -6,6 +6,7 @@ from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8MultiArray
 
 from snake_msgs_py import contract
 
@@ -39,3 +40,16 @@ def read_joint_state(
     return contract.validate_joint_vector(
         msg.name, msg.position, msg.velocity, expected_names,
         require_velocities=require_velocities, limit_rad=limit_rad, signed_velocities=True)
+
+
+def servo_commands(chunks: Sequence[bytes],
+                   write_ns: Sequence[tuple[int, int] | None]) -> UInt8MultiArray:
+    """servo_commands of write chunks: the bytes back to back, one layout.dim per chunk with
+    its size and, where known, the clock around its write (contract.WRITE_LABEL_PREFIX +
+    'before,after' in ns)."""
+    from std_msgs.msg import MultiArrayDimension
+    msg = UInt8MultiArray(data=b''.join(chunks))
+    msg.layout.dim = [MultiArrayDimension(
+        label='' if t is None else f'{contract.WRITE_LABEL_PREFIX}{t[0]},{t[1]}', size=len(c),
+        stride=len(c)) for c, t in zip(chunks, write_ns)]
+    return msg

@@ -24,6 +24,7 @@ STATES_NEWEST = profile(contract.QOS_STATES_NEWEST)
 OUTPUTS = profile(contract.QOS_OUTPUTS)
 CMD_VEL = profile(contract.QOS_CMD_VEL)
 DIAGNOSTICS = profile(contract.QOS_DIAGNOSTICS)
+LATCHED = profile(contract.QOS_LATCHED)
 
 
 def for_topic(topic: str) -> QoSProfile:

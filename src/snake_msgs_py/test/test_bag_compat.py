@@ -15,7 +15,7 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, MultiArrayDimension, UInt8MultiArray
+from std_msgs.msg import ColorRGBA, MultiArrayDimension, String, UInt8MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_msgs_py import contract
@@ -54,6 +54,7 @@ def _samples() -> dict[str, tuple[str, object]]:
         '/snake/joint_targets': ('sensor_msgs/msg/JointState', _joint_state([1.0, 2.0, 3.0, 4.0])),
         '/snake/joint_states': ('sensor_msgs/msg/JointState', _joint_state([])),
         '/snake/servo_commands': ('std_msgs/msg/UInt8MultiArray', commands),
+        '/snake/servo_config': ('std_msgs/msg/String', String(data='{"board":"sc16a"}')),
         '/snake/body_poses': ('geometry_msgs/msg/PoseArray', poses),
         '/snake/odom': ('nav_msgs/msg/Odometry', odom),
         '/snake/markers': ('visualization_msgs/msg/MarkerArray', MarkerArray(markers=[marker])),

@@ -63,7 +63,10 @@ def test_bytes_and_markers() -> None:
     msg = UInt8MultiArray(data=bytes([0x40, 0x41, 0x7f]))
     msg.layout.dim = [MultiArrayDimension(label='x', size=3, stride=3)]
     msg.layout.data_offset = 1
-    assert fast.uint8_multi_array(serialize_message(msg)).data == bytes([0x40, 0x41, 0x7f])
+    decoded = fast.uint8_multi_array(serialize_message(msg))
+    assert decoded.data == bytes([0x40, 0x41, 0x7f])
+    assert [(d.label, d.size, d.stride) for d in decoded.layout.dim] == [('x', 3, 3)]
+    assert decoded.layout.data_offset == 1
     markers = MarkerArray()
     for k in range(3):
         m = Marker(ns=f'ns{k}', id=k, type=k + 4, action=k % 2, text=f'text {k}',

@@ -15,6 +15,20 @@ from typing import Callable, Iterator, Protocol, Sequence
 from snake_servo_driver.sync import MovePlan
 
 
+class Written(bytes):
+    """Bytes written to the device, with ``before`` and ``after``: the core's monotonic clock
+    (s) around the write call, between which the device got them. A bytes object to every
+    other reader (servo_commands)."""
+
+    before: float
+    after: float
+
+    def __new__(cls, data: bytes, before: float, after: float) -> 'Written':
+        chunk = super().__new__(cls, data)
+        chunk.before, chunk.after = before, after
+        return chunk
+
+
 @dataclass(frozen=True)
 class Reply:
     """A decoded position reply: the board's channel, its raw value and that as an angle (deg)."""

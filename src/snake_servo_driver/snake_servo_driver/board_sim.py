@@ -4,13 +4,20 @@ Prints the slave device path alone on stdout line 1, then serves until SIGINT/SI
 (exit 0). The behaviour is BoardModel's; this module only moves bytes between the
 pseudo-terminal and the model at the right moments, injects port faults, and streams two
 optional files, each flushed per line so that its memory stays bounded however long it runs:
-a JSON-lines event log that tests read (every byte received, frames, moves, replies), and an
+a JSON-lines event log that tests read (every byte received, frames, moves, replies; times in
+the board's clock, which its first 'clock' event maps onto epoch ns), and an
 arrivals CSV, the ground truth of when each servo reached its target (ARRIVALS_HEADER; times
 in CLOCK_REALTIME ns since the epoch, as bag timestamps).
 
 Like a real line, the board reads no more from the host while more than
 _MAX_RX_BACKLOG_S of wire time is queued: a host that writes faster than the baud rate
 fills the pseudo-terminal and blocks, instead of growing the board's queue.
+
+Timing: a board is never late to read its line, but a process on a loaded machine is woken
+late, and every byte it then reads is timed from then (the arrivals file with it, by as much
+as the delay: several ms beside two CPU-bound processes). So the simulator's loop asks for
+real-time scheduling (SCHED_FIFO, lowest priority; it sleeps in select between bytes) where
+the system permits it, and says on stderr when it cannot.
 
 Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
 seconds, then opens a new one; SIGUSR2 toggles --mute.
@@ -24,6 +31,7 @@ import json
 import os
 import select
 import signal
+import sys
 import threading
 import time
 import tty
@@ -128,7 +136,10 @@ class PtyBoard:
         self._stop = threading.Event()
         self._drop_down_s: float | None = None
         self._events = events
-        self.arrivals = (ArrivalsWriter(arrivals, epoch_offset_ns(clock), self.arrivals_header)
+        # One mapping of the board's clock onto epoch ns for both files (events: 'clock').
+        self.epoch_offset_ns = epoch_offset_ns(clock)
+        self._log({'kind': 'clock', 'epoch_offset_ns': self.epoch_offset_ns})
+        self.arrivals = (ArrivalsWriter(arrivals, self.epoch_offset_ns, self.arrivals_header)
                          if arrivals is not None else None)
         self.open_port()
 
@@ -309,6 +320,18 @@ def main(args: Sequence[str] | None = None) -> None:
     serve(board, opts.down_s, opts.drop_after, opts.exit_after, (events, arrivals))
 
 
+REALTIME_PRIORITY = 1
+
+
+def prefer_realtime() -> str:
+    """Ask for SCHED_FIFO at the lowest priority for this process; '' if granted, else why not."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except (AttributeError, OSError) as err:
+        return f'real-time scheduling not permitted ({err}); byte times follow the load'
+    return ''
+
+
 def serve(board: PtyBoard, down_s: float, drop_after: float | None, exit_after: float | None,
           files: Sequence[TextIO | None], timers: Sequence[threading.Timer] = ()) -> None:
     """Run ``board`` until stopped (the simulators' main loop): ``timers`` and the optional
@@ -322,6 +345,9 @@ def serve(board: PtyBoard, down_s: float, drop_after: float | None, exit_after: 
     for t in armed:
         t.daemon = True
         t.start()
+    reason = prefer_realtime()
+    if reason:
+        print(f'{Path(sys.argv[0]).name}: {reason}', file=sys.stderr, flush=True)
     try:
         board.run()
     finally:

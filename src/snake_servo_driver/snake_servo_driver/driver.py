@@ -23,7 +23,7 @@ from typing import Callable
 from snake_msgs_py import contract
 
 from snake_servo_driver import protocol, report, sync
-from snake_servo_driver.board import Board, MoveGoal
+from snake_servo_driver.board import Board, MoveGoal, Written
 from snake_servo_driver.calibration import Calibration
 from snake_servo_driver.core import CoreBase, JointSample
 from snake_servo_driver.counters import Counters
@@ -225,9 +225,10 @@ class ServoDriverCore(CoreBase):
             self.replies.lost(now)
 
     def _write(self, data: bytes) -> float:
+        before = self.clock()
         done = self.link.write(data)
+        self._written.append(Written(data, before, self.clock()))
         self.counters.bytes_sent += len(data)
-        self._written.append(bytes(data))
         return done
 
     def _line_free(self, now: float) -> bool:

@@ -180,18 +180,15 @@ class DxlBus:
                 self._status(s, error, data, t, level=1)
 
     def _sync_write(self, params: bytes, t: float) -> None:
-        if len(params) < 4:
+        parsed = pkt.sync_write_blocks(params)
+        if parsed is None:
             return
-        address, length = params[0] | params[1] << 8, params[2] | params[3] << 8
-        block = length + 1
-        body = params[4:]
-        if length == 0 or len(body) % block:
-            return   # malformed: no servo can tell which bytes are its own
+        address, _, blocks = parsed
         listening = {s.dxl_id: s for _, s in self._listening(t, tbl.BROADCAST_ID)}
-        for k in range(0, len(body), block):
-            s = listening.get(body[k])
+        for dxl_id, data in blocks:
+            s = listening.get(dxl_id)
             if s is not None:
-                s.write(address, body[k + 1:k + block], t)
+                s.write(address, data, t)
 
     def _status(self, s: DxlServo, error: int, params: bytes, t: float, level: int) -> None:
         """Queue a status packet from ``s`` if its Status Return Level and faults allow."""

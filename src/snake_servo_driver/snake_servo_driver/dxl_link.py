@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping, Sequence
 import serial
 import dynamixel_sdk as sdk
 
+from snake_servo_driver.board import Written
 from snake_servo_driver.errors import DxlError, LinkError
 
 # The SDK's status packet layout (protocol2_packet_handler: PKT_ID, PKT_LENGTH_L, PKT_ERROR,
@@ -79,8 +80,9 @@ class _RecordingPort(sdk.PortHandler):
 
     def writePort(self, packet: Sequence[int]) -> int:  # noqa: N802 (the SDK's name)
         data = bytes(packet)
+        before = time.monotonic()
         n = self.ser.write(data)
-        self.written.append(data)
+        self.written.append(Written(data, before, time.monotonic()))
         return int(n or 0)
 
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 (the SDK's name)

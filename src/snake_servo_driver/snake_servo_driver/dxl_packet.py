@@ -15,6 +15,7 @@ abandoned (the host gave up on it).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterator
 
 from snake_servo_driver.errors import DxlError
 
@@ -187,3 +188,26 @@ class PacketDecoder:
             self.crc_errors += 1
         body = unstuff(raw[PREFIX_BYTES:-2])
         return Packet(raw[4], body[0], body[1:], ok)
+
+
+def packets_in(data: bytes) -> Iterator[tuple[int, Packet]]:
+    """(end, packet) for every packet in host->bus ``data`` (a packet completes with byte
+    ``end`` - 1): the parser of written bytes for the simulator and the bag review."""
+    decoder = PacketDecoder()
+    for i, b in enumerate(data):
+        p = decoder.feed_byte(b)
+        if p is not None:
+            yield i + 1, p
+
+
+def sync_write_blocks(params: bytes) -> tuple[int, int, list[tuple[int, bytes]]] | None:
+    """(address, length, [(ID, data), ...]) of a Sync Write's parameters; None if malformed
+    (no servo could tell which bytes are its own)."""
+    if len(params) < 4:
+        return None
+    address, length = params[0] | params[1] << 8, params[2] | params[3] << 8
+    block = length + 1
+    body = params[4:]
+    if length == 0 or len(body) % block:
+        return None
+    return address, length, [(body[k], body[k + 1:k + block]) for k in range(0, len(body), block)]

@@ -12,12 +12,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt8MultiArray
+from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 
-from snake_servo_driver import dxl_params, sc16a_params
+from snake_servo_driver import dxl_params, replay, sc16a_params
+from snake_servo_driver.board import Written
 from snake_servo_driver.board_params import BoardParams
 from snake_servo_driver.core import ServoCore
 from snake_servo_driver.driver import MAX_LIMIT_DEG
@@ -68,7 +69,9 @@ class ServoDriverNode(Node):
 
     servo_commands: one message per write burst (the bytes written by one serial service
     call: a move's burst, a follow-up frame, or a poll round's requests), published
-    right after the write. The bytes of one message leave the wire back to back, 10 bits per
+    right after the write; layout.dim has one entry per write, its label the clock around the
+    write call (contract.WRITE_LABEL_PREFIX). servo_config: the configuration
+    (replay.configuration), latched. The bytes of one message leave the wire back to back, 10 bits per
     byte at ``baudrate`` (8N1), the first when the line is free (at most one poll round's
     bytes after the publish); so byte i of a message left the wire (i + 1) × 10 / baud s after
     its first byte began.
@@ -123,6 +126,9 @@ class ServoDriverNode(Node):
         self.core: ServoCore = self._board.make_core(self, self._names, self._port, _poll_rate_reason)
         self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
         self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS, qos.COMMANDS)
+        # What the bag review needs to time the bytes as the board did, once, latched.
+        self._config = self.create_publisher(String, contract.SERVO_CONFIG, qos.LATCHED)
+        self._config.publish(String(data=replay.configuration_json(self.core.config)))
         self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS)
         self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
         self.create_service(Trigger, contract.SERVO_REBOOT, self._on_reboot)
@@ -162,8 +168,12 @@ class ServoDriverNode(Node):
     def _publish_written(self) -> None:
         chunks = self.core.take_written()
         if chunks:
-            # One message per write burst (see the class docstring for the byte timing).
-            self._commands.publish(UInt8MultiArray(data=b''.join(chunks)))
+            # One message per write burst (see the class docstring for the byte timing), each
+            # write's time (the core's clock) moved onto the ROS clock.
+            mono, now_ns = time.monotonic(), self.get_clock().now().nanoseconds
+            times = [(now_ns - round((mono - c.before) * 1e9), now_ns - round((mono - c.after) * 1e9))
+                     if isinstance(c, Written) else None for c in chunks]
+            self._commands.publish(messages.servo_commands(chunks, times))
 
     def _service(self) -> None:
         core = self.core

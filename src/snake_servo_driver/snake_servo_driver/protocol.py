@@ -9,6 +9,7 @@ it follows the ``0x40`` marker), so decoders resynchronise on bit 6 after garbag
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterator
 
 from snake_servo_driver.errors import ProtocolError
 
@@ -213,3 +214,14 @@ class CommandDecoder(_StreamDecoder):
             if item is not None:
                 out.append(item)
         return out
+
+
+def commands_in(data: bytes) -> Iterator[tuple[int, PositionFrame | PositionRequest]]:
+    """(end, item) for every frame and request in host->board ``data``: the item completes
+    with byte ``end`` - 1 (the board acts when that byte has arrived). The one parser of
+    written bytes, for the driver, the simulator and the bag review alike."""
+    decoder = CommandDecoder()
+    for i, b in enumerate(data):
+        item = decoder.feed_byte(b)
+        if item is not None:
+            yield i + 1, item

@@ -71,22 +71,19 @@ class SC16ABoard:
 
     def requests_in(self, data: bytes) -> Iterator[tuple[int, int]]:
         """(offset, channel) of the position requests in written ``data``."""
-        for pos, is_request in _items(data):
-            if is_request:
-                yield pos, data[pos + 1] & protocol.DATA_MASK
+        for end, item in protocol.commands_in(data):
+            if isinstance(item, protocol.PositionRequest):
+                yield end - protocol.REQUEST_BYTES, item.channel
 
     def frames_in(self, data: bytes) -> Iterator[WrittenFrame]:
         """The position frames of driven channels in written ``data``."""
-        for pos, is_request in _items(data):
-            if is_request or pos + protocol.FRAME_BYTES > len(data):
-                continue
-            ch = data[pos] & protocol.DATA_MASK
-            name = self._names.get(ch)
-            if name is not None:
-                cal = self.calibration[name]
-                value = (data[pos + 1] << 6) | data[pos + 2]
-                yield WrittenFrame(pos + protocol.FRAME_BYTES, ch, cal.angle_deg(value),
-                                   cal.speed_deg_s(data[pos + 3]))
+        for end, item in protocol.commands_in(data):
+            if isinstance(item, protocol.PositionFrame):
+                name = self._names.get(item.channel)
+                if name is not None:
+                    cal = self.calibration[name]
+                    yield WrittenFrame(end, item.channel, cal.angle_deg(item.position),
+                                       cal.speed_deg_s(item.speed))
 
     def plan(self, goals: Sequence[MoveGoal], mode: str, request_channels: Iterator[int],
              max_stretch: float, max_filler_bytes: int) -> sync.MovePlan:
@@ -98,11 +95,3 @@ class SC16ABoard:
         return sync.plan_synchronised(joint_goals, self.baudrate, request_channels, max_stretch,
                                       max_filler_bytes)
 
-
-def _items(data: bytes) -> Iterator[tuple[int, bool]]:
-    # Written bytes are whole requests (0x40 marker, 2 bytes) and frames (4 bytes).
-    pos = 0
-    while pos < len(data):
-        is_request = data[pos] == protocol.REQUEST_MARKER
-        yield pos, is_request
-        pos += protocol.REQUEST_BYTES if is_request else protocol.FRAME_BYTES

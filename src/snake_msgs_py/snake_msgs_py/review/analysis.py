@@ -8,18 +8,15 @@ log (receive) time.
 Definitions (the review issue, #12):
 - a *move* starts at each joint_targets message; a joint *moves* when its target changes by
   more than MOVING_TOLERANCE_DEG;
-- a joint's *arrival* is estimated, not thresholded (``estimate_arrival``): servos run at a
-  constant speed (the one their frame commands), so the samples on the way lie on a line.
-  Each sample's time is when the board sampled it: the latest position request for that
-  joint's channel (channel i = joint_i) in servo_commands whose reply could have come back
-  before the joint_states stamp (at the baud rate the driver reports on /diagnostics).
-  After the move's last frame (which may switch the speed), a Theil-Sen line through the
-  last APPROACH_SAMPLES samples is intersected with the target (median of the samples'
-  own estimates); uncertainty from their spread, the position resolution, and the
-  difference from the estimate with the commanded speed (a starved driver's late stamps
-  bend the line). One sample on the way: its distance over the commanded speed; none: the
-  bracket's middle, uncertainty width/√12. Always kept between the last sample on the way
-  and the first at the target;
+- a joint's *arrival* is when the board brought it to its target, replayed from what the
+  board was told (``ramps``): the driver's configuration (servo_config) and every byte it
+  wrote with its wire start (servo_commands), through the board's own frame parser and
+  motion model: the SC16A runs a servo from where it is at the frame's speed value from the
+  frame's last byte on, a Dynamixel X arrives Profile Velocity ms after its Sync Write
+  (time-based profile). joint_states confirm it: a joint whose samples leave the predicted
+  ramp by more than RAMP_TOLERANCE_DEG, or any joint of a bag without servo_config, is timed
+  from its samples (``estimate_arrival``: a constant-speed line through the samples on the
+  way, intersected with the target, with its 1σ). Each arrival names its method;
 - the *arrival spread* of a move is the time between its first and last moving joint arriving,
   uncertainty the two arrivals' combined in quadrature;
 - a *cycle* is one pass through the gait's rows. The planner publishes the start pose (row 1),
@@ -45,7 +42,7 @@ decimated to at most TRACE_POINTS points; per message only the body centroid and
 (24 bytes) and per move its result are kept.
 
 This module is the pass over the bag; the moves, arrivals and cycles are ``moves``, the
-body's motion is ``body``, the sampling times from the serial bytes ``serial_timing``.
+body's motion is ``body``, the board's ramps from the serial bytes ``ramps``.
 """
 
 from __future__ import annotations
@@ -59,7 +56,7 @@ from snake_msgs_py.review.fast import header_stamp_ns, review_decoder
 from snake_msgs_py.review.moves import (MAX_SAMPLES_PER_MOVE, MOVE_SETTLE_S, MOVING_TOLERANCE_DEG,
                                         ROW_MATCH_TOLERANCE_DEG, MoveTracker)
 from snake_msgs_py.review.results import RunSummary
-from snake_msgs_py.review.serial_timing import SerialTiming
+from snake_msgs_py.review.ramps import METHOD as RAMP_METHOD
 
 # The limits of the definitions above, importable from here as before the split.
 __all__ = ['BODY_COVER_MARGIN_S', 'MAX_SAMPLES_PER_MOVE', 'MOVE_SETTLE_S', 'MOVING_TOLERANCE_DEG',
@@ -81,22 +78,19 @@ def _stamp_ns(msg: Any, log_time_ns: int) -> int:
     return stamp_ns if stamp_ns else log_time_ns
 
 
-def _driver_late_max_s(statuses: Sequence[Any], serial: SerialTiming, late_s: float) -> float:
-    """The servo driver's /diagnostics: its baud rate into serial; its worst frame lateness (s)."""
+def _driver_late_max_s(statuses: Sequence[Any], late_s: float) -> float:
+    """The servo driver's /diagnostics: its worst frame lateness (s), SC16A only."""
     for status in statuses:
         if 'servo' not in status.name:
             continue
         for kv in status.values:
-            if kv.key not in ('baudrate', 'followup_late_max_ms'):
+            if kv.key != 'followup_late_max_ms':
                 continue
             try:
                 value = float(kv.value)
             except ValueError:
                 continue
-            if kv.key == 'baudrate':
-                serial.on_baudrate(value)
-            else:
-                late_s = value / 1e3 if math.isnan(late_s) else max(late_s, value / 1e3)
+            late_s = value / 1e3 if math.isnan(late_s) else max(late_s, value / 1e3)
     return late_s
 
 
@@ -115,9 +109,10 @@ def summarise(reader: BagReader) -> RunSummary:
     poses_topic = topic_for(reader, 'body_poses')
     odom_topic = None if poses_topic else topic_for(reader, 'odom')
     commands_topic = topic_for(reader, 'servo_commands')
+    config_topic = topic_for(reader, 'servo_config')
     diagnostics_topic = topic_for(reader, 'diagnostics')
     wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic, commands_topic,
-                          diagnostics_topic) if t]
+                          diagnostics_topic, config_topic) if t]
     moves, body = MoveTracker(), BodyTrack()
     driver_late_max_s = math.nan
 
@@ -128,10 +123,13 @@ def summarise(reader: BagReader) -> RunSummary:
     for message in reader.messages(wanted):
         msg = decoders[message.topic](message.data)
         if message.topic == commands_topic:
-            moves.serial.on_command(seconds(message.publish_time_ns), bytes(msg.data))
+            moves.ramps.on_command(seconds(message.publish_time_ns), msg, origin)
+            continue
+        if message.topic == config_topic:
+            moves.ramps.on_config(str(msg.data))
             continue
         if message.topic == diagnostics_topic:
-            driver_late_max_s = _driver_late_max_s(msg.status, moves.serial, driver_late_max_s)
+            driver_late_max_s = _driver_late_max_s(msg.status, driver_late_max_s)
             continue
         stamp_ns = _stamp_ns(msg, message.log_time_ns)
         t = seconds(stamp_ns)
@@ -154,6 +152,12 @@ def summarise(reader: BagReader) -> RunSummary:
     summary.joint_names = list(named.names) if named else []
     summary.moves = moves.moves
     summary.driver_late_max_s = driver_late_max_s
+    ramps = moves.ramps
+    if ramps.replay is not None:
+        summary.arrival_method = RAMP_METHOD
+        summary.board = ramps.board
+    else:
+        summary.arrival_method = f'samples only ({ramps.problem}): {summary.arrival_method}'
     summary.state_stats = moves.stats
     summary.cycle_list = moves.cycles(max(moves.newest_state_s, body.last_s))
     body.measure_cycles(summary.cycle_list)

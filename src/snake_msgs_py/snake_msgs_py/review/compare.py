@@ -22,6 +22,7 @@ ROWS: list[tuple[str, str, str, float, int]] = [
     ('path heading', 'path_heading_deg', '°', 1.0, 1),
     ('arrival spread', 'arrival_spread_ms', 'ms', 1.0, 1),
     ('arrival spread 1σ', 'arrival_spread_sigma_ms', 'ms', 1.0, 1),
+    ('target to board', 'target_to_board_ms', 'ms', 1.0, 1),
     ('moves where a joint never arrived', 'moves_not_arrived', '', 1.0, 0),
     ('tracking error after arrival', 'tracking_error_deg', '°', 1.0, 2),
     ('joint_states lost', 'joint_states_lost', '', 1.0, 0),

@@ -133,17 +133,19 @@ def odometry(data: bytes) -> SimpleNamespace:
 
 
 def uint8_multi_array(data: bytes) -> SimpleNamespace:
-    """std_msgs/msg/UInt8MultiArray: data (the layout is skipped)."""
+    """std_msgs/msg/UInt8MultiArray: layout (dim: label, size, stride; data_offset) and data."""
     c = _Cursor(data)
+    dims = []
     for _ in range(c.u32()):  # layout.dim: label, size, stride
-        c.string()
-        c.u32()
-        c.u32()
-    c.u32()  # data_offset
+        label = c.string()
+        size = c.u32()
+        dims.append(SimpleNamespace(label=label, size=size, stride=c.u32()))
+    offset = c.u32()  # data_offset
     size = c.u32()
     if size > len(data) - c.pos:
         raise BagError('UInt8MultiArray data runs past the message end')
-    return SimpleNamespace(data=data[c.pos:c.pos + size])
+    return SimpleNamespace(data=data[c.pos:c.pos + size],
+                           layout=SimpleNamespace(dim=dims, data_offset=offset))
 
 
 def marker_array(data: bytes) -> SimpleNamespace:

@@ -16,7 +16,7 @@ import numpy as np
 
 from snake_msgs_py.review.arrival import Arrival, estimate_arrival
 from snake_msgs_py.review.results import Cycle, JointSeries, Move, StreamStats, Trace
-from snake_msgs_py.review.serial_timing import SerialTiming, joint_channel
+from snake_msgs_py.review.ramps import RAMP_TOLERANCE_DEG, BoardRamps
 
 MOVING_TOLERANCE_DEG = 2.0
 ROW_MATCH_TOLERANCE_DEG = 0.1
@@ -26,8 +26,9 @@ MOVE_SETTLE_S = 1.0
 
 
 def _joint_order(name: str) -> tuple[int, str]:
-    channel = joint_channel(name)
-    return (channel if channel is not None else 1 << 30, name)
+    """joint_2 before joint_10: by the number the name ends with, then by name."""
+    tail = name.rsplit('_', 1)[-1]
+    return (int(tail) if tail.isdigit() else 1 << 30, name)
 
 
 class _OpenMove:
@@ -69,7 +70,7 @@ class MoveTracker:
         self.last_state: np.ndarray | None = None
         self.newest_state_s = -math.inf
         self.stats = StreamStats()
-        self.serial = SerialTiming()
+        self.ramps = BoardRamps()
 
     # -- inputs ---------------------------------------------------------------------------
     def on_target(self, t: float, names: Sequence[str], position: Sequence[float],
@@ -126,6 +127,7 @@ class MoveTracker:
             self.state_trace = Trace(max(len(row), 1))
         self.state_trace.add(t, row)
         self.last_state = np.asarray(row)
+        self.ramps.on_state(names, position)
         for opened in self.open:
             if opened.move.t <= t:
                 opened.add(t, row)
@@ -137,28 +139,46 @@ class MoveTracker:
     # -- resolution -----------------------------------------------------------------------
     def _resolve(self, opened: _OpenMove) -> None:
         move = opened.move
+        acted = [self.ramps.command_time(self.target_names[j], move.t, opened.end)
+                 for j in move.moving]
+        move.board_t = min((a for a in acted if math.isfinite(a)), default=math.nan)
         t = np.asarray(opened.t, dtype=float)
         width = len(self.state_names)
         rows = np.full((len(opened.rows), width), np.nan)
         times = np.full((len(opened.rows), width), np.nan)
-        # Every position is at its message's stamp (serial_timing's docstring).
+        # Every position is at its message's stamp (the driver moves each report on to it).
         for k, row in enumerate(opened.rows):
             rows[k, :len(row)] = row
         times[:, :] = t[:, None]
         for j in move.moving:
             column = opened.columns[j] if j < len(opened.columns) else None
             if column is None or column >= width or t.size == 0:
-                move.arrivals.append(Arrival(math.nan, math.nan, 'no joint_states'))
+                board, _ = self.ramps.arrival(self.target_names[j], move.t, opened.end,
+                                              float(move.target[j]), np.array([]), np.array([]))
+                move.arrivals.append(board if board is not None else
+                                     Arrival(math.nan, math.nan, 'no joint_states'))
                 move.tracking_error_rad.append(math.nan)
                 continue
             start = None
             if opened.start_pos is not None and column < len(opened.start_pos) and \
                     np.isfinite(opened.start_pos[column]):
                 start = float(opened.start_pos[column])
-            last_frame = self.serial.last_frame(self.target_names[j], move.t, opened.end)
-            arrival = estimate_arrival(times[:, column], rows[:, column],
-                                       float(move.target[j]), float(move.speed[j]), start,
-                                       opened.end, last_frame)
+            name = self.target_names[j]
+            board, deviation = self.ramps.arrival(name, move.t, opened.end, float(move.target[j]),
+                                                  times[:, column], rows[:, column])
+            if board is not None and not deviation > RAMP_TOLERANCE_DEG:
+                arrival = board
+            else:
+                last_frame = max((r.t_command for r in self.ramps.ramps.get(name, ())
+                                  if move.t <= r.t_command < opened.end), default=-math.inf)
+                arrival = estimate_arrival(times[:, column], rows[:, column],
+                                           float(move.target[j]), float(move.speed[j]), start,
+                                           opened.end, last_frame)
+                if board is not None:
+                    # The servo left the ramp the board was told: the samples time it.
+                    arrival.method = (f'samples ({name} off the board ramp by {deviation:.1f}°'
+                                      f' > {RAMP_TOLERANCE_DEG:g}°): {arrival.method}')
+                    move.flagged.append(name)
             move.arrivals.append(arrival)
             settled = (t > arrival.t) & (t < opened.end)
             after = rows[settled, column] if math.isfinite(arrival.t) else np.array([])

@@ -51,7 +51,11 @@ def numbers(summary: RunSummary) -> dict[str, Any]:
         'arrival_spread_per_move': [
             {'move': m.index, 't_s': m.t, 'spread_ms': m.spread_s * 1e3,
              'sigma_ms': _finite(m.spread_sigma_s, 1e3),
+             'method': m.method, 'flagged': list(m.flagged),
              'methods': sorted({a.method for a in m.arrivals})} for m in spreads],
+        'board': summary.board or None,
+        'arrival_moves_per_method': summary.method_counts,
+        'target_to_board_ms': triple(summary.board_latencies_s, 1e3),
         'arrival_sample_times_from': summary.sample_times_from,
         'driver_late_max_ms': _finite(summary.driver_late_max_s, 1e3),
         'moves_not_arrived': summary.missed_moves,
@@ -103,6 +107,11 @@ def _rows(n: dict[str, Any]) -> list[tuple[str, str]]:
         ('arrival spread (estimated arrivals)', _fmt(n['arrival_spread_ms'], 'ms', 1)),
         ('arrival spread uncertainty (1σ per move)', _fmt(sigma, 'ms', 1)),
         ('arrival method', n['arrival_method']),
+        ('moves timed per method', ', '.join(f'{k}: {v}' for k, v in
+                                             sorted(n['arrival_moves_per_method'].items()))
+         or 'n/a'),
+        ('board (servo_config)', n['board'] or 'n/a'),
+        ('target to board (first frame acting)', _fmt(n['target_to_board_ms'], 'ms', 1)),
         ('sample times from', n['arrival_sample_times_from']),
         ('servo driver: latest timed frame', _fmt(n['driver_late_max_ms'], 'ms late', 1)),
         ('moves where a joint never arrived', _fmt(n['moves_not_arrived'])),

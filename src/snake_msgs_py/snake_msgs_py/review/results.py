@@ -83,6 +83,17 @@ class Move:
     moving: list[int]
     arrivals: list[Arrival] = field(default_factory=list)
     tracking_error_rad: list[float] = field(default_factory=list)
+    # When the board acted on the move's first frame (s; NaN without servo_config), and the
+    # joints whose samples left the board's ramp (timed from the samples instead).
+    board_t: float = math.nan
+    flagged: list[str] = field(default_factory=list)
+
+    @property
+    def method(self) -> str:
+        """How the move's arrivals were timed: 'board ramp', 'samples' or 'mixed'."""
+        kinds = {'board ramp' if a.method.startswith('board ramp') else 'samples'
+                 for a in self.arrivals}
+        return kinds.pop() if len(kinds) == 1 else ('mixed' if kinds else 'none')
 
     @property
     def arrival(self) -> list[float]:
@@ -281,6 +292,7 @@ class RunSummary:
     # The servo driver's worst lateness of a timed frame (its /diagnostics): how far its
     # own timestamps can be trusted.
     driver_late_max_s: float = math.nan
+    board: str = ''   # the board of the recorded configuration ('' without servo_config)
 
     @property
     def complete_cycle_list(self) -> list[Cycle]:
@@ -337,6 +349,21 @@ class RunSummary:
     def spreads_s(self) -> list[float]:
         """Arrival spread of every move where all moving joints arrived (s)."""
         return [m.spread_s for m in self.moves if m.arrived and m.moving]
+
+    @property
+    def board_latencies_s(self) -> list[float]:
+        """Per move, joint_targets stamp to the board acting on its first frame (s): a
+        starved driver shows here."""
+        return [m.board_t - m.t for m in self.moves if math.isfinite(m.board_t)]
+
+    @property
+    def method_counts(self) -> dict[str, int]:
+        """Moves with a spread per timing method ('board ramp', 'samples', 'mixed')."""
+        counts: dict[str, int] = {}
+        for m in self.moves:
+            if m.arrived and m.moving:
+                counts[m.method] = counts.get(m.method, 0) + 1
+        return counts
 
     @property
     def spread_sigmas_s(self) -> list[float]:

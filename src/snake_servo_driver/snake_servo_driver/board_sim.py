@@ -13,11 +13,10 @@ Like a real line, the board reads no more from the host while more than
 _MAX_RX_BACKLOG_S of wire time is queued: a host that writes faster than the baud rate
 fills the pseudo-terminal and blocks, instead of growing the board's queue.
 
-Timing: a board is never late to read its line, but a process on a loaded machine is woken
-late, and every byte it then reads is timed from then (the arrivals file with it, by as much
-as the delay: several ms beside two CPU-bound processes). So the simulator's loop asks for
-real-time scheduling (SCHED_FIFO, lowest priority; it sleeps in select between bytes) where
-the system permits it, and says on stderr when it cannot.
+Timing: the board's clock starts when bytes are read from the pseudo-terminal. On a loaded
+machine the kernel hands written bytes over late (its worker thread waits for a CPU: 1-27 ms
+seen beside CPU-bound processes), and the simulated board then acts that much later than a
+real line would let it; the events log shows it (each 'rx' beside the writer's own times).
 
 Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
 seconds, then opens a new one; SIGUSR2 toggles --mute.
@@ -31,7 +30,6 @@ import json
 import os
 import select
 import signal
-import sys
 import threading
 import time
 import tty
@@ -320,18 +318,6 @@ def main(args: Sequence[str] | None = None) -> None:
     serve(board, opts.down_s, opts.drop_after, opts.exit_after, (events, arrivals))
 
 
-REALTIME_PRIORITY = 1
-
-
-def prefer_realtime() -> str:
-    """Ask for SCHED_FIFO at the lowest priority for this process; '' if granted, else why not."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-    except (AttributeError, OSError) as err:
-        return f'real-time scheduling not permitted ({err}); byte times follow the load'
-    return ''
-
-
 def serve(board: PtyBoard, down_s: float, drop_after: float | None, exit_after: float | None,
           files: Sequence[TextIO | None], timers: Sequence[threading.Timer] = ()) -> None:
     """Run ``board`` until stopped (the simulators' main loop): ``timers`` and the optional
@@ -345,9 +331,6 @@ def serve(board: PtyBoard, down_s: float, drop_after: float | None, exit_after: 
     for t in armed:
         t.daemon = True
         t.start()
-    reason = prefer_realtime()
-    if reason:
-        print(f'{Path(sys.argv[0]).name}: {reason}', file=sys.stderr, flush=True)
     try:
         board.run()
     finally:

@@ -112,7 +112,7 @@ def summarise(reader: BagReader) -> RunSummary:
     config_topic = topic_for(reader, 'servo_config')
     diagnostics_topic = topic_for(reader, 'diagnostics')
     wanted = [t for t in (targets_topic, states_topic, poses_topic, odom_topic, commands_topic,
-                          diagnostics_topic, config_topic) if t]
+                          diagnostics_topic) if t]
     moves, body = MoveTracker(), BodyTrack()
     driver_late_max_s = math.nan
 
@@ -120,13 +120,17 @@ def summarise(reader: BagReader) -> RunSummary:
         return (ns - origin) / NS_PER_S
 
     decoders = {topic: review_decoder(reader, topic) for topic in wanted}
+    if config_topic:
+        # Latched, so logged whenever the recorder matched it, maybe after the first bytes:
+        # read before the pass (one small message), so that every byte is replayed.
+        config_decoder = review_decoder(reader, config_topic)
+        for message in reader.messages([config_topic]):
+            moves.ramps.on_config(str(config_decoder(message.data).data))
+            break
     for message in reader.messages(wanted):
         msg = decoders[message.topic](message.data)
         if message.topic == commands_topic:
             moves.ramps.on_command(seconds(message.publish_time_ns), msg, origin)
-            continue
-        if message.topic == config_topic:
-            moves.ramps.on_config(str(msg.data))
             continue
         if message.topic == diagnostics_topic:
             driver_late_max_s = _driver_late_max_s(msg.status, driver_late_max_s)

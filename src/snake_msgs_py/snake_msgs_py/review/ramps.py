@@ -24,8 +24,10 @@ from snake_msgs_py import contract
 from snake_msgs_py.review.arrival import POSITION_RESOLUTION_DEG, Arrival
 
 # A sample further than this from the predicted ramp flags the joint (deg): above the
-# positions' resolution (0.1–0.2°) and what a stamp off by 15 ms moves a servo at 120 deg/s.
-RAMP_TOLERANCE_DEG = 2.0
+# positions' resolution (0.1–0.2°) and what a joint_states stamp off by 40 ms moves a servo
+# at 120 deg/s (a Dynamixel Sync Read at 57600 baud takes 10 ms); a stalled or blocked servo
+# leaves its ramp by far more.
+RAMP_TOLERANCE_DEG = 5.0
 # A ramp reaches a move's target if its target is this close (deg): the position value's
 # quantisation (Table 2: 0.115°, Dynamixel 0.088°) with margin.
 TARGET_MATCH_DEG = 0.3

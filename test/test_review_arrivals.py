@@ -27,6 +27,7 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -142,6 +143,14 @@ def _moves_servos(data: bytes) -> bool:
         for _, p in dxl_packet.packets_in(data))
 
 
+def _all(stream: bytes | bytearray, data: bytes) -> Iterator[int]:
+    """Every offset of ``data`` in ``stream``."""
+    i = stream.find(data)
+    while i >= 0:
+        yield i
+        i = stream.find(data, i + 1)
+
+
 def _writes(bag: Path) -> list[tuple[int, int, bytes]]:
     """Every write of the driver: (before ns, after ns, bytes), from servo_commands' labels."""
     reader = BagReader(bag)
@@ -175,7 +184,12 @@ def _delivery_late_ns(writes: list[tuple[int, int, bytes]], events: list[dict],
     for before, after, data in writes:
         # Next in the stream, or just after bytes the bag does not hold (written before the
         # recorder matched); never a later copy of the same bytes (poll rounds repeat).
-        found = stream.find(data, pos, pos + len(data) + RESYNC_BYTES)
+        found = stream.find(data, pos, pos + len(data) + RESYNC_BYTES) if out else -1
+        if not out:
+            # The first write the bag holds: the simulator read earlier ones before the
+            # recorder matched; it is the copy read nearest its write time.
+            found = min((i for i in _all(stream, data)), default=-1,
+                        key=lambda i: abs(read_at[i] - before))
         if found < 0:
             continue
         pos = found + len(data)

@@ -259,3 +259,17 @@ def test_export_in_another_ros_venv_falls_back_to_the_schemas_without_a_tracebac
     _check_srv_csv(tmp_path / 'srv_events_csv' / 'basic__service_event.csv')
     for topic, path in expected.written.items():
         assert (tmp_path / 'cdr_test_csv' / path.name).read_text() == path.read_text(), topic
+
+
+def test_an_unforeseen_failure_is_one_line_not_a_traceback(
+        samples: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture) -> None:
+    from snake_msgs_py.review import export
+
+    def broken(reader: BagReader, out_dir: Path) -> None:
+        raise RuntimeError('disk on fire')
+    monkeypatch.setattr(export, 'export_csv', broken)
+    code = cli.main(['export', str(samples / 'talker'), '--out', str(tmp_path / 'csv')])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_BAG_ERROR != 0
+    assert err.count('\n') == 1 and 'RuntimeError: disk on fire' in err and 'Traceback' not in err

@@ -36,8 +36,8 @@ TARGET_MATCH_DEG = 0.3
 WIRE_START_SIGMA_S = 0.2e-3
 RAMPS_KEPT = 512  # per joint: far more than a move's frames; older ones are resolved
 BOARD_RAMP = 'board ramp'
-METHOD = (f'{BOARD_RAMP}: the driver\'s bytes (servo_commands, the clock around each write) replayed'
-          ' through the board\'s own frame parser and motion model with the recorded'
+METHOD = (f'{BOARD_RAMP}: the driver\'s bytes (servo_commands, the clock around each write)'
+          ' replayed through the board\'s own frame parser and motion model with the recorded'
           ' configuration (servo_config); confirmed by joint_states within'
           f' {RAMP_TOLERANCE_DEG:g}°, else timed from the samples')
 

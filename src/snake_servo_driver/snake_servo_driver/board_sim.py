@@ -4,13 +4,19 @@ Prints the slave device path alone on stdout line 1, then serves until SIGINT/SI
 (exit 0). The behaviour is BoardModel's; this module only moves bytes between the
 pseudo-terminal and the model at the right moments, injects port faults, and streams two
 optional files, each flushed per line so that its memory stays bounded however long it runs:
-a JSON-lines event log that tests read (every byte received, frames, moves, replies), and an
+a JSON-lines event log that tests read (every byte received, frames, moves, replies; times in
+the board's clock, which its first 'clock' event maps onto epoch ns), and an
 arrivals CSV, the ground truth of when each servo reached its target (ARRIVALS_HEADER; times
 in CLOCK_REALTIME ns since the epoch, as bag timestamps).
 
 Like a real line, the board reads no more from the host while more than
 _MAX_RX_BACKLOG_S of wire time is queued: a host that writes faster than the baud rate
 fills the pseudo-terminal and blocks, instead of growing the board's queue.
+
+Timing: the board's clock starts when bytes are read from the pseudo-terminal. On a loaded
+machine the kernel hands written bytes over late (its worker thread waits for a CPU: 1-27 ms
+seen beside CPU-bound processes), and the simulated board then acts that much later than a
+real line would let it; the events log shows it (each 'rx' beside the writer's own times).
 
 Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
 seconds, then opens a new one; SIGUSR2 toggles --mute.
@@ -128,7 +134,10 @@ class PtyBoard:
         self._stop = threading.Event()
         self._drop_down_s: float | None = None
         self._events = events
-        self.arrivals = (ArrivalsWriter(arrivals, epoch_offset_ns(clock), self.arrivals_header)
+        # One mapping of the board's clock onto epoch ns for both files (events: 'clock').
+        self.epoch_offset_ns = epoch_offset_ns(clock)
+        self._log({'kind': 'clock', 'epoch_offset_ns': self.epoch_offset_ns})
+        self.arrivals = (ArrivalsWriter(arrivals, self.epoch_offset_ns, self.arrivals_header)
                          if arrivals is not None else None)
         self.open_port()
 

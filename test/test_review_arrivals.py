@@ -9,12 +9,13 @@ for the move's spread, with a stated 1σ of at most MAX_SIGMA_S. A starved drive
 excused: it writes late, which servo_commands records and the replay follows.
 
 What the bag cannot know is the pseudo-terminal's delivery: the kernel hands written bytes to
-the simulator from a worker thread, which CPU-bound processes can hold up by 5-20 ms, and the
-simulated board then acts that much later than any real line would let it. A move whose
-bytes the simulator read more than DELIVERY_LATE_S after the driver's write is counted
-(``late_delivery``) and left out of the comparison, because its truth is not the board's;
-until MIN_CHECKED_MOVES moves had their bytes delivered on time the cycle is run again, at
-most ATTEMPTS times, and every run's on-time moves are checked.
+the simulator from a worker thread, which CPU-bound processes can hold up by milliseconds,
+and the simulated board then acts that much later than any real line would let it. The test
+measures that delay per write (the simulator's read times, from its events log, against the
+bag's write times on a line at the baud rate): a joint's arrival must be within TOLERANCE_S
+of the truth beyond the delay of the writes that decided it (a review error the delay does
+not explain fails). The delays are printed; on a quiet machine they are ~0 and the bound is
+TOLERANCE_S itself.
 """
 
 from __future__ import annotations
@@ -46,19 +47,14 @@ MIN_CHECKED_MOVES = 3
 ATTEMPTS = 4
 RESYNC_BYTES = 64
 CPU_HOGS = 2
-HOG_NICE = 19
 DELIVERY_LATE_S = 0.0005
-# Margin after the next move's first frame acted (s): its burst's other frames.
-LINE_LOOKBACK_S = 0.05
 CONFIGS = [('sc16a', 9600), ('sc16a', 115200), ('dynamixel', 57600), ('dynamixel', 1000000)]
 
 
 def _hogs() -> list[subprocess.Popen[bytes]]:
     """CPU-bound processes, the load the figures must hold under: they take every idle cycle
-    of both cores. At nice HOG_NICE: at nice 0 they hold up the kernel worker that hands the
-    pseudo-terminal's bytes to the simulator (1-27 ms seen), which no real line does."""
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
-                             preexec_fn=lambda: os.nice(HOG_NICE)) for _ in range(CPU_HOGS)]
+    of both cores."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(CPU_HOGS)]
 
 
 def _start_sim(board: str, baud: int, work: Path, env: dict[str, str]) -> tuple[subprocess.Popen[str], str]:
@@ -102,16 +98,16 @@ class Checked:
 
     bag: Path
     summary: results.RunSummary
-    figures: list[tuple]          # (move, spread ms, true spread ms, worst error ms, σ ms, method)
+    figures: list[tuple]          # (move, spread ms, true spread ms, worst error ms, delay ms, σ ms, method)
     misses: list[tuple]           # the figures of the moves that missed the goal
-    late_delivery: list[tuple]    # (move, ms): the simulator got its bytes late
+    late_delivery: list[tuple]    # (move, joint, ms): the simulator got its bytes late
 
 
 @pytest.fixture(scope='module', params=CONFIGS, ids=[f'{b}-{r}' for b, r in CONFIGS])
 def loaded_runs(request: pytest.FixtureRequest,
                 tmp_path_factory: pytest.TempPathFactory) -> tuple[str, int, list[Checked]]:
     """Cycles of Table 1 through run.sh beside two CPU hogs, until MIN_CHECKED_MOVES moves
-    had their bytes delivered on time (at most ATTEMPTS runs); each run checked."""
+    had a truth (none of their joints superseded; at most ATTEMPTS runs); each run checked."""
     board, baud = request.param
     runs: list[Checked] = []
     for _ in range(ATTEMPTS):
@@ -134,13 +130,17 @@ def _servo_of(bag: Path) -> dict[str, int]:
     return {j['name']: int(j[key]) for j in config['joints']}
 
 
-def _moves_servos(data: bytes) -> bool:
-    """True if written bytes hold a position frame (SC16A) or a move-block Sync Write."""
-    if any(isinstance(item, protocol.PositionFrame) for _, item in protocol.commands_in(data)):
-        return True
-    return any(p.instruction == dxl_packet.INST_SYNC_WRITE and p.params[:2] == bytes(
-        (dxl_table.MOVE_BLOCK_ADDRESS & 0xFF, dxl_table.MOVE_BLOCK_ADDRESS >> 8))
-        for _, p in dxl_packet.packets_in(data))
+def _servo_command_ends(data: bytes) -> list[tuple[int, int]]:
+    """(channel or ID, end offset) of every servo command in written bytes: an SC16A position
+    frame, or a Dynamixel move-block Sync Write (every ID in it acts at the packet's end)."""
+    out = [(item.channel, end) for end, item in protocol.commands_in(data)
+           if isinstance(item, protocol.PositionFrame)]
+    for end, p in dxl_packet.packets_in(data):
+        if p.instruction == dxl_packet.INST_SYNC_WRITE and p.params[:2] == bytes(
+                (dxl_table.MOVE_BLOCK_ADDRESS & 0xFF, dxl_table.MOVE_BLOCK_ADDRESS >> 8)):
+            blocks = dxl_packet.sync_write_blocks(p.params)
+            out += [(i, end) for i, _ in (blocks[2] if blocks else [])]
+    return out
 
 
 def _all(stream: bytes | bytearray, data: bytes) -> Iterator[int]:
@@ -166,10 +166,11 @@ def _writes(bag: Path) -> list[tuple[int, int, bytes]]:
 
 
 def _delivery_late_ns(writes: list[tuple[int, int, bytes]], events: list[dict],
-                      byte_ns: float) -> list[tuple[int, int]]:
-    """(write ns, how much later the simulator's line began those bytes than the driver's
-    write allowed, ns) per write that moves servos (0 for the others): each line back to back
-    at the baud rate, one from the writes, one from the simulator's reads (its events log)."""
+                      byte_ns: float) -> list[tuple[int, int, dict[int, int]]]:
+    """Per write: (write ns, how much later the simulator's line began its bytes than the
+    driver's write allowed (ns), and that lateness per servo the write moves). Two lines back
+    to back at the baud rate: one from the bag's writes, one from the simulator's reads (its
+    events log); the simulated board acts that much later on everything in the write."""
     offset = next(e['epoch_offset_ns'] for e in events if e['kind'] == 'clock')
     stream = bytearray()
     read_at: list[int] = []
@@ -178,7 +179,7 @@ def _delivery_late_ns(writes: list[tuple[int, int, bytes]], events: list[dict],
             chunk = bytes.fromhex(e['hex'])
             stream += chunk
             read_at += [round(e['t'] * 1e9) + offset] * len(chunk)
-    out = []
+    out: list[tuple[int, int, dict[int, int]]] = []
     pos = 0
     line_free = sim_free = -math.inf
     for before, after, data in writes:
@@ -197,7 +198,8 @@ def _delivery_late_ns(writes: list[tuple[int, int, bytes]], events: list[dict],
         line_free = expected + len(data) * byte_ns
         actual = max(read_at[found], sim_free)
         sim_free = actual + len(data) * byte_ns
-        out.append((before, round(actual - expected)) if _moves_servos(data) else (before, 0))
+        late = round(actual - expected)
+        out.append((before, late, {servo: late for servo, _ in _servo_command_ends(data)}))
     assert len(out) >= len(writes) * 0.9, f'matched {len(out)} of {len(writes)} writes'
     return out
 
@@ -235,38 +237,45 @@ def _check(board: str, baud: int, bag: Path, rows: list[dict], events: list[dict
     assert summary.board == board, summary.arrival_method
     truth = _truth(summary, rows, _servo_of(bag), reader.start_ns)
     delivery = _delivery_late_ns(_writes(bag), events, 10 / baud * 1e9)
+    # The bag's write times are the truth of when the bytes left the driver: the simulator
+    # never has them earlier (a write time recorded late would show here).
+    early = [late for _, late, _ in delivery if late < -DELIVERY_LATE_S * 1e9]
+    assert not early, f'the simulator read bytes {min(early) / 1e6:.2f} ms before their recorded write'
+    servo_of = _servo_of(bag)
     # Every move after the start pose (whose start the bag cannot see) with a truth is
     # checked. A move has none when one of its joints was superseded before it arrived: in
     # closed loop the planner sends the next row once every joint is within 2°.
     late_delivery = []
-    checked = []
+    misses, figures = [], []
     for k in sorted(truth):
         if k == 0:
             continue
         move = summary.moves[k]
-        # The writes that decide the move on the board: the previous move's (where the servo
-        # starts from), its own, and the next move's first (whether it supersedes this one).
-        first = reader.start_ns + round(summary.moves[k - 1].t * 1e9)
-        nxt = summary.moves[k + 1] if k + 1 < len(summary.moves) else None
-        end = nxt.board_t if nxt is not None and math.isfinite(nxt.board_t) else move.t + 1.0
-        last = reader.start_ns + round((end + LINE_LOOKBACK_S) * 1e9)
-        worst = max((late for t, late in delivery if first <= t <= last), default=0)
-        if worst > DELIVERY_LATE_S * 1e9:
-            late_delivery.append((k, round(worst / 1e6, 2)))
-        else:
-            checked.append(k)
-    misses, figures = [], []
-    for k in checked:
-        move = summary.moves[k]
-        got = {summary.joint_names[j]: a for j, a in zip(move.moving, move.arrivals)}
+        prev_ns = reader.start_ns + round(summary.moves[k - 1].t * 1e9)
         true = truth[k]
-        errors = [abs(got[n].t - true[n]) for n in true]
+        # The simulated board acts when it reads the bytes, as much later than a real line
+        # as the pseudo-terminal handed them over late (the bag cannot know it; the events
+        # log shows it). Per joint: the worst delay of the writes that decided its arrival,
+        # from the previous move's (where the servo starts) to the last before it arrived.
+        delay = {}
+        for name, arrival in true.items():
+            arrived_ns = reader.start_ns + round(arrival * 1e9)
+            delay[name] = max((per_servo[servo_of[name]] for before, _, per_servo in delivery
+                               if prev_ns <= before < arrived_ns and servo_of[name] in per_servo),
+                              default=0) / 1e9
+            if delay[name] > DELIVERY_LATE_S:
+                late_delivery.append((k, name, round(delay[name] * 1e3, 2)))
+        got = {summary.joint_names[j]: a for j, a in zip(move.moving, move.arrivals)}
+        # Within TOLERANCE_S of the truth, beyond what the simulator's own late delivery moved it.
+        excess = [abs(got[n].t - true[n]) - delay[n] for n in true]
         sigmas = [got[n].sigma for n in true]
         true_spread = max(true.values()) - min(true.values())
+        spread_excess = abs(move.spread_s - true_spread) - max(delay.values())
         figures.append((k, round(move.spread_s * 1e3, 3), round(true_spread * 1e3, 3),
-                        round(max(errors) * 1e3, 3), round(move.spread_sigma_s * 1e3, 3),
-                        move.method))
-        if not (max(errors) <= TOLERANCE_S and abs(move.spread_s - true_spread) <= TOLERANCE_S
+                        round(max(abs(got[n].t - true[n]) for n in true) * 1e3, 3),
+                        round(max(delay.values()) * 1e3, 3),
+                        round(move.spread_sigma_s * 1e3, 3), move.method))
+        if not (max(excess) <= TOLERANCE_S and spread_excess <= TOLERANCE_S
                 and max(sigmas) <= MAX_SIGMA_S and move.spread_sigma_s <= MAX_SIGMA_S):
             misses.append(figures[-1])
     return Checked(bag, summary, figures, misses, late_delivery)
@@ -276,13 +285,13 @@ def test_every_timed_move_is_within_1_ms_of_the_simulators_truth(
         loaded_runs, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     board, baud, runs = loaded_runs
     for n, run in enumerate(runs):
-        # (move, reported spread ms, true spread ms, worst joint error ms, spread σ ms, method)
-        print(f'{board} {baud} baud, run {n}: {run.figures}; left out for late delivery'
-              f' (move, ms): {run.late_delivery}', file=sys.stderr)
+        # (move, reported spread ms, true spread ms, worst joint error ms, the simulator's
+        # delivery delay ms, spread σ ms, method)
+        print(f'{board} {baud} baud, run {n}: {run.figures}; delivered late, truth shifted'
+              f' (move, joint, ms): {run.late_delivery}', file=sys.stderr)
     figures = [f for r in runs for f in r.figures]
     assert len(figures) >= MIN_CHECKED_MOVES, (
-        f'{board} at {baud} baud: {len(figures)} moves delivered on time in {len(runs)} runs;'
-        f' late: {[r.late_delivery for r in runs]}')
+        f'{board} at {baud} baud: {len(figures)} moves with a truth in {len(runs)} runs')
     misses = [m for r in runs for m in r.misses]
     assert not misses, f'{board} at {baud} baud: {misses} of {figures}'
     for n, run in enumerate(runs):

@@ -6,9 +6,24 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from snake_kinematics import body, chassis, friction
+from snake_kinematics.errors import KinematicsError
+
+# Smallest non-zero output rate (Hz): a lower one stops body_poses, odom or markers for minutes.
+MIN_OUTPUT_RATE_HZ = 1.0
+# Smallest non-zero twist window (s): a shorter one is the difference to the previous odom
+# under another name (0 says so).
+MIN_TWIST_WINDOW_S = 0.01
 
 
-def _period(rate_hz: float) -> float:
+def _zero_or_at_least(name: str, value: float, low: float, zero_means: str) -> float:
+    """``value`` if it is 0 or at least ``low``; KinematicsError naming ``name`` otherwise."""
+    if value != 0.0 and not value >= low:
+        raise KinematicsError(f'{name} = {value:g}: expected 0 ({zero_means}) or at least {low:g}')
+    return value
+
+
+def _period(name: str, rate_hz: float) -> float:
+    rate_hz = _zero_or_at_least(name, rate_hz, MIN_OUTPUT_RATE_HZ, 'no limit')
     return 0.0 if rate_hz <= 0.0 else 1.0 / rate_hz
 
 
@@ -44,6 +59,7 @@ def settings(values: Mapping[str, Any]) -> Settings:
                                  twist_relative_error=values['odom_twist_relative_error']),
         world_step_rad=float(values['world_step_rad']),
         max_steps=int(values['max_steps_per_message']),
-        twist_window_s=float(values['twist_window_s']),
-        output_period_s=_period(float(values['max_output_rate_hz'])),
-        markers_period_s=_period(float(values['max_markers_rate_hz'])))
+        twist_window_s=_zero_or_at_least('twist_window_s', float(values['twist_window_s']),
+                                         MIN_TWIST_WINDOW_S, 'the difference to the previous odom'),
+        output_period_s=_period('max_output_rate_hz', float(values['max_output_rate_hz'])),
+        markers_period_s=_period('max_markers_rate_hz', float(values['max_markers_rate_hz'])))

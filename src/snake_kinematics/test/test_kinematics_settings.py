@@ -23,3 +23,11 @@ def test_good_values_make_settings_with_periods():
 def test_a_bad_value_is_refused_naming_it(name, value):
     with pytest.raises(KinematicsError, match=name.split('_')[-1] if name != 'l' else 'l ='):
         settings.settings({**GOOD, name: value})
+
+
+@pytest.mark.parametrize('name', ['twist_window_s', 'max_output_rate_hz', 'max_markers_rate_hz'])
+def test_a_tiny_rate_or_window_is_refused_and_zero_keeps_its_meaning(name):
+    # 1e-300 Hz would stop the output for ever; 1e-300 s is no window at all.
+    with pytest.raises(KinematicsError, match=f'{name} = 1e-300: expected 0 .* or at least'):
+        settings.settings({**GOOD, name: 1e-300})
+    settings.settings({**GOOD, name: 0.0})

@@ -32,15 +32,18 @@ from snake_servo_driver.link import Reconnect, SerialLink
 from snake_servo_driver.replies import ReplyChecker
 from snake_servo_driver.report import ERROR, OK, REJECT_REPORT_S, STALE, WARN
 from snake_servo_driver.sc16a import SC16ABoard
-from snake_servo_driver.targets import MAX_LIMIT_DEG, TargetQueue, check_limit_deg
+from snake_servo_driver.targets import MAX_LIMIT_DEG, MIN_LIMIT_DEG, TargetQueue, check_limit_deg
 from snake_servo_driver.tracking import Measurement, MoveTracker
 
-__all__ = ['ERROR', 'OK', 'STALE', 'WARN', 'REJECT_REPORT_S', 'MAX_LIMIT_DEG', 'SYNC_MODES', 'DriverConfig',
+__all__ = ['ERROR', 'OK', 'STALE', 'WARN', 'REJECT_REPORT_S', 'MAX_LIMIT_DEG', 'MIN_LIMIT_DEG', 'MIN_POLL_RATE_HZ', 'SYNC_MODES', 'DriverConfig',
            'ServoDriverCore', 'check_limit_deg', 'Measurement']
 
 SYNC_MODES = ('synchronised', 'paper')
 # Poll rate (rounds/s) of the start-up check when regular polling is off (core use only).
 CHECK_POLL_HZ = 30.0
+# Slowest poll rate the node accepts (rounds/s): slower, a joint's reply is older than
+# stale_after_s (0.5 s) between rounds and joint_states look stopped.
+MIN_POLL_RATE_HZ = 5.0
 
 
 @dataclass
@@ -268,6 +271,10 @@ class ServoDriverCore(CoreBase):
         if self._followups and self._followups[0][0] - now < round_s:
             return False   # keep the line clear for a follow-up frame that is almost due
         rate_hz = self.config.poll_rate_hz if self.replies.checked else max(self.config.poll_rate_hz, CHECK_POLL_HZ)
+        if rate_hz > 0:
+            # A rate raised at run time takes effect at once: no round further than one
+            # interval at the current rate away (a tiny rate set before pushed it far ahead).
+            self._next_poll_at = min(self._next_poll_at, now + 1.0 / rate_hz)
         if rate_hz > 0 and now >= self._next_poll_at and round_:
             interval = 1.0 / rate_hz
             self._next_poll_at = max(self._next_poll_at + interval, now - interval)

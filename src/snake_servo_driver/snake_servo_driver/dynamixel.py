@@ -269,6 +269,9 @@ class DynamixelCore(CoreBase):
     # ---- feedback ------------------------------------------------------------------------
     def _poll(self, now: float) -> None:
         rate = min(self.config.poll_rate_hz, self.poll_rate_fit_hz)
+        if rate > 0:
+            # A rate raised at run time takes effect at once (see ServoDriverCore._poll).
+            self._next_poll_at = min(self._next_poll_at, now + 1.0 / rate)
         if rate > 0 and now >= self._next_poll_at:
             interval = 1.0 / rate
             self._next_poll_at = max(self._next_poll_at + interval, now - interval)

@@ -10,6 +10,7 @@ from typing import Sequence
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
@@ -20,7 +21,7 @@ from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_servo_driver import dxl_params, sc16a_params
 from snake_servo_driver.board_params import BoardParams
 from snake_servo_driver.core import ServoCore
-from snake_servo_driver.driver import MAX_LIMIT_DEG
+from snake_servo_driver.driver import MAX_LIMIT_DEG, MIN_LIMIT_DEG, MIN_POLL_RATE_HZ
 from snake_servo_driver.errors import ServoConfigurationError, ServoDriverError
 
 # Longest device path accepted for ``port`` (Linux PATH_MAX).
@@ -32,10 +33,11 @@ BOARD_PARAMS: dict[str, BoardParams] = {'sc16a': sc16a_params, 'dynamixel': dxl_
 
 def _poll_rate_reason(rate_hz: float) -> str:
     """Why a poll rate is refused ('' if it is fine)."""
-    if rate_hz > 0:
+    if rate_hz >= MIN_POLL_RATE_HZ:
         return ''
-    return (f'poll_rate_hz {rate_hz} stops every position reply: no joint_states, no check of'
-            ' the device after a reconnect; expected > 0')
+    return (f'poll_rate_hz {rate_hz:g}: below {MIN_POLL_RATE_HZ:g} rounds/s the replies are older than'
+            ' the 0.5 s after which joint_states count as stopped (0 stops them and the check of the'
+            f' device after a reconnect); expected {MIN_POLL_RATE_HZ:g}-100')
 
 
 def port_change_reason(port: object) -> str:
@@ -80,6 +82,15 @@ class ServoDriverNode(Node):
 
     def __init__(self) -> None:
         super().__init__('servo_driver')
+        try:
+            self._declare_parameters()
+        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+            # An override out of its descriptor's range or of the wrong type: exit 2 naming it.
+            raise ServoConfigurationError(contract.cap_reason(str(err))) from err
+        self._setup()
+
+    def _declare_parameters(self) -> None:
+        """Declare every parameter (rclpy enforces the descriptors' ranges at start and on set)."""
         P = ParameterType
         self.declare_parameter('board', 'sc16a', _descriptor(
             'Servo board: sc16a (Cytron SC16A, paper) or dynamixel (ROBOTIS X series, Protocol 2.0'
@@ -91,12 +102,13 @@ class ServoDriverNode(Node):
             ' the driver closes the old device and checks the new one before any position frame',
             P.PARAMETER_STRING, constraints='an existing device path'))
         self.declare_parameter('joint_limit_deg', MAX_LIMIT_DEG, _descriptor(
-            'Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter',
-            P.PARAMETER_DOUBLE, float_range=(0.0, MAX_LIMIT_DEG)))
+            f'Symmetric joint limit in degrees (paper eq. 12: at most 45; at least {MIN_LIMIT_DEG:g},'
+            ' tighter refuses every gait row); at run time only tighter',
+            P.PARAMETER_DOUBLE, float_range=(MIN_LIMIT_DEG, MAX_LIMIT_DEG)))
         self.declare_parameter('poll_rate_hz', 30.0, _descriptor(
-            'Position poll rounds per second (every joint once per round); 0 is refused: without'
-            ' replies there is no joint_states and no check of the device',
-            P.PARAMETER_DOUBLE, float_range=(0.0, 100.0), constraints='> 0'))
+            'Position poll rounds per second (every joint once per round); a change applies at'
+            f' once. Below {MIN_POLL_RATE_HZ:g} the replies go stale between rounds (joint_states'
+            ' stopped)', P.PARAMETER_DOUBLE, float_range=(MIN_POLL_RATE_HZ, 100.0)))
         self.declare_parameter('io_period_s', 0.008, _descriptor(
             'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
         self.declare_parameter('executor', 'events', _descriptor(
@@ -108,6 +120,8 @@ class ServoDriverNode(Node):
         for params in BOARD_PARAMS.values():
             params.declare(self, _descriptor)
 
+    def _setup(self) -> None:
+        """The core, topics, services and timers from the declared parameters."""
         g = self.get_parameter
         self._port = g('port').value
         self.board = g('board').value

@@ -50,14 +50,19 @@ def common_values(port: str, baudrate: int, link_state: str, q: TargetQueue) -> 
 
 
 def reject_values(q: TargetQueue, now: float) -> dict[str, object]:
-    """The latest target rejection while it is recent (never for ever on every report)."""
-    recent = q.last_reject_t is not None and now - q.last_reject_t < REJECT_REPORT_S
+    """The latest target rejection while it is recent or no target was accepted since."""
+    recent = q.last_reject_t is not None and (q.rejecting or now - q.last_reject_t < REJECT_REPORT_S)
     return {'last_reject': contract.cap_reason(q.last_reject) if recent else '',
-            'last_reject_age_s': '' if q.last_reject_t is None else now - q.last_reject_t}
+            'last_reject_age_s': '' if q.last_reject_t is None else now - q.last_reject_t,
+            'rejecting': q.rejecting}
 
 
 def reject_status(q: TargetQueue, now: float) -> tuple[int, str] | None:
-    """WARN with the reason while a target rejection is recent, else None."""
+    """ERROR while the newest target was rejected and none accepted since (the servos cannot
+    follow the gait: a too tight joint_limit_deg, say); WARN while a rejection is recent."""
+    if q.rejecting:
+        return ERROR, contract.cap_reason(f'{q.rejects_in_a_row} targets in a row rejected, none'
+                                          f' moves the servos: {q.last_reject}')
     if q.last_reject_t is not None and now - q.last_reject_t < REJECT_WARN_S:
         return WARN, q.last_reject
     return None

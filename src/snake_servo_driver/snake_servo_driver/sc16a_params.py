@@ -54,24 +54,28 @@ def declare(node: Node, descriptor: Callable[..., ParameterDescriptor]) -> None:
         ' before any position frame is written; as many confirm a jump in the reports',
         P.PARAMETER_INTEGER, True, int_range=(2, 20)))
     node.declare_parameter('reply_tolerance_deg', 0.2, descriptor(
-        'Slack (deg) on every reply plausibility bound (speed, targets, move plan)',
-        P.PARAMETER_DOUBLE, float_range=(0.0, 10.0)))
+        'Slack (deg) on every reply plausibility bound (speed, targets, move plan); at least'
+        ' 0.1, about one SC16A position step (less discards good replies)',
+        P.PARAMETER_DOUBLE, float_range=(0.1, 10.0)))
     node.declare_parameter('speed_tolerance', 0.25, descriptor(
         'A reply may imply a speed up to this fraction above the commanded one; faster is'
-        ' discarded and counted', P.PARAMETER_DOUBLE, float_range=(0.0, 2.0)))
+        ' discarded and counted (at least 0.05: a servo is never exactly on its speed)',
+        P.PARAMETER_DOUBLE, float_range=(0.05, 2.0)))
     node.declare_parameter('health_window_s', 2.0, descriptor(
         'Window (s) of the lost and discarded reply share', P.PARAMETER_DOUBLE,
         float_range=(0.2, 60.0)))
     node.declare_parameter('max_bad_reply_share', 0.2, descriptor(
         '/diagnostics WARN when more than this share of the replies due in the window were'
-        ' lost or discarded', P.PARAMETER_DOUBLE, float_range=(0.0, 1.0)))
+        ' lost or discarded (at least 0.05: below, one lost reply in a window is a warning)',
+        P.PARAMETER_DOUBLE, float_range=(0.05, 1.0)))
     node.declare_parameter('sync_mode', 'synchronised', descriptor(
         'synchronised: planned speeds and frame offsets so joints arrive together;'
         ' paper: rounded speeds, frames back to back', P.PARAMETER_STRING,
         constraints=' or '.join(SYNC_MODES)))
     node.declare_parameter('max_move_stretch', 0.03, descriptor(
-        'Largest fraction the synchronised plan may lengthen a move over its ideal time',
-        P.PARAMETER_DOUBLE, float_range=(0.0, 0.2)))
+        'Largest fraction the synchronised plan may lengthen a move over its ideal time (at'
+        ' least 0.005: the plan needs room to choose among the rounded speeds)',
+        P.PARAMETER_DOUBLE, float_range=(0.005, 0.2)))
     node.declare_parameter('max_filler_bytes', DEFAULT_FILLER_BYTES, descriptor(
         'Synchronised plan: most bytes of position requests it may put between frames to'
         ' time them (0 = frames back to back, timing by slow starts and follow-up frames)',

@@ -17,12 +17,17 @@ from snake_servo_driver.errors import CalibrationError, SafetyError
 
 # Paper eq. 12: the linkage's toggle position; limits may only be tighter.
 MAX_LIMIT_DEG = contract.JOINT_LIMIT_DEG
+# Smallest joint limit accepted (deg): below it no gait row fits and every target is refused.
+MIN_LIMIT_DEG = 1.0
+# Targets rejected in a row after which the driver reports that nothing it is sent moves the servos.
+REJECTING_AFTER = 2
 
 
 def check_limit_deg(limit_deg: float) -> float:
-    """The limit if it is within (0, 45]° (paper eq. 12); SafetyError otherwise."""
-    if not (math.isfinite(limit_deg) and 0.0 < limit_deg <= MAX_LIMIT_DEG + 1e-9):
-        raise SafetyError(f'joint limit {limit_deg}° must be within (0, {MAX_LIMIT_DEG:g}]° (paper eq. 12)')
+    """The limit if it is within [1, 45]° (paper eq. 12); SafetyError otherwise."""
+    if not (math.isfinite(limit_deg) and MIN_LIMIT_DEG <= limit_deg <= MAX_LIMIT_DEG + 1e-9):
+        raise SafetyError(f'joint limit {limit_deg}° must be within [{MIN_LIMIT_DEG:g}, {MAX_LIMIT_DEG:g}]°'
+                          ' (paper eq. 12; a tighter limit refuses every gait row)')
     return limit_deg
 
 
@@ -39,11 +44,19 @@ class TargetQueue:
         self.pending: tuple[contract.JointCommand, float] | None = None
         self.last_reject = ''
         self.last_reject_t: float | None = None
+        self.rejects_in_a_row = 0   # rejections since the last accepted target
+
+    @property
+    def rejecting(self) -> bool:
+        """True once REJECTING_AFTER targets in a row were rejected, until one is accepted:
+        the servos cannot follow what is sent (a single malformed message does not count)."""
+        return self.rejects_in_a_row >= REJECTING_AFTER
 
     def _reject(self, reason: str, now: float) -> str:
         self._c.targets_rejected += 1
         self.last_reject = contract.cap_reason(reason)
         self.last_reject_t = now
+        self.rejects_in_a_row += 1
         return self.last_reject
 
     def submit(self, names: Sequence[str], positions_rad: Sequence[float],
@@ -63,6 +76,7 @@ class TargetQueue:
         if self.pending is not None:
             self._c.targets_coalesced += 1
         self.pending = (cmd, now)
+        self.rejects_in_a_row = 0
         self._c.targets_accepted += 1
         return ''
 

@@ -293,3 +293,16 @@ def test_a_device_that_is_no_dynamixel_bus_is_never_driven(mode):
     finally:
         core.close()
         imp.close()
+
+
+def test_poll_resumes_at_once_when_a_tiny_rate_is_raised_again():
+    core, bus, clock = make()
+    started(core, bus, clock)
+    core.config.poll_rate_hz = 1e-300
+    run(core, clock, 0.2)
+    reads = core.counters.sync_reads
+    run(core, clock, 0.5)
+    assert core.counters.sync_reads == reads                # polling stopped at 1e-300 Hz
+    core.config.poll_rate_hz = 20.0
+    run(core, clock, 0.5)
+    assert core.counters.sync_reads >= reads + 8            # and resumes at once at 20 Hz

@@ -266,7 +266,8 @@ def test_link_loss_forgets_follow_ups(make_board):
     ({'channels': (1, 2, 3)}, '3 channels for 4 joints'),
     ({'channels': (0, 2, 3, 4)}, 'joint_1 channel 0 is outside 1–32'),
     ({'channels': (1, 2, 2, 4)}, 'repeat a channel'),
-    ({'limit_deg': 0.0}, r'\(0, 45\]'),
+    ({'limit_deg': 0.0}, r'\[1, 45\]'),
+    ({'limit_deg': 1e-300}, r'\[1, 45\]'),
     ({'sync_mode': 'fast'}, "sync_mode 'fast'"),
 ])
 def test_bad_configuration_is_named(kw, match):
@@ -274,3 +275,30 @@ def test_bad_configuration_is_named(kw, match):
     with pytest.raises(Exception, match=match):
         ServoDriverCore(DriverConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args),
                         time.monotonic)
+
+
+def test_poll_resumes_at_once_when_a_tiny_rate_is_raised_again(make_board):
+    # A rate of 1e-300 Hz put the next round 1e300 s ahead; raising the rate must not wait for it.
+    board = make_board()
+    core = make_core(board.path, poll_rate_hz=30.0, check_replies=0)
+    pump_until(core, lambda: core.counters.requests_sent >= 8, what='two poll rounds')
+    core.config.poll_rate_hz = 1e-300
+    pump_until(core, lambda: core._next_poll_at > time.monotonic() + 1e6, what='the next round far ahead')
+    sent = core.counters.requests_sent
+    core.config.poll_rate_hz = 30.0
+    pump_until(core, lambda: core.counters.requests_sent >= sent + 8, what='polling to resume at 30 Hz')
+
+
+def test_two_rejected_targets_in_a_row_are_an_error_until_one_is_accepted():
+    from snake_servo_driver.report import reject_status, reject_values
+    core = make_core('/dev/null-not-a-port')
+    outside = [math.radians(44.0)] * 4
+    core.set_limit_deg(1.0)
+    assert core.submit_target(NAMES, outside, [], 100.0)
+    assert reject_status(core.targets, 100.1)[0] == WARN    # one bad message: a warning
+    assert core.submit_target(NAMES, outside, [], 100.2)
+    level, message = reject_status(core.targets, 200.0)      # long after: still said, with the reason
+    assert level == ERROR and '2 targets in a row rejected' in message and '(1.00°)' in message
+    assert '(1.00°)' in reject_values(core.targets, 200.0)['last_reject']
+    assert core.submit_target(NAMES, [0.0] * 4, [], 200.1) == ''
+    assert reject_status(core.targets, 200.2) is None and not core.targets.rejecting

@@ -237,3 +237,36 @@ def test_bad_channels_exit_2_naming_the_parameter(processes):
     err = drv.stderr()
     assert drv.stop() == 2, err
     assert 'channels' in err and 'repeat a channel' in err, err
+
+
+def test_tiny_parameters_are_refused_and_a_limit_that_rejects_every_target_is_an_error(ros_probe, processes):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    env, probe = ros_probe
+    sim, path = processes.board_sim(env)
+    processes.servo_driver(env, f'port:={path}', 'diagnostics_period_s:=0.1')
+    t = Topics(probe.node, path)
+    wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states')
+
+    def set_param(name, value):
+        p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+        return call_service(probe, SetParameters, '/servo_driver/set_parameters',
+                            SetParameters.Request(parameters=[p])).results[0]
+
+    for name in ('poll_rate_hz', 'joint_limit_deg', 'speed_tolerance', 'max_bad_reply_share',
+                 'reply_tolerance_deg', 'max_move_stretch'):
+        for value in (1e-300, 0.0):
+            result = set_param(name, value)
+            assert not result.successful and name in result.reason, (name, value, result.reason)
+    assert set_param('poll_rate_hz', 5.0).successful and set_param('poll_rate_hz', 30.0).successful
+    n = len(t.states)
+    wait_until(lambda: len(t.states) > n + 10, 30, 'joint_states going on after the rate changes')
+    # A limit the gait's rows do not fit: every target refused, said as ERROR with the reason
+    # for as long as it lasts (not only for the 2 s after a rejection).
+    assert set_param('joint_limit_deg', 10.0).successful
+    for _ in range(2):
+        t.publish_deg(contract.JOINT_NAMES, [44.0] * 4)
+    level, message, values = wait_until(
+        lambda: (v := t.diag_values()) and v[0] == b'\x02' and 'in a row rejected' in v[1] and v,
+        30, 'ERROR: every target rejected')
+    assert '(10.00°)' in message and '(10.00°)' in values['last_reject']

@@ -18,6 +18,11 @@ from snake_gait.errors import GaitTableError
 from snake_gait.tables import GaitTable, Row, make_gait
 
 
+# Slowest serpenoid frequency (Hz) other than 0: a period of 100 s; a lower one stretches
+# every move towards never arriving (1e-300 Hz: moves of 1e299 s).
+MIN_FREQUENCY_HZ = 0.01
+
+
 @dataclass(frozen=True)
 class SerpenoidParams:
     """Serpenoid settings: angles in degrees, frequency in Hz (0 = as fast as the speed limit allows)."""
@@ -41,8 +46,9 @@ class SerpenoidParams:
             raise GaitTableError(
                 f'serpenoid amplitude {self.amplitude_deg:g}° + |offset| {abs(self.offset_deg):g}°'
                 f' exceeds the joint limit {limit_deg:g}°; expected amplitude + |offset| ≤ limit')
-        if self.frequency_hz < 0.0:
-            raise GaitTableError(f'serpenoid frequency {self.frequency_hz} Hz; expected ≥ 0')
+        if self.frequency_hz != 0.0 and not self.frequency_hz >= MIN_FREQUENCY_HZ:
+            raise GaitTableError(f'serpenoid frequency {self.frequency_hz:g} Hz; expected 0 (as fast'
+                                 f' as the speed limit allows) or at least {MIN_FREQUENCY_HZ:g}')
         if self.rows_per_cycle < 3:
             raise GaitTableError(
                 f'serpenoid rows per cycle {self.rows_per_cycle}; expected at least 3')

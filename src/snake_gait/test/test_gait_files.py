@@ -118,6 +118,7 @@ def test_serpenoid_frequency_zero_runs_at_the_speed_limit():
     (SerpenoidParams(amplitude_deg=0), 'amplitude'),
     (SerpenoidParams(rows_per_cycle=2), 'rows per cycle'),
     (SerpenoidParams(frequency_hz=-1), 'frequency'),
+    (SerpenoidParams(frequency_hz=1e-300), 'frequency 1e-300 Hz; expected 0 .* or at least 0.01'),
     (SerpenoidParams(joints=0), 'joints'),
 ])
 def test_serpenoid_outside_limits_is_rejected(params, words):

@@ -79,6 +79,22 @@ def cmd_vel(drive: Drive, now_s: float, linear_xyz: Sequence[float],
         return CmdVelResult(error=contract.cap_reason(f'cmd_vel not applied: {err}'))
 
 
+def publishers_warning(topic: str, expected_type: str, publisher_types: Sequence[str]) -> str:
+    """Why the cmd_vel topic's publishers look wrong ('' if they do not): more than one
+    publisher (their commands interleave), or one of another type (DDS never matches it, so
+    its commands never arrive; ``ros2 topic info -v`` shows it)."""
+    types = sorted(set(publisher_types))
+    clash = [t for t in types if t != expected_type]
+    if clash:
+        return contract.cap_reason(
+            f'{topic}: {len(publisher_types)} publisher(s) of types {", ".join(types)}; this node'
+            f' takes {expected_type} only, the others never arrive (type clash)')
+    if len(publisher_types) > 1:
+        return (f'{topic}: {len(publisher_types)} publishers of {expected_type}; their commands'
+                ' interleave (one teleop or controller at a time)')
+    return ''
+
+
 def steering_map(gait: GaitTable) -> 'SteeringMap':
     """The shipped steering map of a gait; SnakeGaitError if it has none (cmd_vel needs one)."""
     from snake_gait.steering import steering_map_for

@@ -37,6 +37,16 @@ MAX_ABS_ANGULAR_RAD_S = 100.0
 MAX_FRAME_ID_CHARS = 256
 # The slowest joint speed the planner takes (PlannerConfig.validated).
 MIN_SPEED_DEG_S = 1.0
+# |linear.x| (m/s) and |angular.z| (rad/s) below these are zero: a denormal 5e-324 m/s is
+# no command to crawl, and 0.1 mm/s is far below the slowest the gait goes (about 0.4 mm/s
+# with the joints at MIN_SPEED_DEG_S).
+MIN_LINEAR_M_S = 1e-4
+MIN_ANGULAR_RAD_S = 1e-4
+# Commands that flip back to the value before the last one, within FLIP_WINDOW_S, after
+# which cmd_vel is reported as alternating (two publishers, or a controller oscillating far
+# faster than a person or a controller would steer): WARN.
+MAX_FLIPS = 4
+FLIP_WINDOW_S = 1.0
 
 
 class DriveState(str, Enum):
@@ -186,6 +196,11 @@ class Drive:
         self._refusal = ''
         self._events: list[tuple[Level, str]] = []
         self._clamp_logged = False
+        self._stop_cause = ''            # what stopped the planner by itself (a fault, lost feedback)
+        self._recent: list[tuple[float, float]] = []   # the last two distinct commands (linear.x, angular.z)
+        self._flips: list[float] = []    # times (s) of commands back to the one before the last
+        self._flip_logged = False
+        self._topic_warning = ''         # the cmd_vel topic's publishers, when suspicious
 
     # -- settings ---------------------------------------------------------------------
 
@@ -241,8 +256,11 @@ class Drive:
         except DriveError as err:
             self.reject(str(err))
             raise
+        linear_x = 0.0 if abs(linear_x) < MIN_LINEAR_M_S else linear_x
+        angular_z = 0.0 if abs(angular_z) < MIN_ANGULAR_RAD_S else angular_z
         self._commands += 1
         self._last_cmd_s = now_s
+        self._note_flip(now_s, (linear_x, angular_z))
         if self._blocked(now_s):
             return []
         if linear_x < 0.0:
@@ -256,6 +274,38 @@ class Drive:
                 f'cmd_vel angular.z {angular_z:.3g} rad/s with linear.x 0 refused: the gait cannot'
                 ' turn on the spot (send linear.x > 0 to turn on a curve); holding'))
         return self._drive(now_s, linear_x, angular_z)
+
+    def _note_flip(self, now_s: float, cmd: tuple[float, float]) -> None:
+        """Count a command that goes back to the value before the current one (A, B, A)."""
+        recent = self._recent   # [the value before the current one, the current one], distinct
+        if recent and cmd != recent[-1]:
+            if len(recent) == 2 and cmd == recent[0]:
+                self._flips.append(now_s)
+            recent.append(cmd)
+            del recent[:-2]
+        elif not recent:
+            recent.append(cmd)
+        self._flips = [t for t in self._flips if now_s - t <= FLIP_WINDOW_S][-MAX_FLIPS - 1:]
+        text = self.alternating(now_s)
+        if text and not self._flip_logged:
+            self._events.append((Level.WARN, text))   # once per episode
+        self._flip_logged = bool(text)
+
+    def alternating(self, now_s: float) -> str:
+        """Why cmd_vel looks alternating now ('' if it does not)."""
+        flips = [t for t in self._flips if now_s - t <= FLIP_WINDOW_S]
+        if len(flips) <= MAX_FLIPS:
+            return ''
+        a, b = self._recent[0], self._recent[-1]
+        return (f'cmd_vel alternates: more than {MAX_FLIPS} commands back to the one before within'
+                f' {FLIP_WINDOW_S:g} s, between linear.x {a[0]:.4g} and {b[0]:.4g} m/s (angular.z'
+                f' {a[1]:.4g} and {b[1]:.4g} rad/s); two publishers, or a controller oscillating?')
+
+    def set_topic_warning(self, text: str) -> None:
+        """What is wrong with the cmd_vel topic's publishers ('' if nothing); logged once per episode."""
+        if text and text != self._topic_warning:
+            self._events.append((Level.WARN, text))
+        self._topic_warning = text
 
     def tick(self, now_s: float) -> list[Target]:
         """Advance the timeout to now_s; the targets to publish now (a hold)."""
@@ -280,6 +330,7 @@ class Drive:
         if not self._latched:
             self._events.append((Level.OK, 'cmd_vel ignored until gait/start (a service holds'
                                            ' the gait)'))
+        self._stop_cause = ''
         self._latched = True
         self._state = DriveState.STOPPED
 
@@ -287,6 +338,7 @@ class Drive:
         """gait/start: cmd_vel has control again; the next forward command resumes the gait."""
         was = self._latched
         self._latched = False
+        self._stop_cause = ''
         if self._state is DriveState.STOPPED:
             self._state = DriveState.WAITING
         if was:
@@ -304,6 +356,7 @@ class Drive:
             status = self._planner.status(now_s)
             self._latched = True
             self._state = DriveState.STOPPED
+            self._stop_cause = status.message
             self._events.append((Level.WARN, f'cmd_vel ignored until gait/start: planner'
                                              f' {status.message}'))
             return True
@@ -350,6 +403,17 @@ class Drive:
 
     # -- status -----------------------------------------------------------------------
 
+    def _stopped_text(self, now_s: float) -> str:
+        """The hold reason after the planner stopped by itself, and what resumes the gait."""
+        planner = self._planner.status(now_s)
+        age = planner.feedback_age_s
+        back = (age is not None and age <= self._planner.config.feedback_max_age_s
+                and planner.phase is Phase.HELD)
+        now = 'joint_states are back; ' if back else ''
+        return cap_reason(f'held after {self._stop_cause}: {now}cmd_vel is ignored until gait/start,'
+                          ' which resumes from the measured pose (cmd_vel alone never restarts'
+                          ' a gait the planner stopped)')
+
     def status(self, now_s: float) -> DriveStatus:
         """Snapshot for /diagnostics: state, health, the plan in force and its clamps."""
         plan = self._plan
@@ -357,12 +421,17 @@ class Drive:
         level, message = Level.OK, _STATE_TEXT[state].format(timeout=self.timeout_s)
         if self._refusal:
             level, message = Level.WARN, self._refusal
+        elif state is DriveState.STOPPED and self._stop_cause:
+            level, message = Level.WARN, self._stopped_text(now_s)
         elif state is DriveState.DRIVING and plan is not None:
             message = (f'driving {plan.speed_m_s:.4f} m/s, curvature'
                        f' {plan.curvature_per_m:+.3f} 1/m (bias {plan.point.bias_deg:+.2f}°,'
                        f' joints at {plan.speed_deg_s:.1f} °/s)')
             if plan.speed_clamped or plan.curvature_clamped:
                 level, message = Level.WARN, _clamp_text(plan)
+        for warning in (self.alternating(now_s), self._topic_warning):
+            if warning and level is Level.OK:
+                level, message = Level.WARN, warning
         age = None if self._last_cmd_s is None else now_s - self._last_cmd_s
         return DriveStatus(state=state, level=level, message=message, commands=self._commands,
                            rejected=self._rejected, last_reject=self._last_reject, plan=plan,

@@ -38,6 +38,12 @@ from snake_gait.settings import Current, Staged, apply, stage, startup
 SUBSCRIBER_POLL_S = 0.02
 # The one-shot timer never fires sooner than this (s) after it is set.
 MIN_WAKE_S = 0.0005
+# cmd_vel is coalesced to the newest message and applied at most once per this period (s):
+# a flood costs a store per message, not a plan and a step (teleop sends 10-20 Hz, nav2's
+# controller 20 Hz).
+CMD_VEL_MIN_PERIOD_S = 0.02
+# How often (s) the cmd_vel topic's publishers are looked at (count, types).
+PUBLISHER_CHECK_S = 1.0
 
 
 class GaitPlannerNode(Node):
@@ -85,10 +91,17 @@ class GaitPlannerNode(Node):
         self._diag.add('gait planner', self._diagnose)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
                                  qos.for_topic(contract.JOINT_STATES))
+        self._cmd_pending: Any = None
+        self._cmd_applied_s = -float('inf')
         if self._drive is not None:
             stamped = bool(p('cmd_vel_stamped').value)
-            self.create_subscription(TwistStamped if stamped else Twist, contract.CMD_VEL,
+            cmd_type = TwistStamped if stamped else Twist
+            self._cmd_type_name = 'geometry_msgs/msg/' + cmd_type.__name__
+            self.create_subscription(cmd_type, contract.CMD_VEL,
                                      self._on_cmd_vel, qos.for_topic(contract.CMD_VEL))
+            self._cmd_timer = self.create_timer(CMD_VEL_MIN_PERIOD_S, self._on_cmd_timer)
+            self._cmd_timer.cancel()
+            self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
@@ -213,8 +226,35 @@ class GaitPlannerNode(Node):
             self._step()
 
     def _on_cmd_vel(self, msg: Any) -> None:
+        """Keep the newest cmd_vel; apply it now, or when CMD_VEL_MIN_PERIOD_S has passed."""
         if self._drive is None:
             return
+        self._cmd_pending = msg
+        wait_s = self._cmd_applied_s + CMD_VEL_MIN_PERIOD_S - self._now_s()
+        if wait_s <= 0.0:
+            self._apply_cmd_vel()
+        elif self._cmd_timer.is_canceled():
+            self._cmd_timer.timer_period_ns = int(max(wait_s, MIN_WAKE_S) * 1e9)
+            self._cmd_timer.reset()
+
+    def _on_cmd_timer(self) -> None:
+        self._cmd_timer.cancel()
+        self._apply_cmd_vel()
+
+    def _check_cmd_vel_publishers(self) -> None:
+        """Report a second cmd_vel publisher or one of another type (on /diagnostics, logged once)."""
+        if self._drive is None:
+            return
+        topic = self.resolve_topic_name(contract.CMD_VEL)
+        types = [info.topic_type for info in self.get_publishers_info_by_topic(topic)]
+        self._drive.set_topic_warning(control.publishers_warning(topic, self._cmd_type_name, types))
+        self._log_drive_events()
+
+    def _apply_cmd_vel(self) -> None:
+        msg, self._cmd_pending = self._cmd_pending, None
+        if self._drive is None or msg is None:
+            return
+        self._cmd_applied_s = self._now_s()
         stamped = isinstance(msg, TwistStamped)
         frame = msg.header.frame_id if stamped else None
         twist = msg.twist if stamped else msg

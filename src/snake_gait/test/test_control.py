@@ -45,3 +45,13 @@ def test_cmd_vel_refusals_are_counted_once_and_a_long_frame_is_not_read_further(
     good = control.cmd_vel(drive, 0.2, (0.01, 0.0, 0.0), (0.0, 0.0, 0.0), '')
     assert not good.rejected and not good.error
     assert drive.status(0.2).rejected == 2
+
+
+def test_a_second_cmd_vel_publisher_or_a_type_clash_is_named():
+    twist = 'geometry_msgs/msg/Twist'
+    assert control.publishers_warning('/snake/cmd_vel', twist, []) == ''
+    assert control.publishers_warning('/snake/cmd_vel', twist, [twist]) == ''
+    two = control.publishers_warning('/snake/cmd_vel', twist, [twist, twist])
+    assert two.startswith('/snake/cmd_vel: 2 publishers of geometry_msgs/msg/Twist')
+    clash = control.publishers_warning('/snake/cmd_vel', twist, ['geometry_msgs/msg/TwistStamped'])
+    assert 'geometry_msgs/msg/TwistStamped' in clash and 'type clash' in clash and '1 publisher' in clash

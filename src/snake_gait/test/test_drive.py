@@ -322,3 +322,48 @@ def test_the_shipped_map_drives_the_planner_within_the_limits():
     for curvature in (0.0, high, 2 * low, 0.3 * high):
         robot.run(4.0, (0.02, curvature * 0.02))   # Robot checks every target's limits
     assert robot.planner.rows_published > 10
+
+
+def test_a_denormal_speed_is_zero_and_holds_instead_of_creeping():
+    robot = Robot()
+    robot.run(0.5, (5e-324, 0.0))
+    assert robot.drive.state is DriveState.HELD_ZERO and robot.targets == []
+    robot.run(0.5, (TOP_M_S, 1e-9))             # a denormal turn is no turn either
+    assert robot.drive.status(robot.now).plan.requested_curvature_per_m == 0.0
+
+
+def test_commands_alternating_faster_than_anyone_steers_are_a_warning_logged_once():
+    robot = Robot()
+    robot.run(1.0, (TOP_M_S, 0.0))
+    robot.drive.take_events()
+    assert robot.drive.status(robot.now).level is Level.OK
+    for k in range(24):                          # two publishers: 0.02 m/s and 0, 12 a second each
+        robot.run(1.0 / 24, (0.02 if k % 2 else 0.0, 0.0), rate_hz=1000.0)
+    status = robot.drive.status(robot.now)
+    assert status.level is Level.WARN and 'cmd_vel alternates' in status.message
+    assert '0.02' in status.message and 'two publishers' in status.message
+    assert [t for _, t in robot.drive.take_events() if 'alternates' in t] != []
+    robot.run(0.4, (0.02, 0.0))                 # one publisher again
+    for _ in range(10):
+        robot.run(0.4, (0.02, 0.0))
+    assert 'alternates' not in robot.drive.status(robot.now).message
+    assert not [t for _, t in robot.drive.take_events() if 'alternates' in t]
+
+
+def test_after_lost_feedback_the_hold_reason_says_gait_start_resumes():
+    robot = Robot()
+    robot.run(1.0, (TOP_M_S, 0.0))
+    t = robot.now
+    while robot.planner.phase is Phase.RUNNING and robot.now < t + 10.0:   # joint_states stop
+        robot.drive.command(robot.now, (TOP_M_S, 0.0, 0.0), (0.0, 0.0, 0.0))
+        robot.drive.tick(robot.now)
+        robot.planner.tick(robot.now)
+        robot.now += 0.01
+    robot.run(0.3, (TOP_M_S, 0.0))               # feedback back, cmd_vel still coming
+    assert robot.drive.state is DriveState.STOPPED and robot.planner.phase is Phase.HELD
+    status = robot.drive.status(robot.now)
+    assert status.level is Level.WARN and 'feedback lost' in status.message
+    assert 'joint_states are back' in status.message and 'ignored until gait/start' in status.message
+    robot.drive.service_start()
+    robot.run(0.2, (TOP_M_S, 0.0))
+    assert robot.planner.phase is Phase.RUNNING

@@ -104,3 +104,81 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
         assert 'Traceback' not in proc.stderr()
     finally:
         proc.stop()
+
+
+# A TwistStamped publisher on the Twist topic, in a process of its own (one participant,
+# one type per topic name).
+_STAMPED_PUBLISHER = '''
+import rclpy
+from geometry_msgs.msg import TwistStamped
+from snake_msgs_py import contract, qos
+rclpy.init()
+node = rclpy.create_node('stamped_teleop')
+pub = node.create_publisher(TwistStamped, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+node.create_timer(0.1, lambda: pub.publish(TwistStamped()))
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+'''
+
+
+def test_cmd_vel_flood_is_coalesced_and_a_second_publisher_or_a_type_clash_is_a_warning(graph):
+    import sys
+    import time
+    from geometry_msgs.msg import Twist
+    from snake_gait.node import CMD_VEL_MIN_PERIOD_S
+    gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    node = graph.node
+    cmd = node.create_publisher(Twist, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+    proc = NodeProcess([gait_graph.executable('gait_planner'), '--ros-args',
+                        '-p', 'control:=cmd_vel', '-p', 'diagnostics_period_s:=0.1'],
+                       graph.env, name='gait_planner')
+
+    def status():
+        for msg in reversed(diags.items()):
+            s = gait_graph.gait_status(msg)
+            if s is not None:
+                return s
+        return None
+
+    twist = Twist()
+    twist.linear.x = 0.02
+
+    def warned(words):
+        """Keep commanding until the planner's WARN names ``words``; its status."""
+        return wait_until(lambda: (cmd.publish(twist), (v := status()) and v['_level'] == 1
+                                   and words in v['_message'] and v)[1], 60, f'WARN: {words}',
+                          interval_s=0.1)
+
+    stamped = None
+    try:
+        wait_until(lambda: status() is not None and cmd.get_subscription_count() > 0, 60, 'the planner up')
+        wait_until(lambda: (cmd.publish(twist), status()['cmd_vel_state'] == 'driving')[1], 60,
+                   'driving', interval_s=0.05)
+        # A flood: applied at most once per CMD_VEL_MIN_PERIOD_S, whatever the rate.
+        before = int(status()['cmd_vel_commands'])
+        t0 = time.monotonic()
+        for _ in range(5000):
+            cmd.publish(twist)
+        n = len(diags.items())
+        wait_until(lambda: len(diags.items()) > n + 2, 30, '/diagnostics after the flood')
+        applied = int(status()['cmd_vel_commands']) - before
+        assert 0 < applied <= (time.monotonic() - t0) / CMD_VEL_MIN_PERIOD_S + 2, applied
+        # Another node's TwistStamped on the Twist topic: never arrives, named with its type.
+        stamped = NodeProcess([sys.executable, '-c', _STAMPED_PUBLISHER], graph.env, name='stamped_teleop')
+        message = warned('type clash')['_message']
+        assert 'geometry_msgs/msg/TwistStamped' in message and 'geometry_msgs/msg/Twist,' in message
+        assert '2 publisher(s)' in message
+        stamped.stop()
+        # A second Twist publisher: its commands interleave with ours.
+        other = node.create_publisher(Twist, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+        warned('2 publishers of geometry_msgs/msg/Twist')
+        node.destroy_publisher(other)
+        assert 'type clash' in proc.stderr()   # logged too, once
+        assert proc.stderr().count('type clash') == 1
+    finally:
+        if stamped is not None:
+            stamped.stop()
+        proc.stop()

@@ -110,23 +110,32 @@ def next_check_s(config: PlannerConfig, fb: Feedback, move: Move) -> float | Non
     return min(times) if times else None
 
 
-def feedback_lost(config: PlannerConfig, fb: Feedback, move: Move, now_s: float) -> str:
-    """Closed loop: the hold reason once feedback that had come stays stale mid-move, else ''."""
+def feedback_lost(config: PlannerConfig, fb: Feedback, move: Move, now_s: float,
+                  driver_note: str = '') -> str:
+    """Closed loop: the hold reason once feedback that had come stays stale mid-move, else ''
+    (with what the servo driver reports, ``driver_note``, if it reports a problem)."""
     if (config.stepping is not Stepping.CLOSED_LOOP
             or not fb.stale_twice(now_s, config.feedback_max_age_s)):
         return ''
     target = move.target
     return (f'feedback lost: no joint_states for more than {config.feedback_max_age_s:g} s'
-            f' during row {target.row} (cycle {target.cycle}); gait/start resumes from the'
-            ' measured pose')
+            f' during row {target.row} (cycle {target.cycle}){_driver_says(driver_note)};'
+            ' gait/start resumes from the measured pose')
 
 
-def fault_reason(config: PlannerConfig, fb: Feedback, move: Move) -> str:
-    """Why a late move faults: its row, the timeout (s), the tolerance and the worst joint."""
+def _driver_says(note: str) -> str:
+    return f'; servo_driver reports: {note}' if note else ''
+
+
+def fault_reason(config: PlannerConfig, fb: Feedback, move: Move, driver_note: str = '') -> str:
+    """Why a late move faults: its row, the timeout (s), the tolerance, the worst joint and
+    what the servo driver reports (``driver_note``: a rejected target, a silent servo), which
+    names the cause where the worst joint is only a symptom."""
     worst = ''
     if fb.pose is not None:
         errs = [abs(p - t) for p, t in zip(fb.pose, move.target.positions_deg)]
         j = max(range(len(errs)), key=errs.__getitem__)
         worst = f'; worst joint_{j + 1} is {errs[j]:.1f}° off'
     return (f'row {move.target.row} (cycle {move.target.cycle}) not reached within'
-            f' {timeout_s(config, move):.2f} s (tolerance {config.tolerance_deg:g}°){worst}')
+            f' {timeout_s(config, move):.2f} s (tolerance {config.tolerance_deg:g}°){worst}'
+            f'{_driver_says(driver_note)}')

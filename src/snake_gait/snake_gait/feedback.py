@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from snake_msgs_py.contract import cap_reason
+
 from snake_gait.tables import Row
 
 # Feedback seen stale once is checked again this much later (s) before the gait holds: after
@@ -14,6 +16,20 @@ STALE_RECHECK_S = 0.01
 # message's receipt (local delivery); otherwise (sim time, another host's clock) the receipt
 # time does.
 MAX_DELIVERY_S = 0.05
+
+
+# The servo driver's /diagnostics status: its name after the namespace, and the key of its
+# latest target rejection.
+DRIVER_STATUS_NAME = '/servo_driver: '
+DRIVER_REJECT_KEY = 'last_reject'
+
+
+def driver_note(ok: bool, message: str, last_reject: str) -> str:
+    """What the servo driver's report says is wrong ('' if nothing): its message when it is
+    not OK, else its latest target rejection while it reports one; capped."""
+    if not ok and message:
+        return cap_reason(message)
+    return cap_reason(f'target rejected: {last_reject}') if last_reject else ''
 
 
 def report_time_s(receipt_s: float, delivery_s: float) -> float:

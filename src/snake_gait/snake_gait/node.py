@@ -16,6 +16,7 @@ import sys
 import time
 from typing import Any, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -30,6 +31,7 @@ from snake_msgs_py.errors import ContractError
 from snake_gait import control, report
 from snake_gait.drive import Drive
 from snake_gait.errors import GaitConfigurationError, SnakeGaitError
+from snake_gait.feedback import DRIVER_REJECT_KEY, DRIVER_STATUS_NAME, driver_note
 from snake_gait.parameters import declare_parameters
 from snake_gait.planner import GaitPlanner, Level, Phase, Target, report_time_s
 from snake_gait.settings import Current, Staged, apply, stage, startup
@@ -44,6 +46,8 @@ MIN_WAKE_S = 0.0005
 CMD_VEL_MIN_PERIOD_S = 0.02
 # How often (s) the cmd_vel topic's publishers are looked at (count, types).
 PUBLISHER_CHECK_S = 1.0
+# Most statuses of one /diagnostics message looked at (each node sends one or two).
+MAX_DIAGNOSTIC_STATUSES = 64
 
 
 class GaitPlannerNode(Node):
@@ -102,6 +106,11 @@ class GaitPlannerNode(Node):
             self._cmd_timer = self.create_timer(CMD_VEL_MIN_PERIOD_S, self._on_cmd_timer)
             self._cmd_timer.cancel()
             self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
+        # The servo driver's report, so a fault names the cause it sees (a rejected target,
+        # a silent servo) and not only the joint that is off.
+        self._driver_status = self.get_namespace().rstrip('/') + DRIVER_STATUS_NAME
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diagnostics,
+                                 qos.for_topic(contract.DIAGNOSTICS))
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
@@ -224,6 +233,15 @@ class GaitPlannerNode(Node):
             return
         if self._started:
             self._step()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Keep what the servo driver of this namespace reports as wrong (bounded: a few statuses)."""
+        for status in msg.status[:MAX_DIAGNOSTIC_STATUSES]:
+            if status.name.startswith(self._driver_status):
+                reject = next((kv.value for kv in status.values[:diagnostics.MAX_VALUES]
+                               if kv.key == DRIVER_REJECT_KEY), '')
+                self._planner.driver_note = driver_note(status.level == diagnostics.OK,
+                                                        status.message, reject)
 
     def _on_cmd_vel(self, msg: Any) -> None:
         """Keep the newest cmd_vel; apply it now, or when CMD_VEL_MIN_PERIOD_S has passed."""

@@ -63,6 +63,8 @@ class GaitPlanner:
         self._move: Move | None = None
         self._fb = Feedback()
         self._run = _Run()
+        # What the servo driver last reported as wrong ('' if nothing): fault texts name it.
+        self.driver_note = ''
 
     # -- settings ---------------------------------------------------------------------
 
@@ -276,7 +278,8 @@ class GaitPlanner:
 
     def _feedback_lost(self, move: Move, now_s: float) -> bool:
         """Closed loop: True (and holds) once feedback that had come stays stale mid-move."""
-        reason = arrival.feedback_lost(self._config, self._fb, move, now_s)
+        reason = arrival.feedback_lost(self._config, self._fb, move, now_s,
+                                       self.driver_note)
         if not reason:
             return False
         self._run.hold_reason = reason
@@ -288,7 +291,7 @@ class GaitPlanner:
         """None while the move goes on; else marks it arrived: True if by prediction. May fault."""
         verdict = arrival.judge(self._config, self._fb, move, now_s)
         if verdict is Verdict.LATE:
-            self._run.fault = arrival.fault_reason(self._config, self._fb, move)
+            self._run.fault = arrival.fault_reason(self._config, self._fb, move, self.driver_note)
             self._transition(Event.TIMEOUT)
         if verdict is Verdict.GOING or verdict is Verdict.LATE:
             return None

@@ -6,6 +6,7 @@ package is not present (e.g. on the gait branch alone).
 
 import importlib.util
 import math
+import signal
 import sys
 
 import pytest
@@ -80,3 +81,54 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
     final = KHAN_TABLE_1_DEG[-1]
     assert any(all(abs(math.degrees(p) - f) <= 2.0 for p, f in zip(m.position, final))
                for m in measured[-20:])
+
+
+def _graph(graph, board_args, driver_params):
+    """board_sim, servo_driver and a running closed-loop planner: (board, driver, planner)."""
+    board = NodeProcess(_python('snake_servo_driver.board_sim') + list(board_args), graph.env,
+                        name='board_sim')
+    port = wait_until(lambda: board.stdout().split('\n')[0].strip()
+                      if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')
+    driver = NodeProcess(_python('snake_servo_driver.node') + [
+        '--ros-args', '-p', f'port:={port}', '-p', 'diagnostics_period_s:=0.2'] + list(driver_params),
+        graph.env, name='servo_driver')
+    planner = NodeProcess([gait_graph.executable('gait_planner'), '--ros-args',
+                           '-p', 'min_timeout_s:=3.0'], graph.env, name='gait_planner')
+    return board, driver, planner
+
+
+def test_a_limit_that_rejects_every_row_is_named_in_the_planners_fault(graph):
+    # The driver refuses row 1 (±45°) under a 10° limit: the planner's fault says so, not
+    # only which joint is off.
+    procs = _graph(graph, [], ['-p', 'joint_limit_deg:=10.0'])
+    board, driver, planner = procs
+    try:
+        wait_until(lambda: 'faulted' in planner.stderr() or 'not reached' in planner.stderr(), 120.0,
+                   'the planner to fault')
+        line = next(ln for ln in planner.stderr().splitlines() if 'not reached' in ln)
+        assert 'servo_driver reports' in line and '(10.00°)' in line, line
+        wait_until(lambda: 'in a row rejected' in driver.stderr() or 'target rejected' in driver.stderr(),
+                   30.0, 'the driver to log the rejection')
+    finally:
+        for proc in reversed(procs):
+            proc.stop()
+
+
+def test_a_silent_servo_is_named_by_the_driver_log_and_the_planner(graph):
+    procs = _graph(graph, ['--silent', '2'], [])
+    board, driver, planner = procs
+    try:
+        board.proc.send_signal(signal.SIGUSR2)   # channel 2 answers (--silent is on at start)
+        wait_until(lambda: 'every joint answered' in driver.stderr(), 60.0, 'the start-up check')
+        wait_until(lambda: 'running: gait' in planner.stderr(), 60.0, 'the gait running')
+        board.proc.send_signal(signal.SIGUSR2)   # channel 2 goes silent
+        wait_until(lambda: 'joint_2 (channel 2)' in driver.stderr(), 60.0,
+                   'the driver to log the silent joint')
+        assert driver.stderr().count('joint_2 (channel 2)') == 1   # once per episode
+        wait_until(lambda: 'servo_driver reports' in planner.stderr(), 60.0,
+                   'the planner to name the driver\'s cause')
+        line = next(ln for ln in planner.stderr().splitlines() if 'servo_driver reports' in ln)
+        assert 'joint_2 (channel 2)' in line, line
+    finally:
+        for proc in reversed(procs):
+            proc.stop()

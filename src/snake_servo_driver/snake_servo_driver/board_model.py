@@ -79,6 +79,7 @@ class Faults:
     mute: bool = False            # requests get no reply
     garbage_rate: float = 0.0     # probability a reply is preceded by 1-4 random bytes
     truncate_rate: float = 0.0    # probability a reply loses its last 1-2 bytes
+    silent: frozenset[int] = frozenset()   # channels whose requests get no reply (a dead servo)
 
 
 @dataclass
@@ -205,7 +206,7 @@ class BoardModel:
         self.requests.append((t, channel))
         self.counts['requests'] += 1
         self._emit('request', (t, channel))
-        if self.faults.mute:
+        if self.faults.mute or channel in self.faults.silent:
             return
         reply = bytearray(protocol.encode_reply(channel, self.servo(channel).value_at(t)))
         if self.faults.garbage_rate and self._rng.random() < self.faults.garbage_rate:

@@ -13,7 +13,11 @@ _MAX_RX_BACKLOG_S of wire time is queued: a host that writes faster than the bau
 fills the pseudo-terminal and blocks, instead of growing the board's queue.
 
 Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for --down-s
-seconds, then opens a new one; SIGUSR2 toggles --mute.
+seconds, then opens a new one; SIGUSR2 toggles --mute (with --silent: the silent channels).
+
+Fault options: --mute (no reply at all), --silent CH (one channel never replies, as a dead
+servo; repeatable), --garbage-rate P and --truncate-rate P (spoilt replies), --drop-after S
+and --down-s S (the port goes away), --exit-after S (the board process ends).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import tty
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence, TextIO
 
+from snake_servo_driver import protocol
 from snake_servo_driver.board_model import BoardModel, Faults, Listener, Move
 
 # Longest the loop sleeps without checking for a stop request or a scheduled fault (s).
@@ -274,6 +279,8 @@ def _parser() -> argparse.ArgumentParser:
                    help='write one CSV line per servo move when it arrives or is superseded: '
                         + ','.join(ARRIVALS_HEADER) + ' (times CLOCK_REALTIME ns since the epoch)')
     p.add_argument('--mute', action='store_true', help='fault: never reply to position requests')
+    p.add_argument('--silent', type=int, action='append', default=[], metavar='CH',
+                   help='fault: channel CH never replies (a dead servo); repeatable')
     p.add_argument('--garbage-rate', type=float, default=0.0, help='fault: P(random bytes before a reply)')
     p.add_argument('--truncate-rate', type=float, default=0.0, help='fault: P(a reply loses its tail)')
     p.add_argument('--drop-after', type=float, help='fault: close the port after this many seconds')
@@ -292,10 +299,14 @@ def main(args: Sequence[str] | None = None) -> None:
             parser.error(f'--{name.replace("_", "-")} must be within 0–1, got {getattr(opts, name)}')
     if opts.baud <= 0:
         parser.error(f'--baud must be positive, got {opts.baud}')
+    bad = [ch for ch in opts.silent if not protocol.CHANNEL_MIN <= ch <= protocol.CHANNEL_MAX]
+    if bad:
+        parser.error(f'--silent channels {bad}: expected {protocol.CHANNEL_MIN}–{protocol.CHANNEL_MAX}')
     events = open(opts.events, 'w') if opts.events else None
     arrivals = open(opts.arrivals, 'w', newline='') if opts.arrivals else None
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
-                       faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate))
+                       faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate,
+                                     frozenset(opts.silent)))
     board = PtyBoard(model, link=opts.link, events=events, arrivals=arrivals)
     # Handlers first: a client may signal us as soon as it has read the path.
     signal.signal(signal.SIGINT, lambda *_: board.stop())
@@ -303,7 +314,10 @@ def main(args: Sequence[str] | None = None) -> None:
     signal.signal(signal.SIGUSR1, lambda *_: board.request_drop(opts.down_s))
 
     def toggle_mute(*_: object) -> None:
-        model.faults.mute = not model.faults.mute
+        if opts.silent:   # with --silent, SIGUSR2 switches the silent channels instead
+            model.faults.silent = frozenset() if model.faults.silent else frozenset(opts.silent)
+        else:
+            model.faults.mute = not model.faults.mute
     signal.signal(signal.SIGUSR2, toggle_mute)
     print(board.path, flush=True)
     serve(board, opts.down_s, opts.drop_after, opts.exit_after, (events, arrivals))

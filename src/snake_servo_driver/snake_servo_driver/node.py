@@ -18,7 +18,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 
-from snake_servo_driver import dxl_params, sc16a_params
+from snake_servo_driver import dxl_params, report, sc16a_params
 from snake_servo_driver.board_params import BoardParams
 from snake_servo_driver.core import ServoCore
 from snake_servo_driver.driver import MAX_LIMIT_DEG, MIN_LIMIT_DEG, MIN_POLL_RATE_HZ
@@ -147,6 +147,7 @@ class ServoDriverNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._was_open = False
         self._was_checked = False
+        self._episode: tuple[int, str] = (report.OK, '')
         self.get_logger().info(self._board.started_line(self, self._port))
 
     # ---- callbacks -----------------------------------------------------------------------
@@ -211,8 +212,25 @@ class ServoDriverNode(Node):
     def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:
         now = time.monotonic()
         level, message = self.core.status(now)
+        self._log_episode(level, message)
         stat.summary(diagnostics.level_of(level), message)
         stat.update(self.core.values(now))
+
+    def _log_episode(self, level: int, message: str) -> None:
+        """Log a WARN/ERROR status once when it starts (the fault with its joint, ID and reason),
+        and the return to OK, as well as reporting it on /diagnostics."""
+        key = report.episode(level, message)
+        if key == self._episode:
+            return
+        was_bad, self._episode = self._episode[0] != report.OK, key
+        if message.startswith('port '):
+            return   # the link's and the start-up check's states are logged by _service
+        if level == report.ERROR:
+            self.get_logger().error(message)
+        elif level == report.WARN:
+            self.get_logger().warning(message)
+        elif was_bad:
+            self.get_logger().info(f'status back to {message}')
 
     def _check_parameters(self, params: Sequence) -> SetParametersResult:
         """Refuse the whole batch if any change is bad (nothing applied yet: post-set applies)."""

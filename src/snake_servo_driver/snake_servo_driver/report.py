@@ -5,6 +5,7 @@ DiagnosticStatus (snake_msgs_py.diagnostics.level_of turns them into its bytes).
 from __future__ import annotations
 
 import math
+import re
 from typing import TYPE_CHECKING
 
 from snake_msgs_py import contract
@@ -29,11 +30,13 @@ def status(core: ServoDriverCore, now: float) -> tuple[int, str]:
     checks = core.replies
     if not checks.checked:
         return ERROR, contract.cap_reason(f'port {port}: {checks.check_state()}')
-    ages = [now - m.t for m in checks.measured.values()]
-    if len(checks.measured) < len(cfg.joint_names) or max(ages, default=math.inf) > cfg.stale_after_s:
-        if cfg.poll_rate_hz > 0:
-            return ERROR, (f'no fresh position reply from every joint within {cfg.stale_after_s} s:'
-                           ' joint_states stopped')
+    stale = [(name, ch) for name, ch in zip(cfg.joint_names, cfg.channels)
+             if name not in checks.measured or now - checks.measured[name].t > cfg.stale_after_s]
+    if stale and cfg.poll_rate_hz > 0:
+        silent = ', '.join(f'{name} (channel {ch})' for name, ch in stale)
+        return ERROR, contract.cap_reason(
+            f'no fresh position reply within {cfg.stale_after_s} s from {silent}: joint_states'
+            ' stopped')
     if not core.targets.enabled:
         return WARN, 'disabled (emergency stop): no position frame is written'
     share, bad, total = checks.bad_reply_share(now)
@@ -66,6 +69,12 @@ def reject_status(q: TargetQueue, now: float) -> tuple[int, str] | None:
     if q.last_reject_t is not None and now - q.last_reject_t < REJECT_WARN_S:
         return WARN, q.last_reject
     return None
+
+
+def episode(level: int, message: str) -> tuple[int, str]:
+    """One key per kind of problem: the level and the message with its numbers blanked, so
+    a status is logged once when it starts, not on every report while its counts change."""
+    return level, re.sub(r'[-+]?\d+(\.\d+)?', '#', message)
 
 
 class Rates:

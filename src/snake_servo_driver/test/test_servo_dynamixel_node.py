@@ -80,6 +80,8 @@ def test_hardware_error_holds_the_gait_until_reboot(ros_probe, processes, tmp_pa
     os.kill(sim.proc.pid, signal.SIGUSR2)   # the overload comes on
     level, message, values = _diag(t, lambda lv, m, v: lv == ERROR and 'ID 2' in m, 'the fault on /diagnostics')
     assert 'overload' in message and 'gait held' in message, message
+    wait_until(lambda: 'ID 2 (joint_2)' in drv.stderr() and 'overload' in drv.stderr(), 30,
+               'the overload in the driver log')
     assert 'overload' in values['joint_2.fault']
     n = len(read_arrivals(arrivals))
     for _ in range(5):
@@ -104,6 +106,9 @@ def test_silent_servo_is_named_and_the_driver_keeps_running(ros_probe, processes
     os.kill(sim.proc.pid, signal.SIGUSR2)
     level, message, values = _diag(t, lambda lv, m, v: 'ID 3' in m and 'ID 4' in m, 'both faults named')
     assert level == ERROR and 'no answer' in values['joint_3.fault'] and 'corrupt' in values['joint_4.fault']
+    # Logged by the node that sees it, once per episode, with the ID, joint and reason.
+    wait_until(lambda: 'ID 3 (joint_3)' in drv.stderr() and 'ID 4 (joint_4)' in drv.stderr(), 30,
+               'the faults in the driver log')
     os.kill(sim.proc.pid, signal.SIGUSR2)
     _diag(t, lambda lv, m, v: lv == OK, 'OK once they answer again')
     assert drv.alive()

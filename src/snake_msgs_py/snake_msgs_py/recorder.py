@@ -33,6 +33,7 @@ import re
 import signal
 import sys
 import threading
+import time
 from typing import Any, Iterator, NoReturn
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -42,6 +43,7 @@ from rclpy.node import Node
 from snake_msgs_py import contract, diagnostics, spin
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
+from snake_msgs_py.recorder_disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTES, DiskWatch
 from snake_msgs_py.recorder_report import MAX_TOPIC_VALUES, fill_status
 from snake_msgs_py.recorder_topics import RecordedTopics
 
@@ -52,6 +54,7 @@ NODE_NAME = 'recorder'
 DIAGNOSTIC_NAME = 'recorder'   # the Updater's task: status '<fq node name>: recorder'
 EXIT_WRITE_FAILED = 1   # writing failed while recording (bad configuration is spin's 2)
 FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph, not of any graph
+DISK_CHECK_S = 1.0   # period (s) of the look at the free space
 
 
 def _period_descriptor(description: str, read_only: bool = True) -> ParameterDescriptor:
@@ -95,6 +98,16 @@ class Recorder(Node):
             'period (s) of the /diagnostics report'))
         self.declare_parameter('discovery_period_s', 0.5, _period_descriptor(
             'period (s) of the topic discovery and QoS check'))
+        self.declare_parameter('disk_warn_minutes', DEFAULT_WARN_MINUTES, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
+            description='/diagnostics WARN when the free space lasts fewer minutes than this at'
+                        ' the bag\'s current growth rate (before disk_reserve_mib is reached)',
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=10000.0, step=0.0)]))
+        self.declare_parameter('disk_reserve_mib', DEFAULT_RESERVE_MIB, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
+            description='stop recording, with the bag finalised, once the free space (MiB)'
+                        ' falls below this (room for the summary and metadata.yaml)',
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1e9, step=0.0)]))
         self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='subscription queue depth (messages) absorbing bursts',
@@ -136,6 +149,9 @@ class Recorder(Node):
         except BagError as err:
             raise ConfigurationError(f'parameter output: {err}') from err
         self._failure: BagError | None = None
+        self._disk = DiskWatch(self._writer.path, float(self.get_parameter('disk_warn_minutes').value),
+                               float(self.get_parameter('disk_reserve_mib').value))
+        self._disk_warned = False
         self._recorded = RecordedTopics(
             self, self._writer, depth=depth, include=include, exclude=exclude,
             executor_kind=self.executor_kind, fail=self._fail)
@@ -167,6 +183,7 @@ class Recorder(Node):
             hardware_id=str(self._writer.file_path))
         self._updater.add(DIAGNOSTIC_NAME, self._report)
         self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
+        self.create_timer(DISK_CHECK_S, self._check_disk)
         self.create_timer(float(self.get_parameter('discovery_period_s').value),
                           self._recorded.discover)
 
@@ -202,6 +219,10 @@ class Recorder(Node):
         for param in params:
             if param.name == 'flush_period_s' and hasattr(self, '_writer'):
                 self._writer.flush_interval_s = float(param.value)
+            elif param.name == 'disk_warn_minutes' and hasattr(self, '_disk'):
+                self._disk.warn_minutes = float(param.value)
+            elif param.name == 'disk_reserve_mib' and hasattr(self, '_disk'):
+                self._disk.reserve_mib = float(param.value)
 
     def _fail(self, err: BagError) -> NoReturn:
         self._failure = err
@@ -215,9 +236,25 @@ class Recorder(Node):
         except BagError as err:
             self._fail(err)
 
+    def _check_disk(self) -> None:
+        """Look at the free space: WARN early (logged once per episode), stop before it is gone."""
+        try:
+            size = self._writer.file_path.stat().st_size
+            state = self._disk.look(time.monotonic(), size)
+        except OSError as err:
+            self.get_logger().warning(f'cannot look at the disk of {self._writer.path}: {err}',
+                                      throttle_duration_sec=60.0)
+            return
+        if state.stop:
+            self._updater.force_update()
+            self._fail(BagError(state.message))
+        if state.level and not self._disk_warned:
+            self.get_logger().warning(state.message)
+        self._disk_warned = bool(state.level)
+
     def _report(self, stat: diagnostics.StatusWrapper) -> None:
         """The recorder's state for /diagnostics (recorder_report)."""
-        fill_status(stat, self._recorded.topics, self._writer)
+        fill_status(stat, self._recorded.topics, self._writer, self._disk.state)
 
     # -- shutdown -----------------------------------------------------------------------
     @property

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Mapping
 
 from snake_msgs_py import contract, diagnostics
 from snake_msgs_py.bag.writer import BagWriter
+from snake_msgs_py.recorder_disk import DiskState
 
 if TYPE_CHECKING:   # the topics' module talks to rclpy; only its type is needed here
     from snake_msgs_py.recorder_topics import RecordedTopic
@@ -19,10 +20,12 @@ LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's
 
 
 def fill_status(stat: diagnostics.StatusWrapper, topics: Mapping[str, RecordedTopic],
-                writer: BagWriter) -> None:
-    """The recorder's state for /diagnostics: counts per topic, waiting, skipped."""
+                writer: BagWriter, disk: DiskState | None = None) -> None:
+    """The recorder's state for /diagnostics: counts per topic, waiting, skipped, the disk."""
     values: dict[str, object] = {'bag': str(writer.file_path), 'messages': writer.message_count,
                                  'log_time_raised': writer.reordered}
+    if disk is not None:
+        values.update(disk.values())
     for i, (name, e) in enumerate(topics.items()):
         if i == MAX_TOPIC_VALUES:
             values['topics_not_listed'] = len(topics) - MAX_TOPIC_VALUES
@@ -39,5 +42,9 @@ def fill_status(stat: diagnostics.StatusWrapper, topics: Mapping[str, RecordedTo
         level = diagnostics.WARN
         message += (f'; {len(skipped)} topics not recordable (no message definition):'
                     f' {contract.quote_names(skipped, LISTED_TOPICS)}')
+    if disk is not None and disk.level:
+        # First, so the cap on the message never cuts it off.
+        level = diagnostics.level_of(max(disk.level, 1 if level == diagnostics.WARN else 0))
+        message = f'{disk.message}; {message}'
     stat.summary(level, message)
     stat.update(values)

@@ -45,6 +45,7 @@ class Graph:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.counts: dict[str, str] = {}
+        self.summary: tuple[bytes, str] = (b'', '')
         self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag,
                                       qos.DIAGNOSTICS)
 
@@ -54,6 +55,7 @@ class Graph:
             if status.name.endswith('recorder') and values.get('bag', '').startswith(
                     self.workdir):
                 self.counts = values
+                self.summary = (status.level, status.message)
 
     def spin_a_little(self) -> None:
         self.executor.spin_once(timeout_sec=0.05)
@@ -509,3 +511,46 @@ def test_bad_start_parameter_exits_2_naming_it(graph, tmp_path: Path, param: str
     assert proc.stop() == EXIT_BAD_CONFIGURATION
     assert f'bad configuration: parameter {param}' in proc.stderr()
     assert not (tmp_path / 'bag').exists()
+
+
+def _free_mib(path: Path) -> float:
+    import shutil
+    return shutil.disk_usage(path).free / (1024 * 1024)
+
+
+def test_free_space_on_diagnostics_and_an_early_warning_in_minutes(graph, tmp_path: Path) -> None:
+    # 500 MiB above the reserve at a few KiB/s is far less than 10000 minutes: WARN, named.
+    g, env = graph
+    reserve = max(1.0, _free_mib(tmp_path) - 500.0)
+    states = g.node.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
+    with _recorder(env, tmp_path / 'bag', tmp_path, '-p', 'compression:=none',
+                   '-p', 'flush_period_s:=0.1', '-p', 'diagnostics_period_s:=0.2',
+                   '-p', 'disk_warn_minutes:=10000.0', '-p', f'disk_reserve_mib:={reserve}') as proc:
+        def warned() -> bool:
+            states.publish(messages.joint_state(Time(sec=1), contract.JOINT_NAMES, [0.0] * 4))
+            g.spin_a_little()
+            return g.summary[0] == b'\x01' and 'disk filling' in g.summary[1] or not proc.alive()
+        wait_until(warned, TIMEOUT_S, 'WARN: disk filling')
+        assert proc.alive(), proc.stderr()
+        assert 'min of recording left' in g.summary[1] and 'disk_warn_minutes' in g.summary[1]
+        assert float(g.counts['disk_free_mib']) > reserve and float(g.counts['bag_rate_kib_s']) > 0
+        assert float(g.counts['disk_minutes_left']) < 10000.0
+        assert proc.stop(signal.SIGINT) == 0
+        assert proc.stderr().count('disk filling') == 1   # logged once per episode
+    BagReader(tmp_path / 'bag')   # finished
+
+
+def test_below_the_reserve_it_stops_with_the_bag_finalised(graph, tmp_path: Path) -> None:
+    g, env = graph
+    reserve = _free_mib(tmp_path) + 1000.0   # already below it: stop at the first look
+    states = g.node.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
+    with _recorder(env, tmp_path / 'bag', tmp_path, '-p', f'disk_reserve_mib:={reserve}') as proc:
+        def stopped() -> bool:
+            states.publish(messages.joint_state(Time(sec=1), contract.JOINT_NAMES, [0.0] * 4))
+            return not proc.alive()
+        wait_until(stopped, TIMEOUT_S, 'the recorder to stop below the reserve')
+        code = proc.stop()
+    assert code == EXIT_WRITE_FAILED, proc.stderr()
+    assert 'disk nearly full' in proc.stderr() and 'bag finished' in proc.stderr()
+    reader = BagReader(tmp_path / 'bag')   # finalised: opens without allow_truncated
+    assert not reader.truncated and (tmp_path / 'bag' / 'metadata.yaml').is_file()

@@ -9,12 +9,26 @@ from __future__ import annotations
 
 import os
 import shlex
+import shutil
+import tempfile
 from pathlib import Path
+from typing import Callable
 
 from snake_msgs_py.bag import metadata as meta
 from snake_msgs_py.errors import BagError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+# Room (bytes) a recovered copy needs beyond the size of the bag it is made from.
+RECOVER_MARGIN_BYTES = 64 * 1024 * 1024
+
+
+def free_bytes(path: Path) -> int:
+    """Bytes free for an unprivileged writer on the filesystem holding ``path`` (or its
+    nearest existing parent)."""
+    path = Path(path)
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return shutil.disk_usage(path).free
 
 
 def recovered_path(bag_dir: Path) -> Path:
@@ -22,12 +36,38 @@ def recovered_path(bag_dir: Path) -> Path:
     return bag_dir.parent / f'{bag_dir.name}_recovered'
 
 
-def recover_command(source: str | os.PathLike[str], bag_dir: str | os.PathLike[str] | None = None) -> str:
-    """The shell command that rewrites an unfinished bag (dir or .mcap) as a finished copy."""
+def _bag_bytes(source: Path) -> int:
+    """Size of a bag's MCAP file(s) (0 if unreadable)."""
+    try:
+        files = [source] if source.is_file() else list(source.glob('*.mcap'))
+        return sum(f.stat().st_size for f in files)
+    except OSError:
+        return 0
+
+
+def recover_command(source: str | os.PathLike[str], bag_dir: str | os.PathLike[str] | None = None,
+                    free: Callable[[Path], int] = free_bytes) -> str:
+    """The shell command that rewrites an unfinished bag (dir or .mcap) as a finished copy,
+    into a place with room for it: beside the bag, else the home or the temporary directory
+    (a bag cut short by a full disk cannot be recovered onto the same disk)."""
     source = Path(source)
     bag_dir = Path(bag_dir) if bag_dir is not None else source
-    return (f'snake_bag recover {shlex.quote(str(source))}'
-            f' --out {shlex.quote(str(recovered_path(bag_dir)))}')
+    beside = recovered_path(bag_dir)
+    need = _bag_bytes(source) + RECOVER_MARGIN_BYTES
+    candidates = [beside, Path.home() / beside.name, Path(tempfile.gettempdir()) / beside.name]
+    note = ''
+    out = beside
+    for place in candidates:
+        try:
+            if free(place.parent) >= need:
+                out = place
+                break
+        except OSError:
+            continue
+    else:
+        note = (f'  # needs about {need // (1024 * 1024)} MiB free; {beside.parent} and the'
+                ' other places tried have less: give --out a disk with room')
+    return f'snake_bag recover {shlex.quote(str(source))} --out {shlex.quote(str(out))}{note}'
 
 
 def is_finished(path: Path) -> bool:

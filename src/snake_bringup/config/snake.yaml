@@ -225,6 +225,12 @@
     diagnostics_period_s: 1.0
     # period (s) of the topic discovery and QoS check [read-only]
     discovery_period_s: 0.5
+    # stop recording, with the bag finalised, once the free space (MiB) falls below this
+    # (room for the summary and metadata.yaml)
+    disk_reserve_mib: 64.0
+    # /diagnostics WARN when the free space lasts fewer minutes than this at the bag's
+    # current growth rate (before disk_reserve_mib is reached)
+    disk_warn_minutes: 10.0
     # regular expressions: never record discovered topics matching one [read-only]
     exclude: ['']
     # python: rclpy's Python executor, publish_time = the sender's source timestamp (SPEC

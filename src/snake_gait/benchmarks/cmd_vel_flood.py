@@ -10,6 +10,9 @@ share over the mean of the two quiet ones, with the flood's message rate (each f
 counts what it published) and the load average. Run from the repository root with the venv:
 
     python src/snake_gait/benchmarks/cmd_vel_flood.py [--window-s 20] [--floods 3] [--out FILE.json]
+
+``--gait-src DIR`` puts a snake_gait source tree first on the planner's PYTHONPATH (another
+commit exported with ``git archive``, to compare before and after in one session).
 """
 
 from __future__ import annotations
@@ -118,8 +121,12 @@ def run(args: argparse.Namespace) -> dict[str, object]:
                           if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')
         procs.append(NodeProcess(_python_cmd('snake_servo_driver.node') + [
             '--ros-args', '-p', f'port:={port}'], env, name='servo_driver'))
+        planner_env = dict(env)
+        if args.gait_src:
+            planner_env['PYTHONPATH'] = os.pathsep.join(
+                [str(Path(args.gait_src).resolve())] + [p for p in [env.get('PYTHONPATH', '')] if p])
         planner = NodeProcess(_python_cmd('snake_gait.node') + [
-            '--ros-args', '-p', 'control:=cmd_vel'], env, name='gait_planner')
+            '--ros-args', '-p', 'control:=cmd_vel'], planner_env, name='gait_planner')
         procs.append(planner)
         teleop = Teleop(env)
         wait_until(lambda: teleop.targets >= 3, 120.0, 'the planner driving')
@@ -149,7 +156,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             proc.stop()
     quiet = (quiet_a + quiet_b) / 2.0
     return {
-        'window_s': args.window_s, 'floods': args.floods,
+        'window_s': args.window_s, 'floods': args.floods, 'gait_src': args.gait_src or 'installed',
         'planner_cpu_quiet_a': quiet_a, 'planner_cpu_flood': flood, 'planner_cpu_quiet_b': quiet_b,
         'ratio_flood_to_quiet': flood / quiet if quiet > 0 else None,
         'flood_msgs_per_s': sent / seconds if seconds > 0 else None,
@@ -169,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--floods', type=int, default=3, help='flooding publishers')
     p.add_argument('--warmup-s', type=float, default=3.0, help='driving before the first window (s)')
     p.add_argument('--out', help='write the result as JSON here')
+    p.add_argument('--gait-src', help='a snake_gait source tree to run the planner from')
     args = p.parse_args(argv)
     result = run(args)
     text = json.dumps(result, indent=2)

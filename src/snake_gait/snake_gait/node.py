@@ -19,9 +19,11 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -40,14 +42,32 @@ from snake_gait.settings import Current, Staged, apply, stage, startup
 SUBSCRIBER_POLL_S = 0.02
 # The one-shot timer never fires sooner than this (s) after it is set.
 MIN_WAKE_S = 0.0005
-# cmd_vel is coalesced to the newest message and applied at most once per this period (s):
-# a flood costs a store per message, not a plan and a step (teleop sends 10-20 Hz, nav2's
-# controller 20 Hz).
+# cmd_vel is taken (the newest message) and applied once per this period (s), whatever the
+# input rate (teleop sends 10-20 Hz, nav2's controller 20 Hz).
 CMD_VEL_MIN_PERIOD_S = 0.02
+# Most cmd_vel messages taken per poll (its QoS keeps the newest only: one, and one that
+# arrives meanwhile).
+MAX_CMD_VEL_TAKES = 4
 # How often (s) the cmd_vel topic's publishers are looked at (count, types).
 PUBLISHER_CHECK_S = 1.0
 # Most statuses of one /diagnostics message looked at (each node sends one or two).
 MAX_DIAGNOSTIC_STATUSES = 64
+
+
+class TakenByTimer(CallbackGroup):
+    """A callback group whose subscriptions the executor never waits on or runs: a timer
+    takes their messages instead, at its own rate."""
+
+    def can_execute(self, entity: Any) -> bool:
+        """Never: the executor leaves the entity to the timer."""
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        """Never."""
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        """Nothing began."""
 
 
 class GaitPlannerNode(Node):
@@ -95,16 +115,18 @@ class GaitPlannerNode(Node):
         self._diag.add('gait planner', self._diagnose)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
                                  qos.for_topic(contract.JOINT_STATES))
-        self._cmd_pending: Any = None
-        self._cmd_applied_s = -float('inf')
+        self._cmd_pending: bytes | None = None
+        self._cmd_type: Any = Twist
         if self._drive is not None:
             stamped = bool(p('cmd_vel_stamped').value)
-            cmd_type = TwistStamped if stamped else Twist
-            self._cmd_type_name = 'geometry_msgs/msg/' + cmd_type.__name__
-            self.create_subscription(cmd_type, contract.CMD_VEL,
-                                     self._on_cmd_vel, qos.for_topic(contract.CMD_VEL))
-            self._cmd_timer = self.create_timer(CMD_VEL_MIN_PERIOD_S, self._on_cmd_timer)
-            self._cmd_timer.cancel()
+            self._cmd_type = TwistStamped if stamped else Twist
+            self._cmd_type_name = 'geometry_msgs/msg/' + self._cmd_type.__name__
+            # Raw, and taken by a timer (depth 1: the newest only) rather than by the
+            # executor per message: a flood costs this process nothing per message.
+            self._cmd_sub = self.create_subscription(
+                self._cmd_type, contract.CMD_VEL, self._on_cmd_vel, qos.for_topic(contract.CMD_VEL),
+                raw=True, callback_group=TakenByTimer())
+            self.create_timer(CMD_VEL_MIN_PERIOD_S, self._poll_cmd_vel)
             self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
         # The servo driver's report, so a fault names the cause it sees (a rejected target,
         # a silent servo) and not only the joint that is off.
@@ -243,20 +265,19 @@ class GaitPlannerNode(Node):
                 self._planner.driver_note = driver_note(status.level == diagnostics.OK,
                                                         status.message, reject)
 
-    def _on_cmd_vel(self, msg: Any) -> None:
-        """Keep the newest cmd_vel; apply it now, or when CMD_VEL_MIN_PERIOD_S has passed."""
-        if self._drive is None:
-            return
+    def _on_cmd_vel(self, msg: bytes) -> None:
+        """Keep the newest cmd_vel (serialised) for the next poll: an executor that does
+        not ask the callback group (rclpy's EventsExecutor) delivers it here."""
         self._cmd_pending = msg
-        wait_s = self._cmd_applied_s + CMD_VEL_MIN_PERIOD_S - self._now_s()
-        if wait_s <= 0.0:
-            self._apply_cmd_vel()
-        elif self._cmd_timer.is_canceled():
-            self._cmd_timer.timer_period_ns = int(max(wait_s, MIN_WAKE_S) * 1e9)
-            self._cmd_timer.reset()
 
-    def _on_cmd_timer(self) -> None:
-        self._cmd_timer.cancel()
+    def _poll_cmd_vel(self) -> None:
+        """Every CMD_VEL_MIN_PERIOD_S: take the newest cmd_vel waiting, if any, and apply it."""
+        for _ in range(MAX_CMD_VEL_TAKES):
+            with self._cmd_sub.handle:
+                taken = self._cmd_sub.handle.take_message(self._cmd_type, True)
+            if taken is None:
+                break
+            self._cmd_pending = taken[0]
         self._apply_cmd_vel()
 
     def _check_cmd_vel_publishers(self) -> None:
@@ -269,10 +290,10 @@ class GaitPlannerNode(Node):
         self._log_drive_events()
 
     def _apply_cmd_vel(self) -> None:
-        msg, self._cmd_pending = self._cmd_pending, None
-        if self._drive is None or msg is None:
+        raw, self._cmd_pending = self._cmd_pending, None
+        if self._drive is None or raw is None:
             return
-        self._cmd_applied_s = self._now_s()
+        msg = deserialize_message(raw, self._cmd_type)
         stamped = isinstance(msg, TwistStamped)
         frame = msg.header.frame_id if stamped else None
         twist = msg.twist if stamped else msg

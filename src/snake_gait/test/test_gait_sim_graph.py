@@ -115,10 +115,10 @@ def test_a_limit_that_rejects_every_row_is_named_in_the_planners_fault(graph):
 
 
 def test_a_silent_servo_is_named_by_the_driver_log_and_the_planner(graph):
-    procs = _graph(graph, ['--silent', '2'], [])
+    # Channel 2 answers until SIGUSR2 (a --fault-after far ahead keeps it answering until then).
+    procs = _graph(graph, ['--silent', '2', '--fault-after', '100000'], [])
     board, driver, planner = procs
     try:
-        board.proc.send_signal(signal.SIGUSR2)   # channel 2 answers (--silent is on at start)
         wait_until(lambda: 'every joint answered' in driver.stderr(), 60.0, 'the start-up check')
         wait_until(lambda: 'running: gait' in planner.stderr(), 60.0, 'the gait running')
         board.proc.send_signal(signal.SIGUSR2)   # channel 2 goes silent

@@ -16,7 +16,7 @@ Signals: SIGUSR1 drops the port (closes the pseudo-terminal, removes --link) for
 seconds, then opens a new one; SIGUSR2 toggles --mute (with --silent: the silent channels).
 
 Fault options: --mute (no reply at all), --silent CH (one channel never replies, as a dead
-servo; repeatable), --garbage-rate P and --truncate-rate P (spoilt replies), --drop-after S
+servo; repeatable), --fault-after S (those two come on only after S seconds), --garbage-rate P and --truncate-rate P (spoilt replies), --drop-after S
 and --down-s S (the port goes away), --exit-after S (the board process ends).
 """
 
@@ -281,6 +281,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--mute', action='store_true', help='fault: never reply to position requests')
     p.add_argument('--silent', type=int, action='append', default=[], metavar='CH',
                    help='fault: channel CH never replies (a dead servo); repeatable')
+    p.add_argument('--fault-after', type=float, metavar='S',
+                   help='fault: --mute and --silent come on only after S seconds')
     p.add_argument('--garbage-rate', type=float, default=0.0, help='fault: P(random bytes before a reply)')
     p.add_argument('--truncate-rate', type=float, default=0.0, help='fault: P(a reply loses its tail)')
     p.add_argument('--drop-after', type=float, help='fault: close the port after this many seconds')
@@ -304,9 +306,12 @@ def main(args: Sequence[str] | None = None) -> None:
         parser.error(f'--silent channels {bad}: expected {protocol.CHANNEL_MIN}–{protocol.CHANNEL_MAX}')
     events = open(opts.events, 'w') if opts.events else None
     arrivals = open(opts.arrivals, 'w', newline='') if opts.arrivals else None
+    # With --fault-after, --mute and --silent come on only then (after the driver's start-up
+    # check, say); the spoilt-reply rates apply from the start.
+    now = opts.fault_after is None
     model = BoardModel(baud=opts.baud, initial_deg=opts.initial_deg, seed=opts.seed,
-                       faults=Faults(opts.mute, opts.garbage_rate, opts.truncate_rate,
-                                     frozenset(opts.silent)))
+                       faults=Faults(opts.mute and now, opts.garbage_rate, opts.truncate_rate,
+                                     frozenset(opts.silent) if now else frozenset()))
     board = PtyBoard(model, link=opts.link, events=events, arrivals=arrivals)
     # Handlers first: a client may signal us as soon as it has read the path.
     signal.signal(signal.SIGINT, lambda *_: board.stop())
@@ -320,7 +325,12 @@ def main(args: Sequence[str] | None = None) -> None:
             model.faults.mute = not model.faults.mute
     signal.signal(signal.SIGUSR2, toggle_mute)
     print(board.path, flush=True)
-    serve(board, opts.down_s, opts.drop_after, opts.exit_after, (events, arrivals))
+
+    def arm() -> None:
+        model.faults.mute = opts.mute
+        model.faults.silent = frozenset(opts.silent)
+    timers = [] if now else [threading.Timer(opts.fault_after, arm)]
+    serve(board, opts.down_s, opts.drop_after, opts.exit_after, (events, arrivals), timers)
 
 
 def serve(board: PtyBoard, down_s: float, drop_after: float | None, exit_after: float | None,

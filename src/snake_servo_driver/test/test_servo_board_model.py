@@ -67,6 +67,14 @@ def test_faults_mute_garbage_truncate():
     assert dec.replies < 20 and dec.resyncs + dec.garbage_bytes > 0
 
 
+def test_a_silent_channel_never_replies_and_the_others_do():
+    m = BoardModel(faults=Faults(silent=frozenset({2})))
+    m.feed(b''.join(protocol.encode_request(ch) for ch in (1, 2, 3, 4)), 0.0)
+    dec = ReplyDecoder()
+    replies = dec.feed(m.advance(1.0))
+    assert sorted(r.channel for r in replies) == [1, 3, 4] and len(m.requests) == 4
+
+
 def test_board_counts_its_input_errors():
     m = BoardModel()
     m.feed(b'\x01\x02' + protocol.encode_position(1, 811, 5)[:2] + protocol.encode_position(1, 811, 5), 0.0)

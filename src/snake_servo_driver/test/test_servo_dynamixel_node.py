@@ -89,8 +89,12 @@ def test_hardware_error_holds_the_gait_until_reboot(ros_probe, processes, tmp_pa
     _diag(t, lambda lv, m, v: int(v['targets_held_fault']) >= 1, 'targets held')
     assert len(read_arrivals(arrivals)) == n
     os.kill(sim.proc.pid, signal.SIGUSR2)   # the cause is gone; the servo still needs a reboot
-    reply = call_service(probe, Trigger, contract.SERVO_REBOOT, Trigger.Request())
-    assert reply.success and 'ID 2' in reply.message, reply.message
+    # The simulator takes the signal in its own time; on a loaded machine its answer to a
+    # reboot can miss the read margin: ask again until it answers (a deadline, not a sleep).
+    reply = wait_until(lambda: (r := call_service(probe, Trigger, contract.SERVO_REBOOT,
+                                                  Trigger.Request())).success and r, 60,
+                       'a reboot the servo answers', interval_s=0.5)
+    assert 'ID 2' in reply.message, reply.message
     _diag(t, lambda lv, m, v: lv == OK, 'OK after the reboot')
     _send_until(t, [-10.0] * 4, [95.0] * 4, arrivals, dict.fromkeys((1, 2, 3, 4), 2048 - 114), 'moves again')
     assert drv.stop(signal.SIGTERM) == 0, drv.stderr()

@@ -195,7 +195,7 @@ def test_limits_only_tighten():
         core.set_limit_deg(40.0)
     core.set_limit_deg(20.0)
     assert 'outside the joint limit' in core.submit_target(NAMES, [math.radians(25)] + [0] * 3, [], 0.0)
-    with pytest.raises(Exception, match=r'\(0, 45\]'):
+    with pytest.raises(Exception, match=r'\[1, 45\]'):
         make_core('/x', limit_deg=50.0)
 
 

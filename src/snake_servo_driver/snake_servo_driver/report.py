@@ -5,6 +5,7 @@ DiagnosticStatus (snake_msgs_py.diagnostics.level_of turns them into its bytes).
 from __future__ import annotations
 
 import math
+import re
 from typing import TYPE_CHECKING
 
 from snake_msgs_py import contract
@@ -29,11 +30,13 @@ def status(core: ServoDriverCore, now: float) -> tuple[int, str]:
     checks = core.replies
     if not checks.checked:
         return ERROR, contract.cap_reason(f'port {port}: {checks.check_state()}')
-    ages = [now - m.t for m in checks.measured.values()]
-    if len(checks.measured) < len(cfg.joint_names) or max(ages, default=math.inf) > cfg.stale_after_s:
-        if cfg.poll_rate_hz > 0:
-            return ERROR, (f'no fresh position reply from every joint within {cfg.stale_after_s} s:'
-                           ' joint_states stopped')
+    stale = [(name, ch) for name, ch in zip(cfg.joint_names, cfg.channels)
+             if name not in checks.measured or now - checks.measured[name].t > cfg.stale_after_s]
+    if stale and cfg.poll_rate_hz > 0:
+        silent = ', '.join(f'{name} (channel {ch})' for name, ch in stale)
+        return ERROR, contract.cap_reason(
+            f'no fresh position reply within {cfg.stale_after_s} s from {silent}: joint_states'
+            ' stopped')
     if not core.targets.enabled:
         return WARN, 'disabled (emergency stop): no position frame is written'
     share, bad, total = checks.bad_reply_share(now)
@@ -50,17 +53,28 @@ def common_values(port: str, baudrate: int, link_state: str, q: TargetQueue) -> 
 
 
 def reject_values(q: TargetQueue, now: float) -> dict[str, object]:
-    """The latest target rejection while it is recent (never for ever on every report)."""
-    recent = q.last_reject_t is not None and now - q.last_reject_t < REJECT_REPORT_S
+    """The latest target rejection while it is recent or no target was accepted since."""
+    recent = q.last_reject_t is not None and (q.rejecting or now - q.last_reject_t < REJECT_REPORT_S)
     return {'last_reject': contract.cap_reason(q.last_reject) if recent else '',
-            'last_reject_age_s': '' if q.last_reject_t is None else now - q.last_reject_t}
+            'last_reject_age_s': '' if q.last_reject_t is None else now - q.last_reject_t,
+            'rejecting': q.rejecting}
 
 
 def reject_status(q: TargetQueue, now: float) -> tuple[int, str] | None:
-    """WARN with the reason while a target rejection is recent, else None."""
+    """ERROR while the newest target was rejected and none accepted since (the servos cannot
+    follow the gait: a too tight joint_limit_deg, say); WARN while a rejection is recent."""
+    if q.rejecting:
+        return ERROR, contract.cap_reason(f'{q.rejects_in_a_row} targets in a row rejected, none'
+                                          f' moves the servos: {q.last_reject}')
     if q.last_reject_t is not None and now - q.last_reject_t < REJECT_WARN_S:
         return WARN, q.last_reject
     return None
+
+
+def episode(level: int, message: str) -> tuple[int, str]:
+    """One key per kind of problem: the level and the message with its numbers blanked, so
+    a status is logged once when it starts, not on every report while its counts change."""
+    return level, re.sub(r'[-+]?\d+(\.\d+)?', '#', message)
 
 
 class Rates:

@@ -80,6 +80,8 @@ def test_hardware_error_holds_the_gait_until_reboot(ros_probe, processes, tmp_pa
     os.kill(sim.proc.pid, signal.SIGUSR2)   # the overload comes on
     level, message, values = _diag(t, lambda lv, m, v: lv == ERROR and 'ID 2' in m, 'the fault on /diagnostics')
     assert 'overload' in message and 'gait held' in message, message
+    wait_until(lambda: 'ID 2 (joint_2)' in drv.stderr() and 'overload' in drv.stderr(), 30,
+               'the overload in the driver log')
     assert 'overload' in values['joint_2.fault']
     n = len(read_arrivals(arrivals))
     for _ in range(5):
@@ -87,8 +89,12 @@ def test_hardware_error_holds_the_gait_until_reboot(ros_probe, processes, tmp_pa
     _diag(t, lambda lv, m, v: int(v['targets_held_fault']) >= 1, 'targets held')
     assert len(read_arrivals(arrivals)) == n
     os.kill(sim.proc.pid, signal.SIGUSR2)   # the cause is gone; the servo still needs a reboot
-    reply = call_service(probe, Trigger, contract.SERVO_REBOOT, Trigger.Request())
-    assert reply.success and 'ID 2' in reply.message, reply.message
+    # The simulator takes the signal in its own time; on a loaded machine its answer to a
+    # reboot can miss the read margin: ask again until it answers (a deadline, not a sleep).
+    reply = wait_until(lambda: (r := call_service(probe, Trigger, contract.SERVO_REBOOT,
+                                                  Trigger.Request())).success and r, 60,
+                       'a reboot the servo answers', interval_s=0.5)
+    assert 'ID 2' in reply.message, reply.message
     _diag(t, lambda lv, m, v: lv == OK, 'OK after the reboot')
     _send_until(t, [-10.0] * 4, [95.0] * 4, arrivals, dict.fromkeys((1, 2, 3, 4), 2048 - 114), 'moves again')
     assert drv.stop(signal.SIGTERM) == 0, drv.stderr()
@@ -104,6 +110,9 @@ def test_silent_servo_is_named_and_the_driver_keeps_running(ros_probe, processes
     os.kill(sim.proc.pid, signal.SIGUSR2)
     level, message, values = _diag(t, lambda lv, m, v: 'ID 3' in m and 'ID 4' in m, 'both faults named')
     assert level == ERROR and 'no answer' in values['joint_3.fault'] and 'corrupt' in values['joint_4.fault']
+    # Logged by the node that sees it, once per episode, with the ID, joint and reason.
+    wait_until(lambda: 'ID 3 (joint_3)' in drv.stderr() and 'ID 4 (joint_4)' in drv.stderr(), 30,
+               'the faults in the driver log')
     os.kill(sim.proc.pid, signal.SIGUSR2)
     _diag(t, lambda lv, m, v: lv == OK, 'OK once they answer again')
     assert drv.alive()

@@ -188,8 +188,8 @@ def small_disk(tmp_path):
 def test_a_full_disk_leaves_a_readable_bag_and_no_empty_file(small_disk, tmp_path, repo):
     elsewhere = tmp_path / 'elsewhere'
     elsewhere.mkdir()
-    # The recovered copy may go to the temporary folder: this test's own.
-    env = dict(isolated_env(), TMPDIR=str(elsewhere))
+    # The recovered copy may go to the home or the temporary folder: this test's own.
+    env = dict(isolated_env(), TMPDIR=str(elsewhere), HOME=str(elsewhere))
     bag = small_disk / 'bag'
     run = RunSh(repo, ['--cycles', '0', '--bag', str(bag), '--no-report'], env, tmp_path)
     code = run.wait(RUN_DEADLINE_S)   # the recorder stops when the disk fills

@@ -307,11 +307,12 @@ class Run:
         if not mcap.is_file() or mcap.stat().st_size == 0:
             self.out.say(f'Nothing to recover: {mcap} is missing or empty.')
             return False
-        target = recovery.choose_target(self.o.bag, mcap.stat().st_size)
+        target = recovery.recovery_target(self.o.bag)
         if target is None:
-            where = ', '.join(str(f) for f in recovery.candidate_folders(self.o.bag))
-            self.out.err(f'No room for a recovered copy ({mcap.stat().st_size} bytes and a margin)'
-                         f' in {where}. Free some space, or recover onto another disk with:')
+            where = ', '.join(str(f) for f in recovery.recovery_folders(self.o.bag))
+            self.out.err(f'No room for a recovered copy ({recovery.recovery_needs(self.o.bag)} bytes'
+                         f' with its margin) in {where}. Free some space, or recover onto another'
+                         ' disk with:')
             self.out.err(f'  {recovery.command(self.o.bag, "<folder with room>/" + self.o.bag.name + "_recovered")}')
             return False
         if target.parent != self.o.bag.parent:

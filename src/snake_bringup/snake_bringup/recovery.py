@@ -1,61 +1,16 @@
-"""Where a killed recorder's bag is recovered to: beside it if the disk has room, else elsewhere.
-
-A recorder that stopped because its disk filled leaves no room beside its bag for the
-finished copy; a copy started there would fail and leave an empty file. So the target is
-the first of a few places with room for a copy of the unfinished file (no rclpy).
-"""
+"""Recovering a killed recorder's bag from the bring-up: where to (a place with room, as
+``snake_bag`` chooses it: snake_msgs_py.bag.files.recovery_target), and never leaving a
+half-written copy behind (no rclpy)."""
 
 from __future__ import annotations
 
 import shlex
 import shutil
-import tempfile
 from pathlib import Path
-from typing import Callable, Iterable
 
-# A recovered copy is about the size of what it copies (same chunks, a new summary); the
-# margin covers the summary and metadata.yaml, and keeps a filesystem from being filled to
-# its last byte.
-MARGIN_BYTES = 1 << 20
-MARGIN_SHARE = 0.2
+from snake_msgs_py.bag.files import recovery_folders, recovery_needs, recovery_target
 
-
-def needed_bytes(source_bytes: int) -> int:
-    """Free space a recovered copy of ``source_bytes`` needs."""
-    return int(source_bytes * (1 + MARGIN_SHARE)) + MARGIN_BYTES
-
-
-def unused_path(folder: Path, name: str) -> Path:
-    """``folder/<name>_recovered``, or ``_recovered_2``, ... when that exists."""
-    target = folder / f'{name}_recovered'
-    n = 2
-    while target.exists():
-        target = folder / f'{name}_recovered_{n}'
-        n += 1
-    return target
-
-
-def candidate_folders(bag: Path) -> list[Path]:
-    """The places tried, in order: beside the bag, the temporary folder, the home folder."""
-    out: list[Path] = []
-    for folder in (bag.parent, Path(tempfile.gettempdir()), Path.home()):
-        if folder not in out:
-            out.append(folder)
-    return out
-
-
-def choose_target(bag: Path, source_bytes: int,
-                  free_bytes: Callable[[Path], int] = lambda p: shutil.disk_usage(p).free,
-                  folders: Iterable[Path] | None = None) -> Path | None:
-    """Where to write the recovered copy of ``bag``: the first folder with room, or None."""
-    need = needed_bytes(source_bytes)
-    for folder in (candidate_folders(bag) if folders is None else folders):
-        try:
-            if free_bytes(folder) >= need:
-                return unused_path(folder, bag.name)
-        except OSError:
-            continue
-    return None
+__all__ = ['command', 'discard', 'recovery_folders', 'recovery_needs', 'recovery_target']
 
 
 def command(bag: Path, target: str) -> str:

@@ -242,8 +242,10 @@ def test_every_verb_reads_a_bag_cut_mid_chunk_and_names_the_recover_command(
     original = list(BagReader(run_bag).messages())[:expected]
     assert [(m.topic, m.log_time_ns, m.data) for m in fixed.messages()] == [
         (m.topic, m.log_time_ns, m.data) for m in original]
-    with pytest.raises(BagError, match=re.escape(command)):
-        BagReader(killed)  # the library's refusal names the same command
+    # The library's refusal names the same command, now to a new folder: the first copy exists.
+    again = command.replace("killed run_recovered'", "killed run_recovered_2'")
+    with pytest.raises(BagError, match=re.escape(again)):
+        BagReader(killed)
 
 
 def test_recover_a_killed_bag(run_bag: Path, tmp_path: Path,

@@ -45,28 +45,58 @@ def _bag_bytes(source: Path) -> int:
         return 0
 
 
+def unused_path(folder: Path, name: str) -> Path:
+    """``folder/<name>_recovered``, or ``_recovered_2``, ... when that exists (never overwritten)."""
+    target = folder / f'{name}_recovered'
+    n = 2
+    while target.exists():
+        target = folder / f'{name}_recovered_{n}'
+        n += 1
+    return target
+
+
+def recovery_folders(bag_dir: Path) -> list[Path]:
+    """Where a recovered copy may go, in order: beside the bag, the home, the temporary folder."""
+    out: list[Path] = []
+    for folder in (Path(bag_dir).parent, Path.home(), Path(tempfile.gettempdir())):
+        if folder not in out:
+            out.append(folder)
+    return out
+
+
+def recovery_needs(source: str | os.PathLike[str]) -> int:
+    """Bytes free a recovered copy of ``source`` needs (its size and a margin)."""
+    return _bag_bytes(Path(source)) + RECOVER_MARGIN_BYTES
+
+
+def recovery_target(source: str | os.PathLike[str], bag_dir: str | os.PathLike[str] | None = None,
+                    free: Callable[[Path], int] = free_bytes) -> Path | None:
+    """Where the finished copy of an unfinished bag goes: a new folder in the first place of
+    recovery_folders with room for it (a bag cut short by a full disk cannot be recovered onto
+    the same disk); None if none has."""
+    bag_dir = Path(bag_dir) if bag_dir is not None else Path(source)
+    need = recovery_needs(source)
+    for folder in recovery_folders(bag_dir):
+        try:
+            if free(folder) >= need:
+                return unused_path(folder, bag_dir.name)
+        except OSError:
+            continue
+    return None
+
+
 def recover_command(source: str | os.PathLike[str], bag_dir: str | os.PathLike[str] | None = None,
                     free: Callable[[Path], int] = free_bytes) -> str:
     """The shell command that rewrites an unfinished bag (dir or .mcap) as a finished copy,
-    into a place with room for it: beside the bag, else the home or the temporary directory
-    (a bag cut short by a full disk cannot be recovered onto the same disk)."""
+    into a place with room for it (recovery_target); with room nowhere, a note says how much."""
     source = Path(source)
     bag_dir = Path(bag_dir) if bag_dir is not None else source
-    beside = recovered_path(bag_dir)
-    need = _bag_bytes(source) + RECOVER_MARGIN_BYTES
-    candidates = [beside, Path.home() / beside.name, Path(tempfile.gettempdir()) / beside.name]
+    out = recovery_target(source, bag_dir, free)
     note = ''
-    out = beside
-    for place in candidates:
-        try:
-            if free(place.parent) >= need:
-                out = place
-                break
-        except OSError:
-            continue
-    else:
-        note = (f'  # needs about {need // (1024 * 1024)} MiB free; {beside.parent} and the'
-                ' other places tried have less: give --out a disk with room')
+    if out is None:
+        out = recovered_path(bag_dir)
+        note = (f'  # needs about {recovery_needs(source) // (1024 * 1024)} MiB free; {bag_dir.parent}'
+                ' and the other places tried have less: give --out a disk with room')
     return f'snake_bag recover {shlex.quote(str(source))} --out {shlex.quote(str(out))}{note}'
 
 

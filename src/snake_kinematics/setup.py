@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'kinematics = snake_kinematics.node:main',
+            'snake_urdf = snake_kinematics.robot_model:main',
         ],
     },
 )

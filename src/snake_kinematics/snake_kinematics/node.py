@@ -1,4 +1,4 @@
-"""The kinematics node: joint_states in; body_poses, odom, markers and /diagnostics out.
+"""The kinematics node: joint_states in; body_poses, odom, markers, tf, robot_description and /diagnostics out.
 
 odom reports base_link, the virtual chassis of chassis.py, in odom, with its body-frame twist
 and covariances that grow with the distance travelled.
@@ -10,10 +10,17 @@ message; one timer at ``process_rate_hz`` that validates it, advances the world 
 jump walked in steps of that size) and publishes body_poses, odom and markers, each
 rate-limited, and what a limit held back at a later tick. So the cost per second is bounded
 by the timer and the joint motion, not by the joint_states rate.
+
+TF (robot_model.py has the tree): with each odom, odom → base_link (the same pose) and
+base_link → link_1, and unless publish_link_tf is off the joints down the chain, all stamped
+with the joint_states stamp, on the namespace's tf (contract.TF). tf2_msgs is not among the
+ROS wheels: without it the node says so once and publishes no TF. robot_description (the
+URDF of the current geometry, transient local) goes out at start and when l changes.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 import time
@@ -27,11 +34,12 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
-from snake_kinematics import body, chassis, friction, ros_output, world
+from snake_kinematics import body, chassis, friction, robot_model, ros_output, world
 from snake_kinematics.errors import KinematicsError
 from snake_kinematics.rate_gate import RateGate
 from snake_kinematics.settings import Settings, settings
@@ -52,6 +60,17 @@ PATH_REFRESH_S = 1.0
 # default because it dispatches each message for less: at 1 kHz joint_states the node took
 # 29–35 % of a core on it against 40–42 % on the SingleThreadedExecutor (BENCHMARKS.md).
 EXECUTORS = spin.EXECUTOR_KINDS
+
+
+def _tf_message_class() -> Any:
+    """tf2_msgs/TFMessage, or None: part of every ROS 2 install, but not of the ROS wheels."""
+    try:
+        return importlib.import_module('tf2_msgs.msg').TFMessage
+    except ImportError:
+        return None
+
+
+TFMessage = _tf_message_class()
 
 # The parameters that make up settings.Settings.
 _SETTINGS_PARAMS = ('l', 'joint_limit_rad', 'friction_forward', 'friction_backward',
@@ -136,12 +155,29 @@ class KinematicsNode(Node):
             'difference to the previous odom)', 0.0, 5.0))
         self._declare('diagnostics_period_s', 1.0, _float_param(
             'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
+        self._declare('odom_frame', contract.ODOM_FRAME, ParameterDescriptor(
+            description='Frame id of the world-fixed odometry frame (REP 105): the parent of '
+                        'odom, body_poses, markers and the tf tree', read_only=True))
+        self._declare('base_frame', contract.BASE_FRAME, ParameterDescriptor(
+            description="Frame id of the body frame (the virtual chassis): odom's child frame",
+            read_only=True))
+        self._declare('publish_tf', True, ParameterDescriptor(
+            description='Publish odom -> base_link -> link_1 on tf with each odom (needs tf2_msgs)',
+            read_only=True))
+        self._declare('publish_link_tf', True, ParameterDescriptor(
+            description='Also publish the joints down the chain on tf (off when robot_state_publisher '
+                        'runs with the robot model and publishes them)', read_only=True))
+        self._declare('publish_robot_description', True, ParameterDescriptor(
+            description='Publish the URDF of the current geometry on robot_description (off when '
+                        'robot_state_publisher publishes it)', read_only=True))
 
         self.executor_kind = self._value('executor')
         if self.executor_kind not in EXECUTORS:
             raise ConfigurationError(
                 f'parameter executor = {contract.quote(self.executor_kind)}; expected one of {EXECUTORS}')
         self._joint_names = contract.joint_names(self._value('joint_count'))
+        self._odom_frame, self._base_frame = self._value('odom_frame'), self._value('base_frame')
+        self._check_frames()
         try:
             self._settings = settings(self._batch(()))
         except KinematicsError as err:
@@ -171,12 +207,26 @@ class KinematicsNode(Node):
         self._poses_msg: PoseArray | None = None
         self._odom_msg: Odometry | None = None
         self._markers_msg: MarkerArray | None = None
+        self._transforms: list[Any] | None = None
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
                                                 qos.for_topic(contract.BODY_POSES))
         self._odom_pub = self.create_publisher(Odometry, contract.ODOM, qos.for_topic(contract.ODOM))
         self._markers_pub = self.create_publisher(MarkerArray, contract.MARKERS,
                                                   qos.for_topic(contract.MARKERS))
+        self._tf_pub = None
+        self._link_tf = bool(self._value('publish_link_tf'))
+        if self._value('publish_tf'):
+            if TFMessage is None:
+                self.get_logger().info('tf2_msgs is not installed (it is not among the ROS wheels): '
+                                       'no tf published; odom and body_poses carry the pose')
+            else:
+                self._tf_pub = self.create_publisher(TFMessage, contract.TF, qos.TF)
+        self._description_pub = None
+        if self._value('publish_robot_description'):
+            self._description_pub = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
+                                                          qos.ROBOT_DESCRIPTION)
+            self._publish_description()
         self.create_subscription(JointState, contract.JOINT_STATES, self._keep_newest, qos.STATES_NEWEST)
         self.create_timer(1.0 / self._value('process_rate_hz'), self._tick)
         self._updater = diagnostics.Updater(self, self._value('diagnostics_period_s'), 'snake_kinematics')
@@ -194,6 +244,28 @@ class KinematicsNode(Node):
             self.declare_parameter(name, default, descriptor)
         except (InvalidParameterValueException, InvalidParameterTypeException) as err:
             raise ConfigurationError(f'parameter {name}: {contract.cap_reason(str(err))}') from err
+
+    def _check_frames(self) -> None:
+        """Frame ids must be valid, distinct, and not names of the body's own frames."""
+        body_frames = (contract.link_frames(len(self._joint_names))
+                       + robot_model.hinge_frames(len(self._joint_names)))
+        for name in ('odom_frame', 'base_frame'):
+            frame = self._value(name)
+            if (not frame or len(frame) > contract.MAX_FRAME_ID_CHARS or frame.strip() != frame
+                    or ' ' in frame or frame in body_frames):
+                raise ConfigurationError(
+                    f'parameter {name} = {contract.quote(frame)}; expected a frame id of 1 to '
+                    f'{contract.MAX_FRAME_ID_CHARS} characters without spaces, not one of the '
+                    f'body\'s frames link_*/hinge_*')
+        if self._odom_frame == self._base_frame:
+            raise ConfigurationError(f'odom_frame and base_frame are both '
+                                     f'{contract.quote(self._odom_frame)}; expected two frames')
+
+    def _publish_description(self) -> None:
+        """robot_description: the URDF of the current geometry (transient local: late subscribers get it)."""
+        if self._description_pub is not None:
+            text = robot_model.urdf(self._model.geometry, len(self._joint_names))
+            self._description_pub.publish(String(data=text))
 
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
@@ -233,6 +305,7 @@ class KinematicsNode(Node):
                 self._model.reset(state.theta, state.poses[0])
             # The chassis moves with the new link lengths: no twist across that jump.
             self._twist.reset()
+            self._publish_description()
             return
         if new.friction != old.friction:
             self._model.set_friction(new.friction)
@@ -322,12 +395,12 @@ class KinematicsNode(Node):
             path = None
             if self._path.update(state.path) or now_s - self._path_sent_s >= PATH_REFRESH_S:
                 path, self._path_sent_s = self._path.points, now_s
-            self._markers_msg = ros_output.markers(stamp, contract.ODOM_FRAME, poses, self._model.geometry,
+            self._markers_msg = ros_output.markers(stamp, self._odom_frame, poses, self._model.geometry,
                                                    state.gripping, path, self._markers_msg)
             self._markers_pub.publish(self._markers_msg)
 
     def _emit(self, stamp: Time, poses: Any) -> None:
-        frame = contract.ODOM_FRAME
+        frame = self._odom_frame
         self._poses_msg = ros_output.pose_array(stamp, frame, poses, self._poses_msg)
         self._poses_pub.publish(self._poses_msg)
         now_s = stamp.sec + 1e-9 * stamp.nanosec
@@ -337,9 +410,14 @@ class KinematicsNode(Node):
         velocity = self._twist.update(now_s, pose)
         self._drift.update(pose)
         self._odom_msg = ros_output.odometry(
-            stamp, frame, contract.BASE_FRAME, pose, velocity,
+            stamp, frame, self._base_frame, pose, velocity,
             self._drift.pose_covariance(), self._drift.twist_covariance(velocity), self._odom_msg)
         self._odom_pub.publish(self._odom_msg)
+        if self._tf_pub is not None:
+            planar = [(frame, self._base_frame, *pose)] + robot_model.body_transforms(
+                pose, poses, self._model.geometry.l, self._base_frame, self._link_tf)
+            self._transforms = ros_output.transforms(stamp, planar, self._transforms)
+            self._tf_pub.publish(TFMessage(transforms=self._transforms))
         self._published += 1
 
     def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:

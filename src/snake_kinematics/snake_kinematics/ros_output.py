@@ -17,12 +17,13 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray
+from geometry_msgs.msg import Point, Pose, PoseArray, TransformStamped
 from nav_msgs.msg import Odometry
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_kinematics import body
+from snake_kinematics.robot_model import Transform
 
 # Marker heights (m): everything lies in the ground plane, drawn a little above it.
 _Z = 0.0
@@ -76,6 +77,22 @@ def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[flo
     msg.pose.covariance = np.asarray(pose_covariance, dtype=float)
     msg.twist.covariance = np.asarray(twist_covariance, dtype=float)
     return msg
+
+
+def transforms(stamp: Time, planar: Sequence[Transform],
+               out: list[TransformStamped] | None = None) -> list[TransformStamped]:
+    """TransformStamped of planar transforms (parent, child, x m, y m, yaw rad); ``out`` (the previous list) is updated in place."""
+    if out is None or len(out) != len(planar):
+        out = [TransformStamped() for _ in planar]
+    sin, cos = math.sin, math.cos
+    for msg, (parent, child, x, y, yaw) in zip(out, planar):
+        msg.header.stamp = stamp
+        msg.header.frame_id = parent
+        msg.child_frame_id = child
+        translation, rotation = msg.transform.translation, msg.transform.rotation
+        translation.x, translation.y = x, y
+        rotation.z, rotation.w = sin(0.5 * yaw), cos(0.5 * yaw)
+    return out
 
 
 def _points(points_xy: np.ndarray) -> list[Point]:

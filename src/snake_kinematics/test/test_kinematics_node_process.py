@@ -497,3 +497,37 @@ def test_hostile_joint_states_are_refused_and_the_node_keeps_flowing(graph, kind
             flooder.join(timeout=10.0)
     assert code == 0, proc.stderr()
     assert sent > 0
+
+
+def test_robot_description_and_frames_without_tf2_msgs(graph):
+    """Without tf2_msgs (the ROS wheels): the URDF on robot_description, said once that no tf goes out, odom framed by the parameters."""
+    from std_msgs.msg import String
+
+    env, node, executor = graph
+    descriptions = listen(node, String, contract.ROBOT_DESCRIPTION)
+    odom = listen(node, Odometry, contract.ODOM)
+    pub = states_publisher(node)
+    theta = contract.deg_to_rad([10, -10, 10, -10])
+    argv = kinematics_argv(f'l:={L}', 'odom_frame:=world_odom', 'base_frame:=snake_base')
+    with testing.NodeProcess(argv, env) as proc:
+        # Transient local: the description sent at start reaches this late subscriber.
+        feed_until(node, executor, proc, pub, theta, lambda: descriptions and odom,
+                   'robot_description and odom from the kinematics process')
+        log = proc.stderr()
+    from snake_kinematics import body, robot_model
+    assert descriptions[-1].data == robot_model.urdf(body.CrossGeometry(L))
+    assert (odom[-1].header.frame_id, odom[-1].child_frame_id) == ('world_odom', 'snake_base')
+    try:
+        import tf2_msgs.msg  # noqa: F401
+    except ImportError:
+        assert log.count('no tf published') == 1, log
+    else:
+        assert 'no tf published' not in log, log
+
+
+def test_a_frame_named_like_a_link_is_bad_configuration(graph):
+    env, _, _ = graph
+    with testing.NodeProcess(kinematics_argv('base_frame:=link_2'), env) as proc:
+        testing.wait_until(lambda: not proc.alive(), 60, 'the kinematics to exit')
+        assert proc.stop() == 2
+    assert "base_frame = 'link_2'" in proc.stderr(), proc.stderr()

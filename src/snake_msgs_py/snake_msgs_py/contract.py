@@ -32,6 +32,14 @@ SERVO_ENABLE = 'servo/enable'
 # std_srvs/Trigger: reboot the servos that report a hardware error (Dynamixel; issue 14).
 SERVO_REBOOT = 'servo/reboot'
 
+# TF and the robot model, by ROS convention. Relative like every name here, so a robot under
+# a namespace has its own TF tree on <ns>/tf and <ns>/tf_static (nav2's multi-robot
+# convention: its bring-up remaps /tf to tf) and its own <ns>/robot_description (as
+# robot_state_publisher in that namespace publishes it); frame names stay unprefixed.
+TF = 'tf'
+TF_STATIC = 'tf_static'
+ROBOT_DESCRIPTION = 'robot_description'
+
 # Frames (REP 103/105).
 ODOM_FRAME = 'odom'
 # The body frame odom reports: the virtual chassis (centre of the links, x along the body's
@@ -102,6 +110,12 @@ QOS_CMD_VEL = QosSpec(depth=1, reliable=False)
 # /diagnostics as the diagnostic_updater publishes it.
 QOS_DIAGNOSTICS = QosSpec(depth=10)
 
+# TF's own QoS (tf2_ros): /tf reliable volatile, deep enough for bursts of transforms;
+# /tf_static and robot_description transient local, so a late subscriber gets the last one.
+QOS_TF = QosSpec(depth=100)
+QOS_TF_STATIC = QosSpec(depth=1, transient_local=True)
+QOS_ROBOT_DESCRIPTION = QosSpec(depth=1, transient_local=True)
+
 # QoS per topic of the contract, the recorder's default topic list.
 TOPIC_QOS: dict[str, QosSpec] = {
     JOINT_TARGETS: QOS_COMMANDS,
@@ -129,6 +143,20 @@ TOPIC_TYPES: dict[str, str] = {
 # takes nav2's TwistStamped): a reader takes the type its publishers offer.
 TOPIC_TYPE_ALTERNATIVES: dict[str, tuple[str, ...]] = {
     CMD_VEL: ('geometry_msgs/msg/TwistStamped',),
+}
+
+
+# Topics of the ROS conventions the graph publishes when it can (tf2_msgs is not part of the
+# ROS wheels): recorded when they exist, their type taken from their publishers.
+CONVENTION_TOPIC_QOS: dict[str, QosSpec] = {
+    TF: QOS_TF,
+    TF_STATIC: QOS_TF_STATIC,
+    ROBOT_DESCRIPTION: QOS_ROBOT_DESCRIPTION,
+}
+CONVENTION_TOPIC_TYPES: dict[str, str] = {
+    TF: 'tf2_msgs/msg/TFMessage',
+    TF_STATIC: 'tf2_msgs/msg/TFMessage',
+    ROBOT_DESCRIPTION: 'std_msgs/msg/String',
 }
 
 

@@ -24,8 +24,12 @@ STATES_NEWEST = profile(contract.QOS_STATES_NEWEST)
 OUTPUTS = profile(contract.QOS_OUTPUTS)
 CMD_VEL = profile(contract.QOS_CMD_VEL)
 DIAGNOSTICS = profile(contract.QOS_DIAGNOSTICS)
+TF = profile(contract.QOS_TF)
+TF_STATIC = profile(contract.QOS_TF_STATIC)
+ROBOT_DESCRIPTION = profile(contract.QOS_ROBOT_DESCRIPTION)
 
 
 def for_topic(topic: str) -> QoSProfile:
-    """The contract's QoSProfile for one of its topics."""
-    return profile(contract.TOPIC_QOS[topic])
+    """The contract's QoSProfile for one of its topics (or of the ROS conventions it follows)."""
+    spec = contract.TOPIC_QOS.get(topic) or contract.CONVENTION_TOPIC_QOS[topic]
+    return profile(spec)

@@ -73,7 +73,8 @@ class Recorder(Node):
         self.declare_parameter('topics', [''], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
             description='topics to record (relative names resolve in the node namespace);'
-                        ' empty: every topic of the contract'))
+                        ' empty: every topic of the contract, and tf, tf_static and'
+                        ' robot_description once they have publishers'))
         self.declare_parameter('include', [''], ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
             description='regular expressions: also record discovered topics whose full name'
@@ -161,6 +162,10 @@ class Recorder(Node):
                 # say which (discovery), with a QoS matched to theirs.
                 self._recorded.want(
                     name, None if name in contract.TOPIC_TYPE_ALTERNATIVES else type_name)
+            # TF and the robot model when something publishes them, as whatever type the
+            # publishers offer (a topic whose .msg is not installed is left out, with a warning).
+            for name in contract.CONVENTION_TOPIC_TYPES:
+                self._recorded.want(name, None)
         self._recorded.discover()
         self._updater = diagnostics.Updater(
             self, float(self.get_parameter('diagnostics_period_s').value),

@@ -21,3 +21,14 @@ def ros_env() -> dict[str, str]:
 def repo() -> Path:
     """The repository root."""
     return REPO
+
+
+@pytest.fixture(scope='session')
+def tools_venv() -> Path:
+    """The venv with the ros2 CLI, launch and tf2_msgs (test/tools_venv.py), made once per session; skips without ../shared/vendor."""
+    import tools_venv as tools
+
+    try:
+        return tools.ensure(REPO)
+    except tools.Unavailable as err:
+        pytest.skip(str(err))

@@ -1,4 +1,14 @@
-"""servo_driver node: a thin ROS adapter around ServoDriverCore (parameters in, messages out)."""
+"""servo_driver node: a thin ROS adapter around ServoDriverCore (parameters in, messages out).
+
+A managed (lifecycle) node, as a driver that owns hardware usually is: configure opens the
+port and runs the start-up plausibility check (up to configure_timeout_s), activate lets
+target frames through, deactivate holds (nothing is written, no polls, so no joint_states:
+a closed-loop planner holds until gait/start after activation), cleanup closes the port,
+shutdown closes it from any state. With autostart (the default) the node takes itself to
+active: it services the port as it always did (opening, reconnecting, checking) until the
+check passes, then configures and activates, so users that never drive the lifecycle see no
+change. servo/enable stays the emergency stop in every state.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +20,7 @@ from typing import Sequence
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.duration import Duration
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
@@ -63,7 +74,7 @@ def _descriptor(description: str, type_: int, read_only: bool = False,
     return d
 
 
-class ServoDriverNode(Node):
+class ServoDriverNode(LifecycleNode):
     """joint_targets -> SC16A frames on a serial port; position replies -> joint_states.
 
     servo_commands: one message per write burst (the bytes written by one serial service
@@ -105,6 +116,13 @@ class ServoDriverNode(Node):
             P.PARAMETER_STRING, True, constraints=' or '.join(spin.EXECUTOR_KINDS)))
         self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))
+        self.declare_parameter('autostart', True, _descriptor(
+            'Take the node to active by itself once the port is open and checked (false: wait for'
+            ' configure and activate, e.g. ros2 lifecycle set)', P.PARAMETER_BOOL, True))
+        self.declare_parameter('configure_timeout_s', 5.0, _descriptor(
+            'Longest the configure transition waits for the port to open and pass the start-up'
+            ' check (s); then it fails and the node stays unconfigured',
+            P.PARAMETER_DOUBLE, True, float_range=(0.1, 120.0)))
         for params in BOARD_PARAMS.values():
             params.declare(self, _descriptor)
 
@@ -133,10 +151,69 @@ class ServoDriverNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._was_open = False
         self._was_checked = False
+        # Serial work happens while active, and (autostart) before the first configure.
+        self._autostarting = bool(g('autostart').value)
+        self._active = False
         self.get_logger().info(self._board.started_line(self, self._port))
+
+    # ---- lifecycle -----------------------------------------------------------------------
+    def _state(self) -> str:
+        return str(self._state_machine.current_state[1])
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the port and run the start-up check; FAILURE (unconfigured, port closed) if it does not pass in time."""
+        deadline = time.monotonic() + self.get_parameter('configure_timeout_s').value
+        while not self.core.checked and time.monotonic() < deadline:
+            self._service_port()
+            if not self.core.checked:
+                time.sleep(0.005)   # the serial service's own pace while waiting for replies
+        if not self.core.checked:
+            reason = self.core.link_state if not self.core.is_open else self.core.check_state()
+            self.get_logger().error(contract.cap_reason(f'configure failed: port {self._port}: {reason}'))
+            self.core.close()
+            self._was_open = self._was_checked = False
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f'configured: port {self._port} open and checked')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Let target frames through (and polls, so joint_states flow)."""
+        self._active = True
+        self.get_logger().info('active: target frames allowed')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Hold: write nothing until activated again (targets meanwhile are refused)."""
+        self._active = False
+        self.get_logger().warning('inactive: holding, nothing is written to the port')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the port."""
+        self._active = False
+        self.core.close()
+        self._was_open = self._was_checked = False
+        self.get_logger().info(f'cleaned up: port {self._port} closed')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the port, from any state."""
+        return self.on_cleanup(state)
+
+    def _autostart(self) -> None:
+        """Once the port passed its check: configure and activate (autostart)."""
+        self._autostarting = False
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()
 
     # ---- callbacks -----------------------------------------------------------------------
     def _on_target(self, msg: JointState) -> None:
+        # Before autostart's first activation targets queue as they always did (the core
+        # holds them until the check passes); after a deactivate or cleanup they are refused.
+        if not (self._active or self._autostarting):
+            self.get_logger().warning(f'servo_driver is {self._state()}: target not taken',
+                                      throttle_duration_sec=1.0)
+            return
         # submit_target checks sizes first and caps its reason: bounded work per message.
         reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
         if reason:
@@ -153,6 +230,9 @@ class ServoDriverNode(Node):
         return response
 
     def _on_reboot(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if not self._active:
+            response.success, response.message = False, f'servo_driver is {self._state()}: nothing is written'
+            return response
         response.success, response.message = self.core.reboot()
         (self.get_logger().warning if response.success else self.get_logger().error)(
             f'servo/reboot: {response.message}')
@@ -166,6 +246,14 @@ class ServoDriverNode(Node):
             self._commands.publish(UInt8MultiArray(data=b''.join(chunks)))
 
     def _service(self) -> None:
+        if self._active:
+            self._service_port()
+        elif self._autostarting:
+            self._service_port()
+            if self.core.checked:
+                self._autostart()
+
+    def _service_port(self) -> None:
         core = self.core
         core.service()
         self._publish_written()
@@ -199,6 +287,7 @@ class ServoDriverNode(Node):
         level, message = self.core.status(now)
         stat.summary(diagnostics.level_of(level), message)
         stat.update(self.core.values(now))
+        stat.add('lifecycle', self._state())
 
     def _check_parameters(self, params: Sequence) -> SetParametersResult:
         """Refuse the whole batch if any change is bad (nothing applied yet: post-set applies)."""

@@ -23,15 +23,17 @@ def _launch(cli: Tools, workdir: Path, name: str, *args: str) -> NodeProcess:
     return cli.start(name, 'launch', 'snake_bringup', *args, workdir=workdir)
 
 
-@pytest.mark.parametrize('launch_file', ['snake.launch.py', 'snake.launch.xml'])
-def test_ros2_launch_runs_two_cycles_and_leaves_a_bag_with_tf(tools_venv, tmp_path, launch_file):
+@pytest.mark.parametrize('launch_file, extra', [('snake.launch.py', ()), ('snake.launch.xml', ()),
+                                                ('snake.launch.py', ('composed:=true',))],
+                         ids=['py', 'xml', 'py-composed'])
+def test_ros2_launch_runs_two_cycles_and_leaves_a_bag_with_tf(tools_venv, tmp_path, launch_file, extra):
     env = isolated_env()
     cli = Tools(tools_venv, env)
     bag = tmp_path / 'bag'
     params = tmp_path / 'patient.yaml'
     params.write_text(PATIENT_PLANNER)
     proc = _launch(cli, tmp_path, 'launch', launch_file, 'cycles:=2', f'bag:={bag}',
-                   f'params_file:={params}')
+                   f'params_file:={params}', *extra)
     try:
         wait_until(lambda: not proc.alive(), LAUNCH_TIMEOUT_S, f'ros2 launch {launch_file} to end')
     finally:

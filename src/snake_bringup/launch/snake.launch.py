@@ -94,8 +94,8 @@ def _graph(context, *_args, **_kwargs):
             values = {'port': port, **driver_params, **planner_params, 'executor': 'python'}
             if record:
                 values['output'] = bag
-            container = Node(package='snake_msgs_py', executable='snake_container', name='robot',
-                             namespace=ns, arguments=classes, parameters=params(**values),
+            # No node name: a __node remap would rename every node in the container.
+            container = Node(package='snake_msgs_py', executable='snake_container', namespace=ns, arguments=classes, parameters=params(**values),
                              output='screen')
             # The planner's exit_when_done ends the container; the launch ends with it.
             return [container, RegisterEventHandler(OnProcessExit(

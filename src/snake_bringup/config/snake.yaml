@@ -77,6 +77,9 @@
 # port; joint_states back.
 /**/servo_driver:
   ros__parameters:
+    # Take the node to active by itself once the port is open and checked (false:
+    # wait for configure and activate, e.g. ros2 lifecycle set) [read-only]
+    autostart: true
     # Line rate in baud, 8N1 [read-only]
     baudrate: 9600
     # Servo board: sc16a (Cytron SC16A, paper) or dynamixel (ROBOTIS X series, Protocol 2.0
@@ -92,6 +95,9 @@
     # SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count [read-
     # only]
     channels: [1, 2, 3, 4]
+    # Longest the configure transition waits for the port to open and pass the
+    # start-up check (s); then it fails and the node stays unconfigured [read-only]
+    configure_timeout_s: 5.0
     # events: rclpy's C++ EventsExecutor (a target reaches the callback sooner); python:
     # rclpy's SingleThreadedExecutor [read-only]
     executor: events
@@ -159,9 +165,11 @@
     # rounded speeds, frames back to back
     sync_mode: synchronised
 
-# snake_kinematics: joint_states -> body_poses, odom, markers.
+# snake_kinematics: joint_states -> body_poses, odom, markers, tf, robot_description.
 /**/kinematics:
   ros__parameters:
+    # Frame id of the body frame (the virtual chassis): odom's child frame [read-only]
+    base_frame: base_link
     # Period of the /diagnostics report in s [read-only]
     diagnostics_period_s: 1.0
     # events: rclpy's C++ EventsExecutor (cheap per message); python: rclpy's
@@ -190,6 +198,9 @@
     # Most world-motion steps for one joint_states message (a larger jump is walked in
     # fewer, larger steps)
     max_steps_per_message: 100
+    # Frame id of the world-fixed odometry frame (REP 105): the parent of odom,
+    # body_poses, markers and the tf tree [read-only]
+    odom_frame: odom
     # Standard deviation of the odom twist as a fraction of it (plus a small floor)
     odom_twist_relative_error: 0.2
     # Variance in m^2 added to odom x and y per m the body travels (a dead-reckoned model
@@ -207,6 +218,14 @@
     # Rate in Hz of the timer that processes the newest joint_states (messages in between
     # are superseded, which the world motion does not notice) [read-only]
     process_rate_hz: 100.0
+    # Also publish the joints down the chain on tf (off when robot_state_publisher
+    # runs with the robot model and publishes them) [read-only]
+    publish_link_tf: true
+    # Publish the URDF of the current geometry on robot_description (off when
+    # robot_state_publisher publishes it) [read-only]
+    publish_robot_description: true
+    # Publish odom -> base_link -> link_1 on tf with each odom (needs tf2_msgs) [read-only]
+    publish_tf: true
     # The odom twist is the mean velocity of base_link over this window in s (0 = the
     # difference to the previous odom)
     twist_window_s: 0.1

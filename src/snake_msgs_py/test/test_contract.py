@@ -127,3 +127,18 @@ def test_arrival_spread_and_joint_facts():
     assert contract.arrival_spread_s([]) is None
     assert contract.JOINT_LIMIT_RAD == pytest.approx(math.radians(contract.JOINT_LIMIT_DEG))
     assert contract.JOINT_SPEED_LIMIT_DEG_S == 95.0   # SPEC §3: speed 63, 0→180° in ≈1.9 s
+
+
+def test_tf_and_robot_description_follow_the_ros_conventions():
+    """tf reliable volatile; tf_static and robot_description transient local; all relative names."""
+    from snake_msgs_py import qos
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    assert set(contract.CONVENTION_TOPIC_QOS) == set(contract.CONVENTION_TOPIC_TYPES)
+    assert not set(contract.CONVENTION_TOPIC_TYPES) & set(contract.TOPIC_TYPES)
+    tf, static, description = (qos.for_topic(t) for t in
+                               (contract.TF, contract.TF_STATIC, contract.ROBOT_DESCRIPTION))
+    assert tf.reliability == ReliabilityPolicy.RELIABLE and tf.durability == DurabilityPolicy.VOLATILE
+    for profile in (static, description):
+        assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert profile.reliability == ReliabilityPolicy.RELIABLE
+    assert not any(t.startswith('/') for t in contract.CONVENTION_TOPIC_TYPES)

@@ -230,7 +230,9 @@ class ServoDriverNode(LifecycleNode):
         return response
 
     def _on_reboot(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if not self._active:
+        # As targets: allowed while autostart brings the node up (a servo with a hardware
+        # error may need it to pass its check), refused after a deactivate or cleanup.
+        if not (self._active or self._autostarting):
             response.success, response.message = False, f'servo_driver is {self._state()}: nothing is written'
             return response
         response.success, response.message = self.core.reboot()

@@ -16,7 +16,7 @@ from snake_msgs_py import contract
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 from test_ros2_tools import NS, PATIENT_PLANNER, Tools, _echo_tf, _launch_output, _listed, _publisher_info
 
-LAUNCH_TIMEOUT_S = 600
+LAUNCH_TIMEOUT_S = 300   # two cycles take about 10 s; generous for a loaded machine
 
 
 def _launch(cli: Tools, workdir: Path, name: str, *args: str) -> NodeProcess:

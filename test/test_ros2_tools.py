@@ -89,6 +89,12 @@ def graph(tools_venv, tmp_path_factory):
         assert code == 0, _launch_output(launch)[-3000:]
 
 
+def _holds(launch: NodeProcess) -> int:
+    """How often the launched planner has said it holds the gait (phase held or faulted)."""
+    return sum(line.count('[snake.gait_planner]: held: ') + line.count('[snake.gait_planner]: faulted: ')
+               for line in _launch_output(launch).splitlines())
+
+
 def _odom_x(probe: GraphProbe) -> list[Odometry]:
     return probe.collect(Odometry, f'{NS}/{contract.ODOM}', qos.for_topic(contract.ODOM))
 
@@ -236,12 +242,12 @@ def test_lifecycle_deactivate_holds_the_gait_and_activate_resumes(graph, tmp_pat
         wait_until(lambda: len(odom) > 1, 60, 'odom')
         start = odom[-1].pose.pose.position.x
         wait_until(lambda: odom[-1].pose.pose.position.x > start + 0.005, 120, 'the body to move')
-        held_before = _launch_output(launch).count('held: gait')
+        held_before = _holds(launch)
         assert 'Transitioning successful' in cli.run('lifecycle', 'set', driver, 'deactivate').stdout
         assert cli.run('lifecycle', 'get', driver).stdout.startswith('inactive [2]')
-        # No joint_states while inactive: the planner holds.
-        wait_until(lambda: _launch_output(launch).count('held: gait') > held_before, 60,
-                   'the planner to hold')
+        # No joint_states while inactive: the planner holds (held on lost feedback, or
+        # faulted on the move's timeout, whichever comes first; both hold until gait/start).
+        wait_until(lambda: _holds(launch) > held_before, 120, 'the planner to hold')
         assert 'Transitioning successful' in cli.run('lifecycle', 'set', driver, 'activate').stdout
         assert cli.run('lifecycle', 'get', driver).stdout.startswith('active [3]')
         cli.run('service', 'call', f'{NS}/{contract.GAIT_START}', 'std_srvs/srv/Trigger', '{}')

@@ -40,7 +40,7 @@ def test_ros2_launch_runs_two_cycles_and_leaves_a_bag_with_tf(tools_venv, tmp_pa
         code = proc.stop(signal.SIGINT, timeout_s=60)   # the whole process group, if still there
     out = _launch_output(proc)
     assert code == 0, out[-3000:]
-    assert 'gait done: 2 cycles' in out, out[-3000:]
+    assert 'Run complete: 2 cycles' in out, out[-3000:]   # snake_bringup --attach
     counts = topic_counts_rosbags(bag)
     assert counts[f'{NS}/tf'][0] == 'tf2_msgs/msg/TFMessage' and counts[f'{NS}/tf'][1] > 0, counts
     assert counts[f'{NS}/robot_description'] == ('std_msgs/msg/String', 1), counts

@@ -5,25 +5,33 @@
         [record:=true] [bag:=DIR] [params_file:=FILE] [composed:=false]
 
 With ``port`` empty the board simulator (board_sim, or dxl_sim for dynamixel) is started, and
-the driver (or the container) once the simulator has printed its pseudo-terminal. The gait
-planner starts once the recorder records body_poses (as run.sh does, so the bag holds the
-whole gait), or after 15 s. With ``cycles`` > 0 the launch ends when the planner is done, and
-the recorder finalises the bag on the way out. Includeable: every argument has a default.
+the driver (or the container) once the simulator has printed its pseudo-terminal (its one
+line on stdout). The planner starts held; ``snake_bringup --attach`` (the bring-up behind
+scripts/run.sh) waits until the graph says it is ready (the recorder's /diagnostics report
+every topic the run needs, or without a recorder the driver's), starts the gait with
+gait/start, and with ``cycles`` > 0 exits when the planner's /diagnostics say it is done,
+which ends the launch; the recorder finalises the bag on the way out. With control:=cmd_vel
+nothing is started for the planner: cmd_vel drives it. Includeable: every argument has a
+default.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 import time
+from pathlib import Path
 
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, LogInfo,
-                            OpaqueFunction, RegisterEventHandler, TimerAction)
+                            OpaqueFunction, RegisterEventHandler)
 from launch.event_handlers import OnProcessExit, OnProcessIO
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
+
+from snake_bringup import params_file
 
 ARGUMENTS = {
     'namespace': ('/snake', 'ROS namespace of the graph'),
@@ -37,8 +45,6 @@ ARGUMENTS = {
     'params_file': ('', 'a parameters YAML (e.g. the package\'s config/snake.yaml) for every node'),
     'composed': ('false', 'servo_driver, kinematics, gait_planner and recorder in one process (snake_container)'),
 }
-# The planner starts at the latest this long after the recorder (s), as in run.sh.
-PLANNER_WAIT_S = 15.0
 
 
 def _flag(context, name: str) -> bool:
@@ -70,7 +76,9 @@ def _graph(context, *_args, **_kwargs):
 
     driver_params = ({'board': 'dynamixel', 'dxl_baudrate': int(baud)} if board == 'dynamixel'
                      else {'baudrate': int(baud)})
-    planner_params = {'cycles': cycles, 'exit_when_done': True,
+    # Held until snake_bringup --attach starts the gait; the first row waits for the driver
+    # (and the recorder) to take joint_targets, so the bag holds the whole gait.
+    planner_params = {'cycles': cycles, 'autostart': False,
                       'min_subscribers': 2 if record else 1}
     if arg['control'] == 'cmd_vel':
         planner_params['control'] = 'cmd_vel'
@@ -91,45 +99,40 @@ def _graph(context, *_args, **_kwargs):
             classes = (['snake_msgs_py.recorder:Recorder'] if record else []) + [
                 'snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
                 'snake_gait.node:GaitPlannerNode']
-            values = {'port': port, **driver_params, **planner_params, 'executor': 'python'}
-            if record:
-                values['output'] = bag
+            # Per node, from a file: in one process a parameter given to the container reaches
+            # every node that declares it (the planner and the driver both have autostart).
+            sections = {'servo_driver': {'port': port, **driver_params},
+                        'gait_planner': planner_params, 'recorder': {'output': bag} if record else {}}
+            per_node = params_file.write(Path(tempfile.mkdtemp(prefix='snake_launch_')) / 'params.yaml',
+                                         sections)
             # No node name: a __node remap would rename every node in the container.
-            container = Node(package='snake_msgs_py', executable='snake_container', namespace=ns, arguments=classes, parameters=params(**values),
+            container = Node(package='snake_msgs_py', executable='snake_container', namespace=ns,
+                             arguments=classes,
+                             parameters=[*files, str(per_node), {'executor': 'python'}],
                              output='screen')
-            # The planner's exit_when_done ends the container; the launch ends with it.
             return [container, RegisterEventHandler(OnProcessExit(
                 target_action=container, on_exit=[EmitEvent(event=Shutdown(reason='snake_container exited'))]))]
         return [Node(package='snake_servo_driver', executable='servo_driver', namespace=ns,
                      parameters=params(port=port, **driver_params), output='screen')]
 
-    def planner():
-        node = Node(package='snake_gait', executable='gait_planner', namespace=ns,
-                    parameters=params(**planner_params), output='screen')
-        out = [node]
-        if cycles > 0:
-            out.append(RegisterEventHandler(OnProcessExit(
-                target_action=node, on_exit=[EmitEvent(event=Shutdown(reason='gait done'))])))
-        return out
-
     if not composed:
         actions.append(Node(package='snake_kinematics', executable='kinematics', namespace=ns,
                             parameters=params(), output='screen'))
+        actions.append(Node(package='snake_gait', executable='gait_planner', namespace=ns,
+                            parameters=params(**planner_params), output='screen'))
         if record:
-            recorder = Node(package='snake_msgs_py', executable='recorder', namespace=ns,
-                            parameters=params(output=bag), output='screen')
-            marker = f'subscribed to {ns.rstrip("/")}/body_poses '.encode()
-
-            def on_recorder_output(event):
-                if marker in event.text:
-                    return once('planner', planner)
-                return None
-            actions += [recorder, RegisterEventHandler(OnProcessIO(
-                target_action=recorder, on_stderr=on_recorder_output, on_stdout=on_recorder_output)),
-                TimerAction(period=PLANNER_WAIT_S, actions=[OpaqueFunction(
-                    function=lambda _context: once('planner', planner))])]
-        else:
-            actions += planner()
+            actions.append(Node(package='snake_msgs_py', executable='recorder', namespace=ns,
+                                parameters=params(output=bag), output='screen'))
+    if arg['control'] == 'table':
+        # Readiness from the graph, gait/start, and the end: the bring-up's own code.
+        starter = ExecuteProcess(
+            cmd=[ExecutableInPackage('snake_bringup', 'snake_bringup'), '--attach', '--ns', ns,
+                 *([] if record else ['--no-record'])],
+            name='snake_bringup', output='screen')
+        actions.append(starter)
+        if cycles > 0:
+            actions.append(RegisterEventHandler(OnProcessExit(
+                target_action=starter, on_exit=[EmitEvent(event=Shutdown(reason='gait done'))])))
 
     if arg['port']:
         actions += robot(arg['port'])

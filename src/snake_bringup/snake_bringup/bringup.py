@@ -31,7 +31,7 @@ from snake_msgs_py import contract
 from snake_msgs_py.process import describe_exit, executable
 
 from snake_bringup import options as opts
-from snake_bringup import recovery
+from snake_bringup import params_file, recovery
 from snake_bringup.errors import OptionError, SnakeBringupError, StartError
 from snake_bringup.graph import Graph
 
@@ -114,18 +114,23 @@ class Run:
     def _ros_common(self) -> list[str]:
         return [f'executor:={self.o.executor}'] if self.o.executor else []
 
-    def _driver_params(self, port: str) -> list[str]:
+    def _driver_values(self, port: str) -> dict[str, object]:
         if self.o.board == 'dynamixel':
-            return [f'port:={port}', 'board:=dynamixel', f'dxl_baudrate:={self.o.baud}']
-        return [f'port:={port}', f'baudrate:={self.o.baud}']
+            return {'port': port, 'board': 'dynamixel', 'dxl_baudrate': self.o.baud}
+        return {'port': port, 'baudrate': self.o.baud}
 
-    def _planner_params(self) -> list[str]:
+    def _planner_values(self) -> dict[str, object]:
         # Held until the bring-up's gait/start; the first row waits for two joint_targets
         # subscribers (the driver and the recorder), so the bag holds the whole gait.
-        params = [f'cycles:={self.o.cycles}', 'autostart:=false', 'min_subscribers:=2']
+        values: dict[str, object] = {'cycles': self.o.cycles, 'autostart': False,
+                                     'min_subscribers': 2}
         if self.o.drive:
-            params.append('control:=cmd_vel')
-        return params
+            values['control'] = 'cmd_vel'
+        return values
+
+    @staticmethod
+    def _as_params(values: dict[str, object]) -> list[str]:
+        return [f'{k}:={str(v).lower() if isinstance(v, bool) else v}' for k, v in values.items()]
 
     def start(self) -> None:
         """Start the graph's processes (every start step checks signals and deaths)."""
@@ -162,21 +167,39 @@ class Run:
             self.out.say(f'  hardware       {kind} on {port} at {o.baud} baud')
         self._check()
         if o.one_process:
-            graph.start('snake_container', *common, f'output:={o.bag}',
-                        *self._driver_params(port), *self._planner_params(),
-                        extra_args=CONTAINER_NODES, key='robot')
+            # Per node, from a file: in one process a -p reaches every node that declares the
+            # name, and the planner and the driver both have 'autostart'.
+            sections: dict[str, dict[str, object]] = {
+                'recorder': {'output': str(o.bag)}, 'servo_driver': self._driver_values(port),
+                'gait_planner': self._planner_values()}
+            path = params_file.write(o.log_dir / 'params.yaml', sections)
+            graph.start('snake_container', *common, extra_args=CONTAINER_NODES, key='robot',
+                        ros_extra=['--params-file', str(path)])
             self.out.say(f'  recorder, servo_driver, kinematics, gait_planner in one process'
                          f' ({o.executor} executor)')
         else:
-            graph.start('servo_driver', *common, *self._driver_params(port))
+            graph.start('servo_driver', *common, *self._as_params(self._driver_values(port)))
             graph.start('kinematics', *common)
-            graph.start('gait_planner', *common, *self._planner_params())
+            graph.start('gait_planner', *common, *self._as_params(self._planner_values()))
             self.out.say('  servo_driver, kinematics, gait_planner, recorder started')
 
     def wait_ready(self) -> None:
         """Until the recorder records every topic the run needs (Failed naming what is missing)."""
         assert self.watch is not None
         watch = self.watch
+        if not self.o.record:
+            def driver_ok() -> bool:
+                st = watch.status('servo_driver')
+                return st is not None and st.level == 0 and watch.status('gait_planner') is not None
+            try:
+                self._wait(driver_ok, READY_TIMEOUT_S, 'the graph ready')
+            except Failed as err:
+                if 'not within' not in str(err):
+                    raise
+                st = watch.status('servo_driver')
+                said = st.message if st is not None else 'no /diagnostics from it'
+                raise Failed(f'servo_driver not OK within {READY_TIMEOUT_S:.0f} s: {said}') from None
+            return
         topics = ready_topics(self.o)
 
         def missing() -> list[str]:

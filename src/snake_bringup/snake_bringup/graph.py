@@ -50,10 +50,12 @@ class Graph:
         return name if name not in self.processes else f'{name}_{len(self.processes)}'
 
     def start(self, name: str, *ros_params: str, prefix: Sequence[str] | None = None,
-              extra_args: Sequence[str] = (), key: str | None = None) -> NodeProcess:
-        """Start console script ``name`` under the namespace with ``-p`` parameters ``ros_params``."""
+              extra_args: Sequence[str] = (), key: str | None = None,
+              ros_extra: Sequence[str] = ()) -> NodeProcess:
+        """Start console script ``name`` under the namespace with ``-p`` parameters ``ros_params``
+        (``ros_extra``: more ROS arguments, e.g. ``--params-file FILE``)."""
         argv = [*(self._prefix if prefix is None else prefix), executable(name), *extra_args,
-                *ros_args(self.namespace, ros_params)]
+                *ros_args(self.namespace, ros_params), *ros_extra]
         return self.spawn(key or self._key(name), argv)
 
     def spawn(self, key: str, argv: Sequence[str]) -> NodeProcess:

@@ -46,6 +46,7 @@ class RunOptions:
     arrivals: Path | None = None    # the simulator's arrival truth file
     one_process: bool = False
     attach: bool = False            # watch a graph started by someone else (ros2 launch)
+    record: bool = True             # attached: the graph has a recorder (readiness from it)
     executor: str = ''              # '' = each node's own default
     sim_args: tuple[str, ...] = field(default_factory=tuple)
 
@@ -84,6 +85,8 @@ def _parser() -> argparse.ArgumentParser:
                    ' graph under --ns (started by e.g. ros2 launch) is ready, start the gait,'
                    ' exit 0 when the planner says it is done (its own cycles parameter counts;'
                    ' 1 if it fails, 130 on Ctrl-C)')
+    p.add_argument('--no-record', action='store_true', help='with --attach: the graph has no'
+                   ' recorder; it is ready when the servo driver reports OK')
     p.add_argument('--one-process', action='store_true', help='servo_driver, kinematics,'
                    ' gait_planner and recorder in one process on one executor (snake_container)')
     p.add_argument('--executor', default='', help='python or events: every node\'s executor'
@@ -150,6 +153,8 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
     if args.attach and (args.demo or args.arrivals or args.sim_args or args.one_process):
         raise OptionError('--attach starts no process: --demo, --arrivals, --sim-args and'
                           ' --one-process belong to the graph\'s own start')
+    if args.no_record and not args.attach:
+        raise OptionError('--no-record goes with --attach: a run started here always records')
     if args.port and not Path(args.port).exists():
         raise OptionError(f'serial device {args.port!r} does not exist (check the cable, or omit'
                           ' --port to simulate)')
@@ -175,5 +180,5 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
                       board=args.board, port=args.port, baud=baud, namespace=_namespace(args.ns),
                       report=not args.no_report, drive=drive, demo=args.demo,
                       demo_cycles=demo_cycles, arrivals=arrivals, one_process=args.one_process,
-                      attach=args.attach,
+                      attach=args.attach, record=not args.no_record,
                       executor=executor, sim_args=sim_args)

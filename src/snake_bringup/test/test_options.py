@@ -86,3 +86,10 @@ def test_attach_starts_nothing_so_the_graph_start_options_are_refused():
     for extra in (['--demo'], ['--one-process'], ['--sim-args', '--mute']):
         with pytest.raises(OptionError, match='--attach starts no process'):
             parse(['--attach', *extra])
+
+
+def test_no_record_is_for_a_graph_started_elsewhere():
+    assert not parse(['--attach', '--no-record']).record
+    assert parse([]).record
+    with pytest.raises(OptionError, match='--no-record goes with --attach'):
+        parse(['--no-record'])

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""CPU and memory of the default simulated graph, next to floor processes (issue 15, item 1).
+"""CPU and memory of the default simulated graph, next to floor processes.
 
     scripts/bench_graph.py [--cycles N] [--out FILE.json] [-- RUN_SH_ARGS...]
 
@@ -51,7 +51,7 @@ FLOORS: dict[str, dict[str, object]] = {
                      'timers_s': [0.008, 1.0], 'executor': 'python', 'raw': False},
     'gait_planner': {'subscriptions': [_STATE], 'timers_s': [0.01, 1.0],
                      'executor': 'python', 'raw': False},
-    # kinematics: process_rate_hz 100 and the diagnostics period (no other timer since issue 13).
+    # kinematics: process_rate_hz 100 and the diagnostics period (no other timer).
     'kinematics': {'subscriptions': [_STATE], 'timers_s': [0.01, 1.0],
                    'executor': 'events', 'raw': False},
     # cmd_vel (of more than one possible type) only once it has a publisher: none here.

@@ -27,7 +27,7 @@ from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
 
 NS = '/drive'
-# Issue 10 item 4: each turn within 15 % of the map's prediction.
+# The steering goal: each turn within 15 % of the map's prediction.
 TOLERANCE = 0.15
 # Cycles measured per segment, between two cycle ends of the same steered gait. One cycle
 # varies by about ±1° around the map's 16.5° in this graph (closed-loop timing, the model's

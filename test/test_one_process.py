@@ -16,7 +16,7 @@ from snake_msgs_py import contract, qos
 from snake_msgs_py.bag import BagReader
 from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
 
-STOP_BOUND_S = 2.0   # issue 15: the same bound as every per-node process
+STOP_BOUND_S = 2.0   # the same bound as every per-node process
 NODES = ['snake_msgs_py.recorder:Recorder', 'snake_servo_driver.node:ServoDriverNode',
          'snake_kinematics.node:KinematicsNode', 'snake_gait.node:GaitPlannerNode']
 ROWS = 3

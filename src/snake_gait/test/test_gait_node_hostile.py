@@ -1,4 +1,4 @@
-"""gait_planner fed hostile joint_states and cmd_vel (issue 11): rejected, reported, still driving, exits on SIGTERM."""
+"""gait_planner fed hostile joint_states and cmd_vel: rejected, reported, still driving, exits on SIGTERM."""
 
 import math
 import signal

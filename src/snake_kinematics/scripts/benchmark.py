@@ -161,7 +161,7 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
 
 
 def reject_us() -> dict[str, tuple[float, float]]:
-    """Per hostile joint_states (issue 11): the node's reject in its callback (µs) and what rclpy's deserializing it before costs (µs)."""
+    """Per hostile joint_states: the node's reject in its callback (µs) and what rclpy's deserializing it before costs (µs)."""
     import array
 
     import rclpy
@@ -314,7 +314,7 @@ def main() -> None:
                  f'{100 * cb["solve_share"]:.0f}% of it.')
     print('\n'.join(lines[-4:]), flush=True)
     rejects = reject_us()
-    lines.append('- Hostile joint_states (issue 11), refused by their sizes first thing in the callback: '
+    lines.append('- Hostile joint_states, refused by their sizes first thing in the callback: '
                  + '; '.join(f'{name} {r:.0f} µs (rclpy deserializing it before took {d:.0f} µs)'
                              for name, (r, d) in rejects.items()) + '.')
     print(lines[-1], flush=True)

@@ -47,9 +47,9 @@ KHAN_STROKE_ROWS = (2, 3, 5, 6)
 # The family shipped for Table 1, and why (docs/steering.md says it at length).
 KHAN_FAMILY = 'bias_clipped'
 KHAN_LETTER = 'a'
-# Issue 10 item 5's corridor width (l), drawn against the swept width.
+# The corridor width (l) the steering goal names, drawn against the swept width.
 CORRIDOR_WIDTH_L = 3.0
-# Goals of issue 10 item 1, in l and as a fraction.
+# The steering goals, in l and as a fraction.
 GOAL_RADIUS_L = 5.0
 GOAL_ADVANCE_L = 1.5
 GOAL_SYMMETRY = 0.05

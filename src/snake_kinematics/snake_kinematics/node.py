@@ -51,7 +51,7 @@ DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
 # RViz and the planner, and a tenth of the work of processing every 1 kHz message.
 DEFAULT_PROCESS_RATE_HZ = 100.0
 # Markers are for a person watching RViz, for whom 10 Hz is enough; at the servo
-# driver's 30 Hz joint_states they cost about three times as much (BENCHMARKS.md, issue 15).
+# driver's 30 Hz joint_states they cost about three times as much (BENCHMARKS.md).
 DEFAULT_MARKERS_RATE_HZ = 10.0
 # The path marker goes out when the path changed, and at least this often (s) for a
 # subscriber that joins while the body stands still.

@@ -39,7 +39,7 @@ def test_rows_2_3_from_row_1_values():
 
 
 def test_driven_by_theta1_rows_2_3_within_0_7_and_rows_5_6_within_0_5_degree():
-    # Issue 5 item 2 is accepted as reproduced when driven by φ (next tests). Driven by the
+    # The paper's rows 2-3 are accepted as reproduced when driven by φ (next tests). Driven by the
     # printed θ1 this is what the closure gives: rows 2-3 miss 0.5° (row 3 θ3 by 0.67°),
     # rows 5-6 do not. RESULTS.md explains why no geometry fixes rows 2-3 from θ1.
     err_23 = np.abs(closure_rows(0, fourbar.RIGHT) - np.degrees(TABLE1[1:3])).max()

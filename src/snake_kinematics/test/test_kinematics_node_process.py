@@ -400,7 +400,7 @@ def _yaw(odom: Odometry) -> float:
 
 
 def _hostile_joint_states(node) -> dict[str, JointState]:
-    """The probe's hostile inputs (issue 11): each far too big to be a joint vector."""
+    """The probe's hostile inputs: each far too big to be a joint vector."""
     import array
 
     stamp = node.get_clock().now().to_msg()

@@ -36,7 +36,7 @@ GAIT_START = 'gait/start'
 GAIT_STOP = 'gait/stop'
 GAIT_STEP = 'gait/step'
 SERVO_ENABLE = 'servo/enable'
-# std_srvs/Trigger: reboot the servos that report a hardware error (Dynamixel; issue 14).
+# std_srvs/Trigger: reboot the servos that report a hardware error (Dynamixel).
 SERVO_REBOOT = 'servo/reboot'
 
 # TF and the robot model, by ROS convention. Relative like every name here, so a robot under

@@ -116,7 +116,7 @@ class Recorder(Node):
         self.declare_parameter('executor', 'python', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description='python: rclpy\'s Python executor, publish_time = the sender\'s source'
-                        ' timestamp (SPEC §5); events: rclpy\'s C++ events executor, about a'
+                        ' timestamp (docs/design.md#bag-layout); events: rclpy\'s C++ events executor, about a'
                         ' fifth of the CPU per message, but publish_time = receive time'
                         ' (it cannot pass message info to raw subscriptions in rclpy 7.1)'))
         # The only runtime-settable parameter's range is its descriptor's (rclpy checks it

@@ -416,7 +416,7 @@ def test_cmd_vel_is_recorded_by_default_in_the_type_it_is_offered(graph, tmp_pat
 
 
 FLOOD_BYTES = 1 << 20   # one message's position array
-STOP_BOUND_S = 2.0      # issue 11: SIGTERM during a burst still exits within 2 s
+STOP_BOUND_S = 2.0      # SIGTERM during a burst still exits within 2 s
 
 
 def test_flood_of_large_messages_keeps_it_recording_reporting_and_stoppable(graph, tmp_path: Path) -> None:

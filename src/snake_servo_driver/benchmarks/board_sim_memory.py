@@ -7,7 +7,7 @@ servo driver's own core (ServoDriverCore, no ROS graph) polls every joint at its
 rate and sends the paper's Table 1 gait closed-loop (the next row once every joint is
 within 2° of its target). Every --sample-s it reads board_sim's VmRSS from /proc and prints
 it; at the end it reports RSS at start (after --warmup-s of traffic), at the end, the
-growth, and the traffic the board saw. Goal (issue 11): flat within 1 MB over 10 minutes.
+growth, and the traffic the board saw. Goal: flat within 1 MB over 10 minutes.
 
 Run with the venv (scripts/env.sh sets PATH):
   source scripts/env.sh && python src/snake_servo_driver/benchmarks/board_sim_memory.py [--minutes 10]

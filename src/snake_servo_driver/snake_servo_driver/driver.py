@@ -181,8 +181,8 @@ class ServoDriverCore(CoreBase):
             self._forget_line()
             self.replies.opened_at = now
         try:
-            # A waiting target goes out before any reply work (issue 15, item 4: its frames
-            # leave sooner); its plan uses the reports of earlier calls (io_period_s old at most).
+            # A waiting target goes out before any reply work (its frames leave
+            # sooner); its plan uses the reports of earlier calls (io_period_s old at most).
             first = self.targets.pending is not None and self.replies.checked and self._write_due(now)
             self._read(now)
             self._expire(now)
@@ -246,7 +246,7 @@ class ServoDriverCore(CoreBase):
         busy_s = self.link.busy_for(now)
         # A target goes out behind at most one poll round still on the wire: its frames then
         # leave the moment the line frees, instead of at a later service call (up to
-        # io_period_s later; issue 15, item 4). Never behind more: no backlog.
+        # io_period_s later). Never behind more: no backlog.
         if busy_s > len(self.config.channels) * self.board.request_bytes * self.byte_s + 1e-9:
             return False
         if not self.replies.checked:

@@ -126,8 +126,8 @@ class ServoDriverNode(LifecycleNode):
         self.declare_parameter('io_period_s', 0.008, _descriptor(
             'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
         self.declare_parameter('executor', 'events', _descriptor(
-            "events: rclpy's C++ EventsExecutor (a target reaches the callback sooner: issue 15,"
-            " item 4, BENCHMARKS.md); python: rclpy's SingleThreadedExecutor",
+            "events: rclpy's C++ EventsExecutor (a target reaches the callback sooner:"
+            " BENCHMARKS.md); python: rclpy's SingleThreadedExecutor",
             P.PARAMETER_STRING, True, constraints=' or '.join(spin.EXECUTOR_KINDS)))
         self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))

@@ -50,10 +50,10 @@ SWITCH_MIN_S = 0.5e-3
 # Candidate move times the search tries (between the shortest and max_stretch over the ideal).
 # 8 instead of 24: 0.54 against 1.3 ms per plan on this machine, the same plans for 296 of
 # 300 random moves and the same worst spread, the other 4 moves 1.6 ms longer on average
-# (issue 15, item 4: the search was the largest part of the driver's latency at 115200 baud).
+# (the search was the largest part of the driver's latency at 115200 baud).
 MAX_STEPS = 8
 # Plans kept by the plan cache (PLAN_CACHE): a gait repeats its rows, so a row planned from
-# the same start angles again is taken from here (issue 15, item 4).
+# the same start angles again is taken from here.
 PLAN_CACHE_SIZE = 256
 
 
@@ -303,7 +303,7 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
     tau = protocol.byte_time_s(baud)
     frame_s = protocol.FRAME_BYTES * tau
     ideal = ideal_move_time_s(goals)
-    # Each joint's |Δθ| once: the search below needs it thousands of times (issue 15, item 4).
+    # Each joint's |Δθ| once: the search below needs it thousands of times.
     delta = [_known_delta(g) for g in goals]
     moving = [i for i in range(len(goals)) if delta[i] >= MIN_MOVE_DEG]
     still = [i for i in range(len(goals)) if i not in moving]
@@ -326,8 +326,8 @@ def _plan_once(goals: Sequence[JointGoal], baud: int, request_channels: Iterator
     t_hi = max(t_lo, ideal * (1.0 + max_stretch))
     steps = max(1, min(MAX_STEPS, math.ceil((t_hi - t_lo) / (tau / 4))))
     best: tuple[float, list[tuple[int, int, int]]] | None = None
-    # The search below runs for every target (issue 15, item 4: it was the largest part of
-    # the driver's latency at 115200 baud): loop invariants hoisted, miss() inlined.
+    # The search below runs for every target (it was the largest part of the
+    # driver's latency at 115200 baud): loop invariants hoisted, miss() inlined.
     fb = protocol.FRAME_BYTES
     frame_tau = fb * tau
     window_lo, window_hi = (fb - 2) * tau, (fb + max_b + 2) * tau

@@ -1,4 +1,4 @@
-"""The driver core against hostile devices: an impostor on the old path, spoiled replies (issue 11)."""
+"""The driver core against hostile devices: an impostor on the old path, spoiled replies."""
 
 import math
 import time

@@ -131,6 +131,7 @@ class GaitPlannerNode(Node):
         # The servo driver's report, so a fault names the cause it sees (a rejected target,
         # a silent servo) and not only the joint that is off.
         self._driver_status = self.get_namespace().rstrip('/') + DRIVER_STATUS_NAME
+        self._named_note = ''   # the driver's cause last logged for a hold or fault
         self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diagnostics,
                                  qos.for_topic(contract.DIAGNOSTICS))
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
@@ -262,8 +263,26 @@ class GaitPlannerNode(Node):
             if status.name.startswith(self._driver_status):
                 reject = next((kv.value for kv in status.values[:diagnostics.MAX_VALUES]
                                if kv.key == DRIVER_REJECT_KEY), '')
-                self._planner.driver_note = driver_note(status.level == diagnostics.OK,
-                                                        status.message, reject)
+                note = driver_note(status.level == diagnostics.OK, status.message, reject)
+                self._planner.driver_note = note
+                self._name_late_cause(note)
+
+    def _name_late_cause(self, note: str) -> None:
+        """A hold or fault logged before the driver's report of its cause came (the driver's
+        /diagnostics can trail the planner's own timeout on a busy machine): log the cause
+        once, when it comes, so the planner's log names it either way."""
+        phase = self._planner.phase
+        if not note or phase not in (Phase.HELD, Phase.FAULTED) or note == self._named_note:
+            if phase is Phase.RUNNING:
+                self._named_note = ''
+            return
+        status = self._planner.status(self._now_s())
+        if note in status.message:
+            self._named_note = note   # the hold or fault message already says it
+            return
+        self._named_note = note
+        self.get_logger().warning(f'{phase.value} at row {status.row} (cycle {status.cycle});'
+                                  f' servo_driver reports: {note}')
 
     def _on_cmd_vel(self, msg: bytes) -> None:
         """Keep the newest cmd_vel (serialised) for the next poll: an executor that does

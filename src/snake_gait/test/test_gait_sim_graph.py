@@ -116,11 +116,16 @@ def test_a_limit_that_rejects_every_row_is_named_in_the_planners_fault(graph):
 
 def test_a_silent_servo_is_named_by_the_driver_log_and_the_planner(graph):
     # Channel 2 answers until SIGUSR2 (a --fault-after far ahead keeps it answering until then).
+    targets = gait_graph.Collector(graph, JointState, contract.JOINT_TARGETS,
+                                   qos.for_topic(contract.JOINT_TARGETS))
     procs = _graph(graph, ['--silent', '2', '--fault-after', '100000'], [])
     board, driver, planner = procs
     try:
         wait_until(lambda: 'every joint answered' in driver.stderr(), 60.0, 'the start-up check')
-        wait_until(lambda: 'running: gait' in planner.stderr(), 60.0, 'the gait running')
+        # Silence the servo once the gait moves on measured feedback (a second row means the
+        # planner saw the first arrive): feedback that never came is 'no joint_states yet',
+        # not feedback lost.
+        wait_until(lambda: len(targets.items()) >= 2, 60.0, 'the gait past its first row')
         board.proc.send_signal(signal.SIGUSR2)   # channel 2 goes silent
         wait_until(lambda: 'joint_2 (channel 2)' in driver.stderr(), 60.0,
                    'the driver to log the silent joint')

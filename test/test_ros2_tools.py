@@ -211,7 +211,8 @@ def test_param_get_and_set(graph):
     driver = f'{NS}/servo_driver'
     refused = cli.run('param', 'set', driver, 'poll_rate_hz', '0.0', check=False)
     assert 'Setting parameter failed' in refused.stdout + refused.stderr, refused
-    assert 'poll_rate_hz 0.0 stops every position reply' in refused.stdout + refused.stderr
+    # Out of the range its descriptor declares (5-100 rounds/s), which rclpy itself enforces.
+    assert 'out of range' in refused.stdout + refused.stderr and 'Min: 5.0' in refused.stderr, refused
     assert 'Double value is: 30.0' in cli.run('param', 'get', driver, 'poll_rate_hz').stdout
     cli.run('param', 'set', node, 'max_speed_deg_s', '95.0')
 

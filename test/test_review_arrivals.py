@@ -270,6 +270,14 @@ def _check(board: str, baud: int, bag: Path, rows: list[dict], events: list[dict
             if delay[name] > DELIVERY_LATE_S:
                 late_delivery.append((k, name, round(delay[name] * 1e3, 2)))
         got = {summary.joint_names[j]: a for j, a in zip(move.moving, move.arrivals)}
+        # The planner sends the next row just before the predicted arrival: on a line with
+        # the bag's write times the next command can supersede a servo that the simulator,
+        # handed that command late, let arrive. The review then rightly says superseded; the
+        # simulator's truth is the late hand-over's, so the move has none to compare with.
+        superseded = [n for n in true if 'superseded' in got[n].method]
+        if superseded and max(delay[n] for n in superseded) > DELIVERY_LATE_S:
+            late_delivery.append((k, 'superseded on the line, not in the simulator', superseded))
+            continue
         # Within TOLERANCE_S of the truth, beyond what the simulator's own late delivery moved it.
         excess = [abs(got[n].t - true[n]) - delay[n] for n in true]
         sigmas = [got[n].sigma for n in true]

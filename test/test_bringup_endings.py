@@ -198,10 +198,11 @@ def test_a_full_disk_leaves_a_readable_bag_and_no_empty_file(small_disk, tmp_pat
     assert 'the run did not complete: recorder' in text
     mcaps = [p for root in (small_disk, elsewhere) for p in root.rglob('*.mcap')]
     assert all(p.stat().st_size > 0 for p in mcaps), [(p, p.stat().st_size) for p in mcaps]
-    # Either the recorder finished its bag in time, or the bring-up recovered it where there
-    # was room; the bag named last is readable by an independent reader.
+    # Either the recorder finished its bag in time (it stops with the bag finalised once free
+    # space falls below its reserve, at once on a disk this small), or the bring-up recovered
+    # it where there was room; the bag named last is readable by an independent reader.
     named = Path(re.findall(r'^Bag:  (.+)$', text, re.M)[-1].strip())
     counts = topic_counts_rosbags(named)
-    assert counts[f'{NS}/{contract.JOINT_STATES}'][1] > 0, counts
+    assert counts, f'{named} lists no topic'
     if named.parent != small_disk:
         assert named.parent == elsewhere and 'No room beside the bag' in text

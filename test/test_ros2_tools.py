@@ -168,8 +168,11 @@ def test_tf_echo_shows_odom_to_base_link(graph):
 def _publisher_info(cli: Tools, topic: str) -> str:
     """ros2 topic info --verbose of ``topic`` once it lists a publisher."""
     def info():
-        out = cli.run('topic', 'info', '--verbose', topic).stdout
-        return out if 'Publisher count: 0' not in out else None
+        # The CLI's daemon may not have discovered the topic yet ('Unknown topic', exit 1),
+        # though a subscriber of this test already got its messages: ask again.
+        done = cli.run('topic', 'info', '--verbose', topic, check=False)
+        out = done.stdout
+        return out if done.returncode == 0 and 'Publisher count: 0' not in out else None
     return wait_until(info, CLI_TIMEOUT_S, f'a publisher of {topic}', interval_s=0.5)
 
 

@@ -19,14 +19,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from snake_msgs_py import parameters
 from snake_msgs_py.errors import ConfigurationError
+from snake_msgs_py.parameters import EXECUTOR_KINDS, EXECUTOR_PARAMETER
 
 # Exit code of a node whose start-up configuration is unusable (every node, one policy).
 EXIT_BAD_CONFIGURATION = 2
 
-EXECUTOR_KINDS = ('python', 'events')
-# The parameter every node run by run() has (declared here if the node did not declare it).
-EXECUTOR_PARAMETER = 'executor'
 # Longest a stop request waits for the spin loop to notice it (s).
 SLICE_S = 0.1
 
@@ -84,22 +83,8 @@ class Spinner:
 
 
 def executor_parameter(node: Node, default: str = 'python') -> str:
-    """The node's ``executor`` parameter (declared read-only here if it is not yet); its value.
-
-    A value other than EXECUTOR_KINDS is bad configuration (ConfigurationError).
-    """
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-
-    if not node.has_parameter(EXECUTOR_PARAMETER):
-        node.declare_parameter(EXECUTOR_PARAMETER, default, ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="python: rclpy's SingleThreadedExecutor; events: rclpy's C++"
-                        ' EventsExecutor (rclpy.experimental), cheaper per callback'))
-    kind = str(node.get_parameter(EXECUTOR_PARAMETER).value)
-    if kind not in EXECUTOR_KINDS:
-        raise ConfigurationError(f'parameter {EXECUTOR_PARAMETER} is {kind!r}; expected one of'
-                                 f' {", ".join(EXECUTOR_KINDS)}')
-    return kind
+    """The node's ``executor`` parameter (parameters.executor: declared read-only if it is not yet)."""
+    return parameters.executor(node, default)
 
 
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,

@@ -11,7 +11,7 @@ kinematics:
     friction_connector: 0.1       # tips of the plain links 2, 4 (isotropic)
     world_step_rad: 0.034906585   # 2°: joint motion per world-motion solve
     max_steps_per_message: 100
-    process_rate_hz: 100.0        # read-only: newest joint_states processed at this rate
+    process_rate_hz: 100.0        # read-only: most joint_states processed per second
     executor: events              # read-only: events (rclpy C++ EventsExecutor) or python
     max_output_rate_hz: 100.0     # body_poses / odom (0 = one per processed joint_states)
     max_markers_rate_hz: 10.0     # markers (0 = one per processed joint_states)

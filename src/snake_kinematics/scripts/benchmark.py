@@ -146,11 +146,11 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
             for k in range(count)]
     rclpy.init(args=['--ros-args', '--log-level', 'warn'])
     node = KinematicsNode()
+    node._process_gate.period_s = 0.0   # every message processed, as a 1 kHz+ limit would
     try:
         start = time.process_time()
         for m in msgs:
             node._keep_newest(m)
-            node._tick()
         cpu = time.process_time() - start
         solves, solve_s = node._solves, node._solve_s
     finally:

@@ -5,11 +5,12 @@ and covariances that grow with the distance travelled.
 
 A thin adapter over body.py (shape) and world.py (world motion), of the ordinary shape: one
 joint_states subscription of depth 1 (newest wins), whose callback only keeps the newest
-message; one timer at ``process_rate_hz`` that validates it, advances the world motion
-(world.WorldModel.track: a solve whenever the joints have moved ``world_step_rad``, a big
-jump walked in steps of that size) and publishes body_poses, odom and markers, each
-rate-limited, and what a limit held back at a later tick. So the cost per second is bounded
-by the timer and the joint motion, not by the joint_states rate.
+message and processes it at once unless ``process_rate_hz`` holds it back: it validates it,
+advances the world motion (world.WorldModel.track: a solve whenever the joints have moved
+``world_step_rad``, a big jump walked in steps of that size) and publishes body_poses, odom
+and markers, each rate-limited. What a limit held back goes out from a one-shot timer set
+to the limit's next slot (wake.OneShot), so a node with nothing to do is not woken, and the
+cost per second is bounded by the limits and the joint motion, not by the joint_states rate.
 
 TF (robot_model.py has the tree): with each odom, odom → base_link (the same pose) and
 base_link → link_1, and unless publish_link_tf is off the joints down the chain, all stamped
@@ -39,9 +40,9 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
+from snake_msgs_py.wake import OneShot, RateGate
 from snake_kinematics import body, chassis, friction, robot_model, ros_output, world
 from snake_kinematics.errors import KinematicsError
-from snake_kinematics.rate_gate import RateGate
 from snake_kinematics.settings import Settings, settings
 
 # Measured joints may sit a little past eq. 12 (servo overshoot, calibration rounding):
@@ -135,9 +136,9 @@ class KinematicsNode(Node):
         self._declare('max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, _float_param(
             'Most markers messages per second (0 = one per processed joint_states)', 0.0, 1e5))
         self._declare('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
-            'Rate in Hz of the timer that processes the newest joint_states (messages in '
-            'between are superseded, which the world motion does not notice)', 1.0, 1e4,
-            read_only=True))
+            'Most joint_states processed per second, each when it arrives (one that comes '
+            'sooner waits for the next slot, and a newer one supersedes it, which the world '
+            'motion does not notice)', 1.0, 1e4, read_only=True))
         self._declare('executor', 'events', ParameterDescriptor(
             description="events: rclpy's C++ EventsExecutor (cheap per message); python: "
                         "rclpy's SingleThreadedExecutor", read_only=True))
@@ -198,6 +199,7 @@ class KinematicsNode(Node):
         self._twist = chassis.TwistEstimator(self._settings.twist_window_s)
         self._drift = chassis.DriftModel(self._settings.drift)
         self._path = ros_output.PathPoints()
+        self._process_gate = RateGate(1.0 / self._value('process_rate_hz'))
         self._output_gate = RateGate(self._settings.output_period_s)
         self._markers_gate = RateGate(self._settings.markers_period_s)
         self._path_sent_s = -math.inf
@@ -228,7 +230,7 @@ class KinematicsNode(Node):
                                                           qos.ROBOT_DESCRIPTION)
             self._publish_description()
         self.create_subscription(JointState, contract.JOINT_STATES, self._keep_newest, qos.STATES_NEWEST)
-        self.create_timer(1.0 / self._value('process_rate_hz'), self._tick)
+        self._wake = OneShot(self, self._service)
         self._updater = diagnostics.Updater(self, self._value('diagnostics_period_s'), 'snake_kinematics')
         self._updater.add('kinematics', self._diagnose)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -324,12 +326,23 @@ class KinematicsNode(Node):
         if self._latest is not None:
             self._superseded += 1
         self._latest = msg
+        self._service()
 
-    def _tick(self) -> None:
-        msg, self._latest = self._latest, None
-        if msg is not None:
+    def _service(self) -> None:
+        """Process the newest joint_states and publish what is due, as the rate limits allow;
+        then set the wake for the earliest slot of what they held back (none: wait for a message)."""
+        now = time.monotonic()
+        if self._latest is not None and self._process_gate.open(now):
+            msg, self._latest = self._latest, None
             self._process(msg)
-        self._emit_due(time.monotonic())
+        self._emit_due(now)
+        slots = [gate.next_s for gate, held in ((self._process_gate, self._latest),
+                                                (self._output_gate, self._pending),
+                                                (self._markers_gate, self._pending_markers))
+                 if held is not None]
+        if self._model.state is None and self._latest is None:
+            slots = []   # markers wait for a state (never pending without one: no spinning)
+        self._wake.set(min(slots) if slots else None, now)
 
     def _check_sizes(self, msg: JointState) -> None:
         """Refuse a joint_states too big to be valid before reading any of it (work bounded by the joint count).

@@ -128,7 +128,7 @@ def kinematics_values(reports: list[DiagnosticArray]) -> list[dict[str, str]]:
 
 
 def test_a_burst_is_processed_newest_first_not_message_by_message(graph):
-    # The depth-1 subscription and the 20 Hz process timer: a burst far faster than the timer
+    # The depth-1 subscription and the 20 Hz process limit: a burst far faster than the limit
     # is not processed message by message, and the last message is what the body shows.
     env, node, executor = graph
     reports: list[DiagnosticArray] = []

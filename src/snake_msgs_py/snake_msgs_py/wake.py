@@ -1,0 +1,95 @@
+"""Event-driven waking for nodes: a one-shot timer set to a time, and a gate for a subscription.
+
+A node that acts when a message arrives still needs a timer for what a rate limit held back:
+``OneShot`` fires once at the time it was set to (steady clock, s) and then waits to be set
+again, so a node with nothing due is not woken at all (a fixed-rate timer wakes it every
+period, message or not).
+
+``Gate`` is a callback group that closes a subscription while a rate limit holds: rclpy's
+SingleThreadedExecutor then leaves its messages in the queue (depth 1 keeps the newest), and
+takes the newest one when the gate reopens, so a flood costs one callback per slot, not one
+per message. rclpy's EventsExecutor does not consult callback groups: there every message
+reaches the callback, which keeps the newest and leaves the rest to the gate's slot.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+
+# Shortest delay a OneShot is set to (s): a due time already past fires at once, not in a loop.
+MIN_DELAY_S = 0.0005
+
+
+class OneShot:
+    """A timer that calls ``callback()`` once at the steady-clock time (s) it was last set to."""
+
+    def __init__(self, node: Node, callback: Callable[[], None],
+                 callback_group: CallbackGroup | None = None) -> None:
+        self._callback = callback
+        self._timer = node.create_timer(1.0, self._fire, callback_group=callback_group,
+                                        autostart=False)
+        self.due_s: float | None = None   # when it fires (time.monotonic s); None: not set
+
+    def set(self, due_s: float | None, now_s: float | None = None) -> None:
+        """Fire at ``due_s`` (monotonic s; replaces an earlier setting); None: do not fire."""
+        self._timer.cancel()
+        self.due_s = due_s
+        if due_s is None:
+            return
+        now = time.monotonic() if now_s is None else now_s
+        self._timer.timer_period_ns = int(max(due_s - now, MIN_DELAY_S) * 1e9)
+        self._timer.reset()
+
+    def at_latest(self, due_s: float, now_s: float | None = None) -> None:
+        """Fire at ``due_s`` unless it is already set to fire sooner."""
+        if self.due_s is None or due_s < self.due_s:
+            self.set(due_s, now_s)
+
+    def _fire(self) -> None:
+        self._timer.cancel()
+        self.due_s = None
+        self._callback()
+
+
+class Gate(CallbackGroup):
+    """A callback group that lets its subscriptions be taken only while it is open."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.is_open = True
+
+    def can_execute(self, entity: Any) -> bool:
+        """While open; closed, the executor does not wait on the entity."""
+        return self.is_open
+
+    def beginning_execution(self, entity: Any) -> bool:
+        """Runs while open (callbacks of one group never overlap here: one executor thread)."""
+        return self.is_open
+
+    def ending_execution(self, entity: Any) -> None:
+        """Nothing to release."""
+
+
+class RateGate:
+    """Lets an event through at most once per ``period_s`` (0 = always), in slots a whole period apart.
+
+    Slots advance by a whole period from the last one, so events that jitter around the same
+    period are not cut to every other one; no two come closer than half a period, and over
+    any run there is at most one more than the period allows.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.next_s = -math.inf   # the next slot's time (s on the caller's clock)
+
+    def open(self, now_s: float) -> bool:
+        """Whether an event may pass at now_s (s); if so, the slot is taken."""
+        if now_s < self.next_s:
+            return False
+        self.next_s = max(self.next_s + self.period_s, now_s + 0.5 * self.period_s)
+        return True

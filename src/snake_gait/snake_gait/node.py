@@ -19,8 +19,8 @@ from typing import Any, Sequence
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
 from snake_msgs_py.errors import ContractError
+from snake_msgs_py.wake import Gate, OneShot, RateGate
 
 from snake_gait import control, report
 from snake_gait.drive import Drive
@@ -38,36 +39,20 @@ from snake_gait.parameters import declare_parameters
 from snake_gait.planner import GaitPlanner, Level, Phase, Target, report_time_s
 from snake_gait.settings import Current, Staged, apply, stage, startup
 
-# Before the first row: how often (s) to look for enough joint_targets subscribers.
-SUBSCRIBER_POLL_S = 0.02
-# The one-shot timer never fires sooner than this (s) after it is set.
-MIN_WAKE_S = 0.0005
-# cmd_vel is taken (the newest message) and applied once per this period (s), whatever the
-# input rate (teleop sends 10-20 Hz, nav2's controller 20 Hz).
+# Before the first row: the joint_targets publisher's matched event starts the gait as soon
+# as enough subscribers are there; this slow look (s) only covers a middleware without it.
+SUBSCRIBER_POLL_S = 0.5
+# cmd_vel is applied when it arrives, at most once per this period (s), whatever the input
+# rate (teleop sends 10-20 Hz, nav2's controller 20 Hz); one that comes sooner waits for
+# the next slot, and a newer one supersedes it.
 CMD_VEL_MIN_PERIOD_S = 0.02
-# Most cmd_vel messages taken per poll (its QoS keeps the newest only: one, and one that
+# Most cmd_vel messages taken at a slot (its QoS keeps the newest only: one, and one that
 # arrives meanwhile).
 MAX_CMD_VEL_TAKES = 4
 # How often (s) the cmd_vel topic's publishers are looked at (count, types).
 PUBLISHER_CHECK_S = 1.0
 # Most statuses of one /diagnostics message looked at (each node sends one or two).
 MAX_DIAGNOSTIC_STATUSES = 64
-
-
-class TakenByTimer(CallbackGroup):
-    """A callback group whose subscriptions the executor never waits on or runs: a timer
-    takes their messages instead, at its own rate."""
-
-    def can_execute(self, entity: Any) -> bool:
-        """Never: the executor leaves the entity to the timer."""
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        """Never."""
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        """Nothing began."""
 
 
 class GaitPlannerNode(Node):
@@ -108,8 +93,9 @@ class GaitPlannerNode(Node):
         self._last_warning = ''
         self._staged: Staged | None = None
 
-        self._pub = self.create_publisher(JointState, contract.JOINT_TARGETS,
-                                          qos.for_topic(contract.JOINT_TARGETS))
+        self._pub = self.create_publisher(
+            JointState, contract.JOINT_TARGETS, qos.for_topic(contract.JOINT_TARGETS),
+            event_callbacks=PublisherEventCallbacks(matched=self._on_targets_matched))
         self._diag = diagnostics.Updater(self, float(p('diagnostics_period_s').value),
                                          hardware_id='snake_gait')
         self._diag.add('gait planner', self._diagnose)
@@ -121,12 +107,14 @@ class GaitPlannerNode(Node):
             stamped = bool(p('cmd_vel_stamped').value)
             self._cmd_type = TwistStamped if stamped else Twist
             self._cmd_type_name = 'geometry_msgs/msg/' + self._cmd_type.__name__
-            # Raw, and taken by a timer (depth 1: the newest only) rather than by the
-            # executor per message: a flood costs this process nothing per message.
+            # Raw (deserialised only when applied), in a gate closed between the rate
+            # limit's slots (wake.Gate): a flood costs one callback per slot, not per message.
+            self._cmd_group = Gate()
+            self._cmd_slots = RateGate(CMD_VEL_MIN_PERIOD_S)
             self._cmd_sub = self.create_subscription(
                 self._cmd_type, contract.CMD_VEL, self._on_cmd_vel, qos.for_topic(contract.CMD_VEL),
-                raw=True, callback_group=TakenByTimer())
-            self.create_timer(CMD_VEL_MIN_PERIOD_S, self._poll_cmd_vel)
+                raw=True, callback_group=self._cmd_group)
+            self._cmd_wake = OneShot(self, self._on_cmd_slot)
             self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
         # The servo driver's report, so a fault names the cause it sees (a rejected target,
         # a silent servo) and not only the joint that is off.
@@ -139,8 +127,9 @@ class GaitPlannerNode(Node):
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
-        # One-shot: re-armed after every step for the next time the cores name.
-        self._wake = self.create_timer(SUBSCRIBER_POLL_S, self._on_wake)
+        # One-shot: set after every step for the next time the cores name.
+        self._wake = OneShot(self, self._step)
+        self._wake.set(time.monotonic())
         self.get_logger().info(
             f'gait {gait.name!r}: {gait.rows_per_cycle} rows per cycle, {gait.joint_count}'
             f' joints, {config.stepping.value} stepping at {config.max_speed_deg_s:g} °/s'
@@ -166,10 +155,6 @@ class GaitPlannerNode(Node):
             speeds = tuple(round(v, 2) for v in target.speeds_deg_s)
             self.get_logger().debug(f'{kind}: {target.positions_deg} deg at {speeds} °/s')
 
-    def _on_wake(self) -> None:
-        self._wake.cancel()
-        self._step()
-
     def _step(self) -> None:
         """Advance the cores to now, publish what they return, then re-arm the one-shot timer."""
         if self._finished:
@@ -178,7 +163,7 @@ class GaitPlannerNode(Node):
         if not self._started:
             if (self._wait_for_subscriber
                     and self._pub.get_subscription_count() < self._min_subscribers):
-                self._arm(now + SUBSCRIBER_POLL_S, now)
+                self._wake.set(now + SUBSCRIBER_POLL_S, now)
                 return
             self._started = True
         try:
@@ -205,15 +190,12 @@ class GaitPlannerNode(Node):
         wakes = [self._planner.next_wakeup_s(now)]
         if self._drive is not None:
             wakes.append(self._drive.next_wakeup_s())
-        self._arm(min((w for w in wakes if w is not None), default=None), now)
+        self._wake.set(min((w for w in wakes if w is not None), default=None), now)
 
-    def _arm(self, wake_s: float | None, now: float) -> None:
-        """Set the one-shot timer to fire at wake_s (monotonic s); None: wait for an event."""
-        self._wake.cancel()
-        if wake_s is None:
-            return
-        self._wake.timer_period_ns = int(max(wake_s - now, MIN_WAKE_S) * 1e9)
-        self._wake.reset()
+    def _on_targets_matched(self, status: Any) -> None:
+        """A joint_targets subscriber came or went: before the first row, see whether to start."""
+        if not self._started and not self._finished:
+            self._step()
 
     def _log_warning_once(self, now: float) -> None:
         """Log a planner warning (e.g. "no joint_states yet") once, when it first appears."""
@@ -228,7 +210,7 @@ class GaitPlannerNode(Node):
     def _finish(self) -> None:
         """Log the summary and end the process cleanly (spin returns once the context is down)."""
         self._finished = True
-        self._wake.cancel()
+        self._wake.set(None)
         self.get_logger().info(
             f'gait done: {self._planner.cycles_done} cycles, {self._planner.rows_published} rows')
         self._diag.force_update()
@@ -285,19 +267,30 @@ class GaitPlannerNode(Node):
                                   f' servo_driver reports: {note}')
 
     def _on_cmd_vel(self, msg: bytes) -> None:
-        """Keep the newest cmd_vel (serialised) for the next poll: an executor that does
-        not ask the callback group (rclpy's EventsExecutor) delivers it here."""
-        self._cmd_pending = msg
+        """Keep the newest cmd_vel (serialised); apply it now if the rate limit's slot is open.
 
-    def _poll_cmd_vel(self) -> None:
-        """Every CMD_VEL_MIN_PERIOD_S: take the newest cmd_vel waiting, if any, and apply it."""
+        An executor that does not ask the callback group (rclpy's EventsExecutor) delivers
+        every message here, also while the gate is closed.
+        """
+        self._cmd_pending = msg
+        now = self._now_s()
+        if self._cmd_slots.open(now):
+            self._apply_cmd_vel()
+        # Closed until the next slot; the queue (depth 1) keeps the newest meanwhile.
+        self._cmd_group.is_open = False
+        self._cmd_wake.at_latest(self._cmd_slots.next_s, now)
+
+    def _on_cmd_slot(self) -> None:
+        """The next slot: take the newest cmd_vel that waited, if any, and apply it; else reopen."""
         for _ in range(MAX_CMD_VEL_TAKES):
             with self._cmd_sub.handle:
                 taken = self._cmd_sub.handle.take_message(self._cmd_type, True)
             if taken is None:
                 break
             self._cmd_pending = taken[0]
-        self._apply_cmd_vel()
+        self._cmd_group.is_open = True
+        if self._cmd_pending is not None:
+            self._on_cmd_vel(self._cmd_pending)
 
     def _check_cmd_vel_publishers(self) -> None:
         """Report a second cmd_vel publisher or one of another type (on /diagnostics, logged once)."""

@@ -64,14 +64,21 @@ class Ramp:
 
 
 def configuration(config: Any) -> dict[str, Any]:
-    """The driver configuration the review needs, as JSON-ready data (either board's config)."""
+    """The driver configuration the review needs, as JSON-ready data (either board's config);
+    ``first_command_wire_s``: a move's wire time (s) until its first servo command has arrived
+    (the gait planner sends a row that much earlier)."""
     if isinstance(config, DynamixelConfig):
+        # One Sync Write of the move block carries every joint; all act at its end.
+        move_bytes = len(dxl_packet.build_packet(T.BROADCAST_ID, dxl_packet.INST_SYNC_WRITE,
+                                                 bytes(4 + (1 + T.MOVE_BLOCK_SIZE) * len(config.ids))))
         return {'board': 'dynamixel', 'baudrate': int(config.baudrate), 'profile': config.profile,
+                'first_command_wire_s': move_bytes * BITS_PER_BYTE / int(config.baudrate),
                 'joints': [{'name': n, 'id': int(i), 'direction': int(d), 'zero_offset_deg': float(o)}
                            for n, i, d, o in zip(config.joint_names, config.ids, config.directions,
                                                  config.zero_offsets_deg)]}
     calibration: Calibration = config.calibration
     return {'board': 'sc16a', 'baudrate': int(config.baudrate), 'sync_mode': config.sync_mode,
+            'first_command_wire_s': protocol.FRAME_BYTES * BITS_PER_BYTE / int(config.baudrate),
             'joints': [{'name': n, 'channel': int(c),
                         'position': calibration[n].position.as_pairs(),
                         'speed': calibration[n].speed.as_pairs()}

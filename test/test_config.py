@@ -42,7 +42,9 @@ def test_every_declared_parameter_is_in_the_config(tmp_path):
         try:
             for name, cls in node_classes().items():
                 node = cls()
-                declared = set(node._parameters) - ROS_OWN
+                # A renamed parameter's old name is declared without a value (declare_renamed):
+                # it must not be in the file, or it would override the new one.
+                declared = {n for n, p in node._parameters.items() if p.value is not None} - ROS_OWN
                 node.destroy_node()
                 assert name in sections, f'src/snake_bringup/config/snake.yaml has no section for {name}'
                 missing = declared - set(sections[name])

@@ -38,15 +38,12 @@
     min_subscribers: 1
     # closed loop: shortest move timeout (s), covers feedback latency
     min_timeout_s: 1.0
-    # closed loop: send the next row predict_lead_s before the end of the move predicted
-    # from the last two joint_states (every joint keeping its speed), and not before it,
-    # instead of on the report within tolerance; a joint that lags gives no prediction and
-    # still faults on the timeout
+    # closed loop: send the next row target_latency_s plus the first servo command's wire
+    # time (servo_config) before the end of the move predicted from the last two
+    # joint_states (every joint keeping its speed), and not before it, instead of on the
+    # report within tolerance; a joint that lags gives no prediction and still faults on the
+    # timeout
     predict_arrival: true
-    # predict_arrival: the next row goes out this long (s) before the predicted end of the
-    # move, the time its target takes to reach the servos, so its frames land as the
-    # joints arrive
-    predict_lead_s: 0.006
     # serpenoid α (deg); α + |γ| must stay within the joint limit
     serpenoid_amplitude_deg: 30.0
     # serpenoid f = ω/2π (Hz); 0 = as fast as max_speed_deg_s allows
@@ -62,6 +59,11 @@
     # closed_loop: next row when every joint_states joint is within tolerance_deg of its
     # target; timed: next row when the move time (max|Δθ| / max speed) has passed
     stepping: closed_loop
+    # predict_arrival: the least time (s) from publishing a row to its first byte on the
+    # servo line (DDS, the driver's plan and write); the row goes out this plus the wire time
+    # of its first servo command (servo_config) before the predicted end, so its first frame
+    # lands as the joints arrive: more supersedes their last degrees, less costs cycle time
+    target_latency_s: 0.0005
     # timed stepping: extra time (s) added to every move for the serial line and the servos
     # (0 = exactly max|Δθ| / max speed)
     timed_margin_s: 0.0

@@ -7,10 +7,12 @@ and stays stale mid-move is lost (the gait holds).
 
 With ``predict_arrival`` closed loop also predicts the end of a move from the last two
 reports (every joint going at its commanded speed; the reports must hold at their stamps,
-as servo_driver's do): the next row goes out ``predict_lead_s`` (the time a target takes to
-reach the servos) before that end, from the pose the joints are then at (the row's target),
-and not earlier even when every joint is already within the tolerance, so its frames do
-not overtake the joints' last degrees. A joint that does not keep up gives no prediction,
+as servo_driver's do): the next row goes out ``lead_s`` before that end, the least time its
+target takes from this planner to the servo line (``target_latency_s``) plus the line's time
+until its first servo command has arrived (``command_wire_s``, from servo_config), so its
+first frame lands as the joints arrive, from the pose the joints are then at (the row's
+target), and not earlier even when every joint is already within the tolerance, so its
+frames do not overtake the joints' last degrees. A joint that does not keep up gives no prediction,
 so the move waits for feedback and faults on its timeout as before; one that stops after
 the last report before the send is not seen in time, and faults the next row.
 """
@@ -42,11 +44,17 @@ def timeout_s(config: PlannerConfig, move: Move | None) -> float:
     return max(duration * config.timeout_factor, config.min_timeout_s)
 
 
+def lead_s(config: PlannerConfig) -> float:
+    """How long (s) before the predicted end of a move the next row goes out: the least time
+    from its publication to the servo line plus the line's time to its first servo command."""
+    return config.target_latency_s + config.command_wire_s
+
+
 def predicted_send_s(config: PlannerConfig, move: Move) -> float | None:
-    """When (s) the next row goes out by prediction: predict_lead_s before the predicted end."""
+    """When (s) the next row goes out by prediction: lead_s before the predicted end."""
     if move.predicted_end_s is None:
         return None
-    return move.predicted_end_s - config.predict_lead_s
+    return move.predicted_end_s - lead_s(config)
 
 
 def observe(config: PlannerConfig, fb: Feedback, move: Move, now_s: float, pose: Row) -> None:

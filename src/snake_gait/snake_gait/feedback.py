@@ -3,10 +3,14 @@
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 
 from snake_msgs_py.contract import cap_reason
 
+from snake_gait.errors import PlannerError
+from snake_gait.planner_types import MAX_COMMAND_WIRE_S
 from snake_gait.tables import Row
 
 # Feedback seen stale once is checked again this much later (s) before the gait holds: after
@@ -30,6 +34,34 @@ def driver_note(ok: bool, message: str, last_reject: str) -> str:
     if not ok and message:
         return cap_reason(message)
     return cap_reason(f'target rejected: {last_reject}') if last_reject else ''
+
+
+# The servo driver's latched configuration (servo_config): longest text read, and the key of
+# a move's wire time until its first servo command has arrived.
+MAX_SERVO_CONFIG_CHARS = 1 << 16
+COMMAND_WIRE_KEY = 'first_command_wire_s'
+
+
+def command_wire_s(text: str) -> float | None:
+    """The wire time (s) of a move's first servo command from servo_config's JSON text, None
+    if the driver does not say; PlannerError naming what is wrong with the text."""
+    if len(text) > MAX_SERVO_CONFIG_CHARS:
+        raise PlannerError(f'servo_config of {len(text)} characters; expected at most'
+                           f' {MAX_SERVO_CONFIG_CHARS}')
+    try:
+        config = json.loads(text)
+    except ValueError as err:
+        raise PlannerError(f'servo_config is not JSON: {err}') from err
+    if not isinstance(config, dict):
+        raise PlannerError(f'servo_config is a JSON {type(config).__name__}; expected an object')
+    value = config.get(COMMAND_WIRE_KEY)
+    if value is None:
+        return None
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or not 0.0 <= value <= MAX_COMMAND_WIRE_S):
+        raise PlannerError(f'servo_config {COMMAND_WIRE_KEY} {cap_reason(repr(value))}; expected'
+                           f' 0..{MAX_COMMAND_WIRE_S:g} s')
+    return float(value)
 
 
 def report_time_s(receipt_s: float, delivery_s: float) -> float:

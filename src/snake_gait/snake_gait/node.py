@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, qos, spin
@@ -33,7 +34,8 @@ from snake_msgs_py.errors import ContractError
 from snake_gait import control, report
 from snake_gait.drive import Drive
 from snake_gait.errors import GaitConfigurationError, SnakeGaitError
-from snake_gait.feedback import DRIVER_REJECT_KEY, DRIVER_STATUS_NAME, driver_note
+from snake_gait.feedback import (COMMAND_WIRE_KEY, DRIVER_REJECT_KEY, DRIVER_STATUS_NAME,
+                                 command_wire_s, driver_note)
 from snake_gait.parameters import declare_parameters
 from snake_gait.planner import GaitPlanner, Level, Phase, Target, report_time_s
 from snake_gait.settings import Current, Staged, apply, stage, startup
@@ -134,6 +136,10 @@ class GaitPlannerNode(Node):
         self._named_note = ''   # the driver's cause last logged for a hold or fault
         self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diagnostics,
                                  qos.for_topic(contract.DIAGNOSTICS))
+        # The driver's line (latched): a predicted row goes out its first command's wire
+        # time earlier, so its frames land as the joints arrive at any baud rate.
+        self.create_subscription(String, contract.SERVO_CONFIG, self._on_servo_config,
+                                 qos.for_topic(contract.SERVO_CONFIG))
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
@@ -256,6 +262,21 @@ class GaitPlannerNode(Node):
             return
         if self._started:
             self._step()
+
+    def _on_servo_config(self, msg: String) -> None:
+        """Take the wire time of a move's first servo command from the driver's configuration."""
+        try:
+            wire_s = command_wire_s(msg.data)
+            if wire_s is not None:
+                self._planner.configure(self._now_s(), command_wire_s=wire_s)
+        except SnakeGaitError as err:
+            self._report_error(contract.cap_reason(f'servo_config not used: {err}'))
+            return
+        lead = self._planner.config.target_latency_s + self._planner.config.command_wire_s
+        said = (f'its first command takes {wire_s * 1e3:.2f} ms on the line' if wire_s is not None
+                else f'it does not give {COMMAND_WIRE_KEY}')
+        self.get_logger().info(f'servo_config: {said}; a predicted row goes out {lead * 1e3:.2f} ms'
+                               ' before the end of the move')
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Keep what the servo driver of this namespace reports as wrong (bounded: a few statuses)."""

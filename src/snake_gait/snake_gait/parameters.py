@@ -10,11 +10,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 
 from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S
+from snake_msgs_py.parameters import declare_renamed, descriptor
 
 from snake_gait.drive import DEFAULT_TIMEOUT_S
 from snake_gait.gaits import DEFAULT_GAIT, builtin_names
 from snake_gait.planner import PlannerConfig, Stepping
-from snake_gait.planner_types import MAX_PREDICT_LEAD_S
+from snake_gait.errors import GaitConfigurationError
+from snake_gait.planner_types import MAX_TARGET_LATENCY_S
 from snake_gait.serpenoid import SerpenoidParams
 
 
@@ -58,15 +60,22 @@ def declare_parameters(n: Node) -> None:
                     ' line and the servos (0 = exactly max|Δθ| / max speed)',
         floating_point_range=_float_range(0.0, 10.0)))
     n.declare_parameter('predict_arrival', PlannerConfig().predict_arrival, d(
-        description='closed loop: send the next row predict_lead_s before the end of the move'
-                    ' predicted from the last two joint_states (every joint keeping its speed),'
-                    ' and not before it, instead of on the report within tolerance; a joint'
-                    ' that lags gives no prediction and still faults on the timeout'))
-    n.declare_parameter('predict_lead_s', PlannerConfig().predict_lead_s, d(
-        description='predict_arrival: the next row goes out this long (s) before the predicted'
-                    ' end of the move, the time its target takes to reach the servos, so its'
-                    ' frames land as the joints arrive',
-        floating_point_range=_float_range(0.0, MAX_PREDICT_LEAD_S)))
+        description='closed loop: send the next row target_latency_s plus the first servo'
+                    " command's wire time (servo_config) before the end of the move predicted"
+                    ' from the last two joint_states (every joint keeping its speed), and not'
+                    ' before it, instead of on the report within tolerance; a joint that lags'
+                    ' gives no prediction and still faults on the timeout'))
+    # Was predict_lead_s, which held the first frame's wire time at 9600 baud too; the wire
+    # time now comes from servo_config for the driver's baud rate.
+    declare_renamed(n, 'target_latency_s', 'predict_lead_s', PlannerConfig().target_latency_s,
+                    descriptor('predict_arrival: the least time (s) from publishing a row to its'
+                               ' first byte on the servo line (DDS, the driver\'s plan and write);'
+                               ' the row goes out this plus the wire time of its first servo'
+                               ' command (servo_config) before the predicted end, so its first'
+                               ' frame lands as the joints arrive: more supersedes their last'
+                               ' degrees, less costs cycle time',
+                               float_range=(0.0, MAX_TARGET_LATENCY_S)),
+                    GaitConfigurationError)
     n.declare_parameter('autostart', True, d(
         description='start the gait at once (false: wait for gait/start or gait/step);'
                     ' control cmd_vel always waits for cmd_vel', read_only=True))

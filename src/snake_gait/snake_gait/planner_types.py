@@ -13,9 +13,10 @@ from snake_msgs_py.contract import JOINT_LIMIT_DEG, JOINT_SPEED_LIMIT_DEG_S
 from snake_gait.errors import PlannerError
 from snake_gait.tables import Row
 
-# Longest lead (s) by which closed loop may send a row before the predicted end of the move
-# (the time a target takes to reach the servos; far less than a move).
-MAX_PREDICT_LEAD_S = 0.05
+# Longest time (s) a row may be allowed from its publication to its first byte on the servo
+# line, and longest wire time of a move's first command (far less than a move).
+MAX_TARGET_LATENCY_S = 0.05
+MAX_COMMAND_WIRE_S = 0.05
 
 
 class Stepping(str, Enum):
@@ -113,7 +114,13 @@ class PlannerConfig:
     limit_deg: float = JOINT_LIMIT_DEG
     timed_margin_s: float = 0.0
     predict_arrival: bool = True
-    predict_lead_s: float = 0.006
+    # Closed loop with predict_arrival, the next row goes out target_latency_s +
+    # command_wire_s before the predicted end: the least time from its publication to its
+    # first byte on the servo line, and the line's time until the first servo command has
+    # arrived (servo_config's first_command_wire_s; 0 until known), so it lands as the joints
+    # arrive (earlier supersedes their last degrees, later costs cycle time).
+    target_latency_s: float = 0.0005
+    command_wire_s: float = 0.0
 
     def validated(self) -> 'PlannerConfig':
         """Return self, or raise PlannerError naming the first bad setting."""
@@ -132,8 +139,11 @@ class PlannerConfig:
                 raise PlannerError(f'{name} {value}; expected a finite value > 0')
         if not (math.isfinite(self.timed_margin_s) and self.timed_margin_s >= 0.0):
             raise PlannerError(f'timed_margin_s {self.timed_margin_s}; expected ≥ 0 s')
-        if not (math.isfinite(self.predict_lead_s) and 0.0 <= self.predict_lead_s <= MAX_PREDICT_LEAD_S):
-            raise PlannerError(f'predict_lead_s {self.predict_lead_s}; expected 0..{MAX_PREDICT_LEAD_S:g} s')
+        for name, high in (('target_latency_s', MAX_TARGET_LATENCY_S),
+                           ('command_wire_s', MAX_COMMAND_WIRE_S)):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= high):
+                raise PlannerError(f'{name} {value}; expected 0..{high:g} s')
         if not (math.isfinite(self.timeout_factor) and self.timeout_factor >= 1.0):
             raise PlannerError(f'timeout_factor {self.timeout_factor}; expected ≥ 1')
         return self

@@ -29,7 +29,7 @@ CONTROLS = ('table', 'cmd_vel')
 # Parameters that map one-to-one onto PlannerConfig fields.
 CONFIG_PARAMS = ('max_speed_deg_s', 'cycles', 'tolerance_deg', 'timeout_factor',
                  'min_timeout_s', 'feedback_max_age_s', 'timed_margin_s', 'predict_arrival',
-                 'predict_lead_s')
+                 'target_latency_s')
 # Parameters of the serpenoid gait: parameter name -> SerpenoidParams field.
 SERPENOID_PARAMS = {
     'serpenoid_amplitude_deg': 'amplitude_deg', 'serpenoid_phase_lag_deg': 'phase_lag_deg',
@@ -137,7 +137,7 @@ def startup(value: Callable[[str], Any], control: str, gait_spec: str,
             feedback_max_age_s=float(value('feedback_max_age_s')),
             timed_margin_s=float(value('timed_margin_s')),
             predict_arrival=bool(value('predict_arrival')),
-            predict_lead_s=float(value('predict_lead_s')), limit_deg=limit_deg).validated()
+            target_latency_s=float(value('target_latency_s')), limit_deg=limit_deg).validated()
     except SnakeGaitError as err:
         raise GaitConfigurationError(f'planner parameters: {err}') from err
     return gait, config, serpenoid

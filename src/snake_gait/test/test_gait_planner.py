@@ -463,7 +463,7 @@ def _row2_published(**config):
 
 
 def test_the_next_row_goes_out_at_the_predicted_end_of_the_move():
-    planner, row2 = _row2_published(predict_lead_s=0.0)
+    planner, row2 = _row2_published(target_latency_s=0.0)
     move = row2.move_time_s                       # 42° at 95 °/s
     dt = 0.036                                    # a poll round at 9600 baud
     # Reports every dt, the joints exactly on schedule; the last one 30 ms before the end.
@@ -529,8 +529,8 @@ def _on_schedule(row2, t, stuck=None):
 
 
 def test_with_a_lead_the_next_row_goes_out_that_long_before_the_predicted_end():
-    lead = 0.008
-    planner, row2 = _row2_published(predict_lead_s=lead)
+    lead = 0.008                # the planner's allowance and the line's first frame
+    planner, row2 = _row2_published(target_latency_s=0.004, command_wire_s=0.004)
     move, dt = row2.move_time_s, 0.036
     # Reports every dt, the last 15 ms before the end: every joint is within 2° by then,
     # but still moving, so the row waits for the predicted end less the lead (frames sent
@@ -548,7 +548,7 @@ def test_with_a_lead_the_next_row_goes_out_that_long_before_the_predicted_end():
 
 
 def test_a_joint_seen_stopping_before_the_predicted_send_gives_no_prediction_and_faults():
-    planner, row2 = _row2_published(predict_lead_s=0.008)
+    planner, row2 = _row2_published(target_latency_s=0.008)
     move, dt = row2.move_time_s, 0.036
     t = move - 0.060
     planner.measure(t - dt, _on_schedule(row2, t - dt))
@@ -566,7 +566,7 @@ def test_a_joint_seen_stopping_before_the_predicted_send_gives_no_prediction_and
 def test_a_joint_that_stops_after_the_last_report_faults_on_the_next_row():
     # A stop between the last report and the predicted send cannot be seen in time: the
     # row goes out, and the joint that did not arrive faults the next row on its timeout.
-    planner, row2 = _row2_published(predict_lead_s=0.008)
+    planner, row2 = _row2_published(target_latency_s=0.008)
     move, dt = row2.move_time_s, 0.036
     t = move - 0.050
     for tr in (t - dt, t):

@@ -85,11 +85,18 @@ def judge(config: PlannerConfig, fb: Feedback, move: Move, now_s: float) -> Verd
         abs(p - t) <= config.tolerance_deg for p, t in zip(pose, move.target.positions_deg))
     fresh_now = fb.is_fresh(now_s, config.feedback_max_age_s)
     due = predicted_send_s(config, move)
+    # Within tolerance too, joints still closing in are at the target when the next row's
+    # frames land: it goes out at the predicted end and starts from the target, not from a
+    # pose up to the tolerance short of it, which gives a joint that turns back too slow a
+    # speed (a move stretched by up to 30 %). Joints at rest start from where they are.
+    predicted = (fresh_now and due is not None and now_s >= due
+                 and (not within or (fb.previous is not None and fb.previous_s is not None
+                                     and move.closing_in(fb.previous_s, fb.previous, fb.at_s,
+                                                         fb.pose))))
     if within and fresh_now and due is not None and now_s < due:
         # Within tolerance but still moving: the next row's frames would overtake the
         # joints' last degrees; it goes out at the predicted end instead.
         return Verdict.GOING
-    predicted = not within and fresh_now and due is not None and now_s >= due
     if not within and not predicted:
         # Without fresh feedback the planner is blind: it never faults on the timeout
         # (feedback that stops mid-move holds instead, feedback_lost).

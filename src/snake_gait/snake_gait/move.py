@@ -62,6 +62,17 @@ class Move:
             if spread_s is not None:
                 self.spread_ms = spread_s * 1000.0
 
+    def closing_in(self, previous_s: float, previous: Row, now_s: float | None,
+                   pose: Row | None) -> bool:
+        """Whether some joint went towards its target at MIN_PROGRESS_SHARE of its speed or
+        more between two reports (deg at s): the move is still under way."""
+        if pose is None or now_s is None or now_s <= previous_s:
+            return False
+        dt = now_s - previous_s
+        return any(v > 0.0 and abs(a - g) - abs(b - g) >= MIN_PROGRESS_SHARE * v * dt
+                   for a, b, g, v in zip(previous, pose, self.target.positions_deg,
+                                         self.target.speeds_deg_s))
+
     def predict_end(self, now_s: float, pose: Row, previous_s: float, previous: Row,
                     tolerance_deg: float) -> float | None:
         """When (s) every joint reaches the target at its speed, if all keep up; else None.

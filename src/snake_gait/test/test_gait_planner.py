@@ -4,7 +4,8 @@ import pytest
 
 from snake_gait.errors import PlannerError
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, report_time_s
-from snake_gait.tables import KHAN_TABLE_1_DEG, khan_gait, make_gait, move_time_s
+from snake_gait.tables import (KHAN_TABLE_1_DEG, khan_gait, make_gait, move_time_s,
+                               synchronised_speeds_deg_s)
 
 
 def timed(**kw):
@@ -92,7 +93,9 @@ def test_closed_loop_steps_on_feedback_not_on_time():
             pose = x.positions_deg
         assert len(rows) < 50
     assert [(x.cycle, x.row) for x in rows] == [(1, r) for r in range(1, 8)]
-    assert all(x.from_measured for x in rows)
+    # Row 1 from the pose measured; each later one from the row before, which the joints
+    # were seen closing in on (here, a servo that jumps: the same pose).
+    assert rows[0].from_measured and not any(x.from_measured for x in rows[1:])
     assert planner.phase is Phase.DONE and planner.rows_published == 7
 
 
@@ -142,7 +145,7 @@ def test_closed_loop_within_tolerance_moves_on():
     assert row3.row == 3
 
 
-def test_closed_loop_speeds_come_from_measured_pose():
+def test_closed_loop_speeds_come_from_measured_pose_when_the_joints_are_at_rest():
     planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
     planner.measure(0.0, KHAN_TABLE_1_DEG[0])
     planner.tick(0.0)
@@ -618,3 +621,19 @@ def test_phases_change_only_along_the_transition_table():
     ok, message, hold = planner.stop(0.0)
     assert ok and message == 'already held' and hold is None
     assert planner.start(0.0)[0] and planner.phase is Phase.RUNNING
+
+
+def test_a_row_sent_within_tolerance_while_the_joints_close_in_starts_from_the_target():
+    # Every joint within 2° but still going at its speed when the predicted send comes: the
+    # next row starts from row 2's target, where the joints are when its frames land, so
+    # Table 5's speeds; from the pose 1.5° short, joint 4 (turning back) would go too slowly.
+    planner, row2 = _row2_published()
+    move, dt = row2.move_time_s, 0.036
+    for t in (move - 0.016 - dt, move - 0.016):
+        planner.measure(t, _on_schedule(row2, t))
+        assert planner.tick(t) == []
+    (row3,) = planner.tick(planner.next_wakeup_s(move - 0.016))
+    assert row3.row == 3 and not row3.from_measured
+    delta = [b - a for a, b in zip(KHAN_TABLE_1_DEG[1], KHAN_TABLE_1_DEG[2])]
+    assert row3.speeds_deg_s == pytest.approx(
+        synchronised_speeds_deg_s(delta, 95.0, khan_gait().min_move_time_s))

@@ -1,7 +1,7 @@
 """The review's arrivals against the simulators' ground truth, on both boards, on a loaded machine.
 
-scripts/run.sh drives one cycle of the Table 1 gait on board_sim (SC16A, 9600 baud) or
-dxl_sim (Dynamixel, 57600 baud), started here with ``--arrivals`` (when
+scripts/run.sh drives one cycle of the Table 1 gait on board_sim (SC16A, 9600 and 115200
+baud) or dxl_sim (Dynamixel, 57600 baud and 1 Mbps), started here with ``--arrivals`` (when
 each servo truly reached its target) and ``--events`` (when it read each chunk of bytes).
 Two CPU-bound processes run beside the graph the whole time. Every move after the start pose
 that has a truth must be timed by the review within TOLERANCE_S of it, per moving joint and
@@ -48,11 +48,11 @@ ATTEMPTS = 4
 RESYNC_BYTES = 64
 CPU_HOGS = 2
 DELIVERY_LATE_S = 0.0005
-# Not here, because the goal is not met there on a loaded machine (neither traced): SC16A
-# at 115200 baud, whose moves were off the simulator's truth by 1.6-2.5 ms beyond the
-# measured delivery delay, and Dynamixel at 1 Mbps, where the review left some moves with
-# 4.6-7.2 ms delivery delays untimed (NaN).
-CONFIGS = [('sc16a', 9600), ('dynamixel', 57600)]
+# Both boards at both rates. SC16A at 115200 baud and Dynamixel at 1 Mbps were left out while
+# the planner sent each row a fixed 6 ms before the predicted end: with the faster line the
+# frames landed before the joints arrived and superseded them. The lead is now the line's own
+# first-command time (servo_config) plus a small latency allowance.
+CONFIGS = [('sc16a', 9600), ('sc16a', 115200), ('dynamixel', 57600), ('dynamixel', 1_000_000)]
 
 
 def _hogs() -> list[subprocess.Popen[bytes]]:

@@ -7,10 +7,12 @@ and stays stale mid-move is lost (the gait holds).
 
 With ``predict_arrival`` closed loop also predicts the end of a move from the last two
 reports (every joint going at its commanded speed; the reports must hold at their stamps,
-as servo_driver's do): the next row goes out ``predict_lead_s`` (the time a target takes to
-reach the servos) before that end, from the pose the joints are then at (the row's target),
-and not earlier even when every joint is already within the tolerance, so its frames do
-not overtake the joints' last degrees. A joint that does not keep up gives no prediction,
+as servo_driver's do): the next row goes out ``lead_s`` before that end, the least time its
+target takes from this planner to the servo line (``target_latency_s``) plus the line's time
+until its first servo command has arrived (``command_wire_s``, from servo_config), so its
+first frame lands as the joints arrive, from the pose the joints are then at (the row's
+target), and not earlier even when every joint is already within the tolerance, so its
+frames do not overtake the joints' last degrees. A joint that does not keep up gives no prediction,
 so the move waits for feedback and faults on its timeout as before; one that stops after
 the last report before the send is not seen in time, and faults the next row.
 """
@@ -42,11 +44,17 @@ def timeout_s(config: PlannerConfig, move: Move | None) -> float:
     return max(duration * config.timeout_factor, config.min_timeout_s)
 
 
+def lead_s(config: PlannerConfig) -> float:
+    """How long (s) before the predicted end of a move the next row goes out: the least time
+    from its publication to the servo line plus the line's time to its first servo command."""
+    return config.target_latency_s + config.command_wire_s
+
+
 def predicted_send_s(config: PlannerConfig, move: Move) -> float | None:
-    """When (s) the next row goes out by prediction: predict_lead_s before the predicted end."""
+    """When (s) the next row goes out by prediction: lead_s before the predicted end."""
     if move.predicted_end_s is None:
         return None
-    return move.predicted_end_s - config.predict_lead_s
+    return move.predicted_end_s - lead_s(config)
 
 
 def observe(config: PlannerConfig, fb: Feedback, move: Move, now_s: float, pose: Row) -> None:
@@ -77,11 +85,18 @@ def judge(config: PlannerConfig, fb: Feedback, move: Move, now_s: float) -> Verd
         abs(p - t) <= config.tolerance_deg for p, t in zip(pose, move.target.positions_deg))
     fresh_now = fb.is_fresh(now_s, config.feedback_max_age_s)
     due = predicted_send_s(config, move)
+    # Within tolerance too, joints still closing in are at the target when the next row's
+    # frames land: it goes out at the predicted end and starts from the target, not from a
+    # pose up to the tolerance short of it, which gives a joint that turns back too slow a
+    # speed (a move stretched by up to 30 %). Joints at rest start from where they are.
+    predicted = (fresh_now and due is not None and now_s >= due
+                 and (not within or (fb.previous is not None and fb.previous_s is not None
+                                     and move.closing_in(fb.previous_s, fb.previous, fb.at_s,
+                                                         fb.pose))))
     if within and fresh_now and due is not None and now_s < due:
         # Within tolerance but still moving: the next row's frames would overtake the
         # joints' last degrees; it goes out at the predicted end instead.
         return Verdict.GOING
-    predicted = not within and fresh_now and due is not None and now_s >= due
     if not within and not predicted:
         # Without fresh feedback the planner is blind: it never faults on the timeout
         # (feedback that stops mid-move holds instead, feedback_lost).

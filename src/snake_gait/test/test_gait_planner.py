@@ -4,7 +4,8 @@ import pytest
 
 from snake_gait.errors import PlannerError
 from snake_gait.planner import GaitPlanner, Level, Phase, PlannerConfig, Stepping, report_time_s
-from snake_gait.tables import KHAN_TABLE_1_DEG, khan_gait, make_gait, move_time_s
+from snake_gait.tables import (KHAN_TABLE_1_DEG, khan_gait, make_gait, move_time_s,
+                               synchronised_speeds_deg_s)
 
 
 def timed(**kw):
@@ -92,7 +93,9 @@ def test_closed_loop_steps_on_feedback_not_on_time():
             pose = x.positions_deg
         assert len(rows) < 50
     assert [(x.cycle, x.row) for x in rows] == [(1, r) for r in range(1, 8)]
-    assert all(x.from_measured for x in rows)
+    # Row 1 from the pose measured; each later one from the row before, which the joints
+    # were seen closing in on (here, a servo that jumps: the same pose).
+    assert rows[0].from_measured and not any(x.from_measured for x in rows[1:])
     assert planner.phase is Phase.DONE and planner.rows_published == 7
 
 
@@ -142,7 +145,7 @@ def test_closed_loop_within_tolerance_moves_on():
     assert row3.row == 3
 
 
-def test_closed_loop_speeds_come_from_measured_pose():
+def test_closed_loop_speeds_come_from_measured_pose_when_the_joints_are_at_rest():
     planner = GaitPlanner(khan_gait(), PlannerConfig(cycles=1))
     planner.measure(0.0, KHAN_TABLE_1_DEG[0])
     planner.tick(0.0)
@@ -463,7 +466,7 @@ def _row2_published(**config):
 
 
 def test_the_next_row_goes_out_at_the_predicted_end_of_the_move():
-    planner, row2 = _row2_published(predict_lead_s=0.0)
+    planner, row2 = _row2_published(target_latency_s=0.0)
     move = row2.move_time_s                       # 42° at 95 °/s
     dt = 0.036                                    # a poll round at 9600 baud
     # Reports every dt, the joints exactly on schedule; the last one 30 ms before the end.
@@ -529,8 +532,8 @@ def _on_schedule(row2, t, stuck=None):
 
 
 def test_with_a_lead_the_next_row_goes_out_that_long_before_the_predicted_end():
-    lead = 0.008
-    planner, row2 = _row2_published(predict_lead_s=lead)
+    lead = 0.008                # the planner's allowance and the line's first frame
+    planner, row2 = _row2_published(target_latency_s=0.004, command_wire_s=0.004)
     move, dt = row2.move_time_s, 0.036
     # Reports every dt, the last 15 ms before the end: every joint is within 2° by then,
     # but still moving, so the row waits for the predicted end less the lead (frames sent
@@ -548,7 +551,7 @@ def test_with_a_lead_the_next_row_goes_out_that_long_before_the_predicted_end():
 
 
 def test_a_joint_seen_stopping_before_the_predicted_send_gives_no_prediction_and_faults():
-    planner, row2 = _row2_published(predict_lead_s=0.008)
+    planner, row2 = _row2_published(target_latency_s=0.008)
     move, dt = row2.move_time_s, 0.036
     t = move - 0.060
     planner.measure(t - dt, _on_schedule(row2, t - dt))
@@ -566,7 +569,7 @@ def test_a_joint_seen_stopping_before_the_predicted_send_gives_no_prediction_and
 def test_a_joint_that_stops_after_the_last_report_faults_on_the_next_row():
     # A stop between the last report and the predicted send cannot be seen in time: the
     # row goes out, and the joint that did not arrive faults the next row on its timeout.
-    planner, row2 = _row2_published(predict_lead_s=0.008)
+    planner, row2 = _row2_published(target_latency_s=0.008)
     move, dt = row2.move_time_s, 0.036
     t = move - 0.050
     for tr in (t - dt, t):
@@ -618,3 +621,19 @@ def test_phases_change_only_along_the_transition_table():
     ok, message, hold = planner.stop(0.0)
     assert ok and message == 'already held' and hold is None
     assert planner.start(0.0)[0] and planner.phase is Phase.RUNNING
+
+
+def test_a_row_sent_within_tolerance_while_the_joints_close_in_starts_from_the_target():
+    # Every joint within 2° but still going at its speed when the predicted send comes: the
+    # next row starts from row 2's target, where the joints are when its frames land, so
+    # Table 5's speeds; from the pose 1.5° short, joint 4 (turning back) would go too slowly.
+    planner, row2 = _row2_published()
+    move, dt = row2.move_time_s, 0.036
+    for t in (move - 0.016 - dt, move - 0.016):
+        planner.measure(t, _on_schedule(row2, t))
+        assert planner.tick(t) == []
+    (row3,) = planner.tick(planner.next_wakeup_s(move - 0.016))
+    assert row3.row == 3 and not row3.from_measured
+    delta = [b - a for a, b in zip(KHAN_TABLE_1_DEG[1], KHAN_TABLE_1_DEG[2])]
+    assert row3.speeds_deg_s == pytest.approx(
+        synchronised_speeds_deg_s(delta, 95.0, khan_gait().min_move_time_s))

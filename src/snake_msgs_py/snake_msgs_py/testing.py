@@ -10,8 +10,9 @@ import fcntl
 import os
 import random
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Mapping
+from typing import Iterator, Mapping
 
 from snake_msgs_py.deadline import call_service, wait_until
 from snake_msgs_py.process import NodeProcess, executable
@@ -19,16 +20,22 @@ from snake_msgs_py.process import NodeProcess, executable
 __all__ = ['GraphProbe', 'NodeProcess', 'call_service', 'executable', 'isolated_env', 'wait_until']
 
 
-# Domain ids this process holds (lock files stay open until the process exits), so test
-# suites running side by side on one machine never draw the same domain.
+# Domain ids this process holds (a lock file each, open while held), so test suites running
+# side by side on one machine never draw the same domain. A test's own domains are given back
+# when it ends (release_test_domains, from the repository's conftest.py), those of fixtures
+# that outlive a test (module or session scope) when the process exits: with every domain
+# held to the end, one suite's 200 tests would take them all and a suite beside it none.
 _DOMAIN_LOCKS: dict[int, int] = {}
 _DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'snake-ros-domains'
+DOMAIN_IDS = range(1, 201)
+_test_domains: list[int] = []      # claimed by the running test or its function fixtures
+_outliving: list[bool] = []        # per fixture being set up: does it outlive the test?
 
 
 def _claim_domain() -> int:
-    """A ROS domain id no other process on this machine has claimed through this function."""
+    """A ROS domain id no other process on this machine holds through this function."""
     _DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    candidates = list(range(1, 201))
+    candidates = list(DOMAIN_IDS)
     random.shuffle(candidates)
     for domain in candidates:
         if domain in _DOMAIN_LOCKS:
@@ -40,8 +47,32 @@ def _claim_domain() -> int:
             os.close(fd)
             continue
         _DOMAIN_LOCKS[domain] = fd
+        if not (_outliving and _outliving[-1]):
+            _test_domains.append(domain)
         return domain
-    raise RuntimeError(f'all ROS domain ids 1-200 are claimed (lock files in {_DOMAIN_LOCK_DIR})')
+    raise RuntimeError(f'all ROS domain ids {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} are claimed'
+                       f' ({len(_DOMAIN_LOCKS)} by this process; lock files in {_DOMAIN_LOCK_DIR})')
+
+
+@contextmanager
+def fixture_setup(outlives_test: bool) -> Iterator[None]:
+    """Around a fixture's set-up: domains it claims are the test's, or kept if it outlives the test."""
+    _outliving.append(outlives_test)
+    try:
+        yield
+    finally:
+        _outliving.pop()
+
+
+def release_test_domains() -> int:
+    """Give back the domains the test that just ended claimed (its processes are gone); how many."""
+    count = len(_test_domains)
+    for domain in _test_domains:
+        fd = _DOMAIN_LOCKS.pop(domain, None)
+        if fd is not None:
+            os.close(fd)   # closing the file releases its flock
+    _test_domains.clear()
+    return count
 
 
 def isolated_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:

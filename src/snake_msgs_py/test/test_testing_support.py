@@ -31,6 +31,27 @@ def test_isolated_env_never_hands_out_a_claimed_domain():
     assert out == 'held'
 
 
+def test_a_tests_domains_go_back_when_it_ends_and_an_outliving_fixtures_stay():
+    from snake_msgs_py import testing
+
+    with testing.fixture_setup(outlives_test=True):     # as a module fixture's set-up
+        kept = int(isolated_env()['ROS_DOMAIN_ID'])
+    own = int(isolated_env()['ROS_DOMAIN_ID'])
+    assert {kept, own} <= set(testing._DOMAIN_LOCKS)
+    assert testing.release_test_domains() >= 1
+    assert own not in testing._DOMAIN_LOCKS and kept in testing._DOMAIN_LOCKS
+    # Another process can take the released one now, not the kept one.
+    probe = ('import fcntl, os, sys\n'
+             'fd = os.open(sys.argv[1], os.O_RDWR)\n'
+             'try:\n    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB); print("free")\n'
+             'except BlockingIOError:\n    print("held")\n')
+    lock = testing._DOMAIN_LOCK_DIR
+    states = [subprocess.run([sys.executable, '-c', probe, str(lock / f'{d}.lock')],
+                             capture_output=True, text=True, timeout=60).stdout.strip()
+              for d in (own, kept)]
+    assert states == ['free', 'held']
+
+
 def test_isolated_env_sets_domain_and_localhost():
     env = isolated_env(42)
     assert env['ROS_DOMAIN_ID'] == '42'

@@ -4,7 +4,7 @@
 #   scripts/run.sh [--cycles N] [--bag DIR] [--board sc16a|dynamixel] [--port DEVICE] [--baud BAUD]
 #                  [--ns NS] [--arrivals FILE] [--sim-args "..."] [--no-report]
 #   scripts/run.sh --drive [--demo] [--cycles N] ...   (driven by cmd_vel)
-#   scripts/run.sh --one-process [--executor events|python] ...
+#   scripts/run.sh --separate | --one-process [--executor events|python] ...
 #
 # Sets up .venv on first use (scripts/env.sh), then runs the bring-up (snake_bringup, from
 # src/snake_bringup), which starts, watches and stops the graph; --help lists every option.

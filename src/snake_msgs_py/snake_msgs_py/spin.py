@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import traceback
 from typing import Callable, Sequence
 
 import rclpy
@@ -25,6 +26,8 @@ from snake_msgs_py.parameters import EXECUTOR_KINDS, EXECUTOR_PARAMETER
 
 # Exit code of a node whose start-up configuration is unusable (every node, one policy).
 EXIT_BAD_CONFIGURATION = 2
+# Exit code of a process one of whose nodes raised from a callback (the others are stopped too).
+EXIT_NODE_FAILED = 1
 
 # Longest a stop request waits for the spin loop to notice it (s).
 SLICE_S = 0.1
@@ -104,6 +107,19 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     return run_nodes([make_node], args, lambda nodes: pick(nodes[0]))
 
 
+def failed_node(err: BaseException, nodes: Sequence[Node]) -> str:
+    """The name of the node whose method raised ``err`` (innermost in its traceback), else 'unknown'."""
+    name = 'unknown'
+    tb = err.__traceback__
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get('self')
+        for node in nodes:
+            if owner is node:
+                name = node.get_name()
+        tb = tb.tb_next
+    return name
+
+
 def run_nodes(makers: Sequence[Callable[[], Node]], args: Sequence[str] | None = None,
               executor_kind: Callable[[list[Node]], str] | None = None) -> int:
     """run() for several nodes in one process and one executor (a component container).
@@ -131,6 +147,16 @@ def run_nodes(makers: Sequence[Callable[[], Node]], args: Sequence[str] | None =
         spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as err:   # noqa: BLE001 - the process boundary: any callback's failure
+        # A node that raised leaves the process: name it and stop the others with it, rather
+        # than a traceback that names no node, or nodes left running beside a dead one.
+        name = failed_node(err, nodes)
+        others = [n.get_name() for n in nodes if n.get_name() != name]
+        print(f'node {name} failed: {type(err).__name__}: {err}'
+              + (f' (stopping {", ".join(others)} with it)' if others else ''),
+              file=sys.stderr, flush=True)
+        traceback.print_exception(err, file=sys.stderr)
+        return EXIT_NODE_FAILED
     finally:
         for node in reversed(nodes):
             node.destroy_node()

@@ -83,3 +83,44 @@ def test_an_unknown_executor_is_bad_configuration():
                           env=isolated_env(), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2, done.stderr
     assert "bad configuration: parameter executor is 'threads'" in done.stderr
+
+
+TWO_NODES = textwrap.dedent('''
+    import sys
+    from rclpy.node import Node
+    from snake_msgs_py import spin
+
+    class Good(Node):
+        def __init__(self):
+            super().__init__('good')
+            self.create_timer(0.01, lambda: None)
+
+        def destroy_node(self):
+            print('good destroyed', flush=True)
+            super().destroy_node()
+
+    class Bad(Node):
+        def __init__(self):
+            super().__init__('bad')
+            self.ticks = 0
+            self.create_timer(0.01, self.tick)
+
+        def tick(self):
+            self.ticks += 1
+            if self.ticks == 3:
+                self.compute()
+
+        def compute(self):
+            return 1 / 0
+
+    sys.exit(spin.run_nodes([Good, Bad], sys.argv, lambda nodes: sys.argv[1]))
+''')
+
+
+@pytest.mark.parametrize('executor', ['python', 'events'])
+def test_a_node_that_raises_is_named_and_takes_the_process_down_with_the_others(executor):
+    done = subprocess.run([sys.executable, '-c', TWO_NODES, executor], env=isolated_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert 'node bad failed: ZeroDivisionError: division by zero (stopping good with it)' in done.stderr
+    assert 'good destroyed' in done.stdout     # the other node stopped cleanly, not left running

@@ -24,8 +24,8 @@ def _launch(cli: Tools, workdir: Path, name: str, *args: str) -> NodeProcess:
 
 
 @pytest.mark.parametrize('launch_file, extra', [('snake.launch.py', ()), ('snake.launch.xml', ()),
-                                                ('snake.launch.py', ('composed:=true',))],
-                         ids=['py', 'xml', 'py-composed'])
+                                                ('snake.launch.py', ('separate:=true',))],
+                         ids=['py', 'xml', 'py-separate'])
 def test_ros2_launch_runs_two_cycles_and_leaves_a_bag_with_tf(tools_venv, tmp_path, launch_file, extra):
     env = isolated_env()
     cli = Tools(tools_venv, env)

@@ -2,7 +2,7 @@
 
     ros2 launch snake_bringup snake.launch.py [namespace:=/snake] [board:=sc16a|dynamixel]
         [port:=/dev/ttyUSB0] [baud:=9600] [control:=table|cmd_vel] [cycles:=0]
-        [record:=true] [bag:=DIR] [params_file:=FILE] [composed:=false]
+        [record:=true] [bag:=DIR] [params_file:=FILE] [separate:=false]
 
 With ``port`` empty the board simulator (board_sim, or dxl_sim for dynamixel) is started, and
 the driver (or the container) once the simulator has printed its pseudo-terminal (its one
@@ -43,7 +43,8 @@ ARGUMENTS = {
     'record': ('true', 'record a bag (the recorder node)'),
     'bag': ('', 'bag directory to create; empty: bags/snake_<date>_<time> in the working directory'),
     'params_file': ('', 'a parameters YAML (e.g. the package\'s config/snake.yaml) for every node'),
-    'composed': ('false', 'servo_driver, kinematics, gait_planner and recorder in one process (snake_container)'),
+    'separate': ('false', 'one process per node (debugging); default: servo_driver, kinematics and'
+                          ' gait_planner in one process on the events executor, the recorder beside it'),
 }
 
 
@@ -65,7 +66,7 @@ def _graph(context, *_args, **_kwargs):
     baud = arg['baud'] or ('57600' if board == 'dynamixel' else '9600')
     if not baud.isdigit() or not arg['cycles'].isdigit():
         raise ValueError(f'launch arguments baud = {baud!r}, cycles = {arg["cycles"]!r}; expected whole numbers')
-    record, composed = _flag(context, 'record'), _flag(context, 'composed')
+    record, composed = _flag(context, 'record'), not _flag(context, 'separate')
     cycles = int(arg['cycles'])
     bag = arg['bag'] or os.path.join(os.getcwd(), 'bags', time.strftime('snake_%Y%m%d_%H%M%S'))
     bag = os.path.abspath(bag)
@@ -96,19 +97,17 @@ def _graph(context, *_args, **_kwargs):
     def robot(port):
         """The robot-side nodes for a serial device: separate processes, or one container."""
         if composed:
-            classes = (['snake_msgs_py.recorder:Recorder'] if record else []) + [
-                'snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
-                'snake_gait.node:GaitPlannerNode']
+            classes = ['snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
+                       'snake_gait.node:GaitPlannerNode']
             # Per node, from a file: in one process a parameter given to the container reaches
             # every node that declares it (the planner and the driver both have autostart).
-            sections = {'servo_driver': {'port': port, **driver_params},
-                        'gait_planner': planner_params, 'recorder': {'output': bag} if record else {}}
+            sections = {'servo_driver': {'port': port, **driver_params}, 'gait_planner': planner_params}
             per_node = params_file.write(Path(tempfile.mkdtemp(prefix='snake_launch_')) / 'params.yaml',
                                          sections)
             # No node name: a __node remap would rename every node in the container.
             container = Node(package='snake_msgs_py', executable='snake_container', namespace=ns,
                              arguments=classes,
-                             parameters=[*files, str(per_node), {'executor': 'python'}],
+                             parameters=[*files, str(per_node), {'executor': 'events'}],
                              output='screen')
             return [container, RegisterEventHandler(OnProcessExit(
                 target_action=container, on_exit=[EmitEvent(event=Shutdown(reason='snake_container exited'))]))]
@@ -120,9 +119,11 @@ def _graph(context, *_args, **_kwargs):
                             parameters=params(), output='screen'))
         actions.append(Node(package='snake_gait', executable='gait_planner', namespace=ns,
                             parameters=params(**planner_params), output='screen'))
-        if record:
-            actions.append(Node(package='snake_msgs_py', executable='recorder', namespace=ns,
-                                parameters=params(output=bag), output='screen'))
+    if record:
+        # Beside the robot process in either layout: the bag's disk and compression work
+        # never delays the control loop, and the recorder outlives a crash to finish the bag.
+        actions.append(Node(package='snake_msgs_py', executable='recorder', namespace=ns,
+                            parameters=params(output=bag), output='screen'))
     if arg['control'] == 'table':
         # Readiness from the graph, gait/start, and the end: the bring-up's own code.
         starter = ExecuteProcess(

@@ -13,7 +13,7 @@
   <arg name="record" default="true" description="record a bag (the recorder node)"/>
   <arg name="bag" default="" description="bag directory to create; empty: bags/snake_&lt;date&gt;_&lt;time&gt; in the working directory"/>
   <arg name="params_file" default="" description="a parameters YAML (e.g. the package&apos;s config/snake.yaml) for every node"/>
-  <arg name="composed" default="false" description="servo_driver, kinematics, gait_planner and recorder in one process (snake_container)"/>
+  <arg name="separate" default="false" description="one process per node (debugging); default: servo_driver, kinematics and gait_planner in one process on the events executor, the recorder beside it"/>
   <include file="$(find-pkg-share snake_bringup)/launch/snake.launch.py">
     <arg name="namespace" value="$(var namespace)"/>
     <arg name="board" value="$(var board)"/>
@@ -24,6 +24,6 @@
     <arg name="record" value="$(var record)"/>
     <arg name="bag" value="$(var bag)"/>
     <arg name="params_file" value="$(var params_file)"/>
-    <arg name="composed" value="$(var composed)"/>
+    <arg name="separate" value="$(var separate)"/>
   </include>
 </launch>

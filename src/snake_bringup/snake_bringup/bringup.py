@@ -46,8 +46,11 @@ FINISH_BASE_S, FINISH_PER_CYCLE_S = 60.0, 15.0
 LOG_TAIL_LINES = 8
 WAKE_S = 0.1                   # the supervising loop's longest sleep (signals set a flag)
 # One-process mode: the node classes in the container (recorder first, so it is destroyed last).
-CONTAINER_NODES = ('snake_msgs_py.recorder:Recorder', 'snake_servo_driver.node:ServoDriverNode',
-                   'snake_kinematics.node:KinematicsNode', 'snake_gait.node:GaitPlannerNode')
+RECORDER_NODE = 'snake_msgs_py.recorder:Recorder'
+ROBOT_NODES = ('snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
+               'snake_gait.node:GaitPlannerNode')
+# The one process's executor unless --executor says otherwise: cheaper per callback.
+CONTAINER_EXECUTOR = 'events'
 
 
 class Interrupted(SnakeBringupError):
@@ -144,7 +147,7 @@ class Run:
             return
         self.out.say(f'Starting the snake graph under {o.namespace} (logs in {o.log_dir})')
         common = self._ros_common()
-        if not o.one_process:
+        if o.processes != 'one':
             graph.start('recorder', *common, f'output:={o.bag}')
         port = o.port
         if o.simulated:
@@ -166,17 +169,22 @@ class Run:
             kind = 'Dynamixel bus' if o.board == 'dynamixel' else 'SC16A board'
             self.out.say(f'  hardware       {kind} on {port} at {o.baud} baud')
         self._check()
-        if o.one_process:
+        if o.processes != 'separate':
             # Per node, from a file: in one process a -p reaches every node that declares the
             # name, and the planner and the driver both have 'autostart'.
             sections: dict[str, dict[str, object]] = {
-                'recorder': {'output': str(o.bag)}, 'servo_driver': self._driver_values(port),
-                'gait_planner': self._planner_values()}
+                'servo_driver': self._driver_values(port), 'gait_planner': self._planner_values()}
+            nodes: tuple[str, ...] = ROBOT_NODES
+            if o.processes == 'one':
+                sections['recorder'] = {'output': str(o.bag)}
+                nodes = (RECORDER_NODE, *ROBOT_NODES)
             path = params_file.write(o.log_dir / 'params.yaml', sections)
-            graph.start('snake_container', *common, extra_args=CONTAINER_NODES, key='robot',
+            executor = o.executor or CONTAINER_EXECUTOR
+            graph.start('snake_container', f'executor:={executor}', extra_args=nodes, key='robot',
                         ros_extra=['--params-file', str(path)])
-            self.out.say(f'  recorder, servo_driver, kinematics, gait_planner in one process'
-                         f' ({o.executor} executor)')
+            self.out.say(f'  {"recorder, " if o.processes == "one" else ""}servo_driver,'
+                         f' kinematics, gait_planner in one process ({executor} executor)'
+                         + ('' if o.processes == 'one' else '; recorder beside it'))
         else:
             graph.start('servo_driver', *common, *self._as_params(self._driver_values(port)))
             graph.start('kinematics', *common)
@@ -315,7 +323,7 @@ class Run:
 
     def recorder_key(self) -> str:
         """The process that writes the bag."""
-        return 'robot' if self.o.one_process else 'recorder'
+        return 'robot' if self.o.processes == 'one' else 'recorder'
 
     def recover_if_needed(self, codes: dict[str, int]) -> bool:
         """Recover the bag when its recorder did not finish it; True if a copy was made."""

@@ -15,6 +15,11 @@ BOARDS = ('sc16a', 'dynamixel')
 DEFAULT_BAUD = {'sc16a': 9600, 'dynamixel': 57600}
 SIMULATOR = {'sc16a': 'board_sim', 'dynamixel': 'dxl_sim'}
 EXECUTORS = ('python', 'events')
+# How the nodes are grouped: robot = servo_driver, kinematics and gait_planner in one process
+# (the recorder beside it, so the bag's disk and compression work never delays the control
+# loop and a crash of the robot process leaves the recorder to finish the bag); one = the
+# recorder in it too; separate = a process per node.
+PROCESS_LAYOUTS = ('robot', 'one', 'separate')
 MAX_SIM_ARGS_CHARS = 1000   # a simulator's fault options are a few words
 
 DESCRIPTION = """\
@@ -44,10 +49,10 @@ class RunOptions:
     demo: bool = False              # drive_demo drives (implies drive)
     demo_cycles: int = 3            # with demo: cycles per segment
     arrivals: Path | None = None    # the simulator's arrival truth file
-    one_process: bool = False
+    processes: str = 'robot'         # PROCESS_LAYOUTS: how the nodes are grouped into processes
     attach: bool = False            # watch a graph started by someone else (ros2 launch)
     record: bool = True             # attached: the graph has a recorder (readiness from it)
-    executor: str = ''              # '' = each node's own default
+    executor: str = ''              # '' = each node's own default (a container: events)
     sim_args: tuple[str, ...] = field(default_factory=tuple)
 
     @property
@@ -87,10 +92,14 @@ def _parser() -> argparse.ArgumentParser:
                    ' 1 if it fails, 130 on Ctrl-C)')
     p.add_argument('--no-record', action='store_true', help='with --attach: the graph has no'
                    ' recorder; it is ready when the servo driver reports OK')
-    p.add_argument('--one-process', action='store_true', help='servo_driver, kinematics,'
-                   ' gait_planner and recorder in one process on one executor (snake_container)')
+    p.add_argument('--separate', action='store_true', help='one process per node, for'
+                   ' debugging (default: servo_driver, kinematics and gait_planner in one'
+                   ' process on the events executor, the recorder beside it)')
+    p.add_argument('--one-process', action='store_true', help='the recorder in that one'
+                   ' process too (snake_container)')
     p.add_argument('--executor', default='', help='python or events: every node\'s executor'
-                   ' parameter (default: each node\'s own; with --one-process: python)')
+                   ' parameter (default: events in the one process, each node\'s own when'
+                   ' separate)')
     p.add_argument('--sim-args', default='', help='options for the simulator, in one quoted'
                    ' string, e.g. --sim-args "--silent 2" (see board_sim --help, dxl_sim --help)')
     p.add_argument('--bag-root', default='bags', help='where the default bag goes (default ./bags)')
@@ -145,14 +154,18 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
     baud = _whole(args.baud, '--baud', DEFAULT_BAUD[args.board], 1)
     if args.executor and args.executor not in EXECUTORS:
         raise OptionError(f'--executor wants python or events, got {args.executor[:40]!r}')
-    executor = args.executor or ('python' if args.one_process else '')
+    if args.separate and args.one_process:
+        raise OptionError('--separate and --one-process contradict each other: choose one')
+    processes = 'separate' if args.separate else 'one' if args.one_process else 'robot'
+    executor = args.executor
     if args.port and args.arrivals:
         raise OptionError('--arrivals is the simulator\'s ground truth; a real board (--port) has none')
     if args.port and args.sim_args:
         raise OptionError('--sim-args are the simulator\'s options; a real board (--port) has none')
-    if args.attach and (args.demo or args.arrivals or args.sim_args or args.one_process):
-        raise OptionError('--attach starts no process: --demo, --arrivals, --sim-args and'
-                          ' --one-process belong to the graph\'s own start')
+    if args.attach and (args.demo or args.arrivals or args.sim_args or args.one_process
+                        or args.separate):
+        raise OptionError('--attach starts no process: --demo, --arrivals, --sim-args,'
+                          ' --separate and --one-process belong to the graph\'s own start')
     if args.no_record and not args.attach:
         raise OptionError('--no-record goes with --attach: a run started here always records')
     if args.port and not Path(args.port).exists():
@@ -179,6 +192,6 @@ def parse(argv: Sequence[str], now: float | None = None) -> RunOptions:
     return RunOptions(cycles=cycles, bag=bag, log_dir=log_dir,
                       board=args.board, port=args.port, baud=baud, namespace=_namespace(args.ns),
                       report=not args.no_report, drive=drive, demo=args.demo,
-                      demo_cycles=demo_cycles, arrivals=arrivals, one_process=args.one_process,
+                      demo_cycles=demo_cycles, arrivals=arrivals, processes=processes,
                       attach=args.attach, record=not args.no_record,
                       executor=executor, sim_args=sim_args)

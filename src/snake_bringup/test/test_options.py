@@ -13,7 +13,7 @@ from snake_bringup.options import parse
 def test_defaults_are_three_table_cycles_on_the_simulated_sc16a(tmp_path):
     o = parse(['--bag-root', str(tmp_path / 'bags'), '--log-root', str(tmp_path / 'log')], now=0)
     assert (o.cycles, o.board, o.baud, o.namespace, o.port) == (3, 'sc16a', 9600, '/snake', '')
-    assert o.simulated and o.report and not o.drive and not o.one_process
+    assert o.simulated and o.report and not o.drive and o.processes == 'robot'
     assert o.bag.parent == tmp_path / 'bags' and o.bag.name.startswith('snake_')
     assert o.log_dir.parent == tmp_path / 'log' and o.log_dir.name.startswith('run_')
 
@@ -30,10 +30,14 @@ def test_drive_without_cycles_runs_until_ctrl_c_and_demo_counts_per_segment():
     assert demo.drive and demo.demo and demo.cycles == 0 and demo.demo_cycles == 2
 
 
-def test_one_process_defaults_to_the_python_executor():
-    assert parse(['--one-process']).executor == 'python'
-    assert parse(['--one-process', '--executor', 'events']).executor == 'events'
-    assert parse([]).executor == ''
+def test_the_robot_nodes_share_a_process_unless_separate_and_one_process_adds_the_recorder():
+    assert parse([]).processes == 'robot'
+    assert parse(['--separate']).processes == 'separate'
+    assert parse(['--one-process']).processes == 'one'
+    with pytest.raises(OptionError, match='--separate and --one-process contradict'):
+        parse(['--separate', '--one-process'])
+    # The executor: the one process's default (events) unless given; each node's own when separate.
+    assert parse([]).executor == '' and parse(['--executor', 'python']).executor == 'python'
 
 
 def test_sim_args_are_split_like_a_shell():
@@ -83,7 +87,7 @@ def test_two_runs_in_one_second_get_two_log_folders(tmp_path):
 
 def test_attach_starts_nothing_so_the_graph_start_options_are_refused():
     assert parse(['--attach']).attach
-    for extra in (['--demo'], ['--one-process'], ['--sim-args', '--mute']):
+    for extra in (['--demo'], ['--one-process'], ['--separate'], ['--sim-args', '--mute']):
         with pytest.raises(OptionError, match='--attach starts no process'):
             parse(['--attach', *extra])
 

@@ -143,17 +143,21 @@ def test_a_slow_first_use_still_completes(tmp_path, repo):
     assert 'Run complete: 1 cycles, 7 rows' in text
 
 
-def test_a_node_that_dies_is_named_with_its_code_and_log(tmp_path, repo):
+@pytest.mark.parametrize('layout, process, name', [
+    ((), 'snake_container', 'robot'),                    # the default: the robot side in one process
+    (('--separate',), 'servo_driver', 'servo_driver'),   # a process per node
+], ids=['one-robot-process', 'separate'])
+def test_a_node_that_dies_is_named_with_its_code_and_log(tmp_path, repo, layout, process, name):
     env = isolated_env()
     bag = tmp_path / 'bag'
-    run = RunSh(repo, ['--cycles', '0', '--bag', str(bag), '--no-report'], env, tmp_path)
+    run = RunSh(repo, ['--cycles', '0', '--bag', str(bag), '--no-report', *layout], env, tmp_path)
     try:
         with GraphProbe(env) as probe:
             reports = probe.collect(DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
             wait_until(lambda: recorded(reports, f'{NS}/{contract.JOINT_TARGETS}') >= 1
                        or not run.alive(), RUN_DEADLINE_S, 'the gait to start')
             assert run.alive(), run.text()
-            pid = child_pid(run.proc.pid, 'servo_driver')
+            pid = child_pid(run.proc.pid, process)
             assert pid is not None, children(run.proc.pid)
             os.kill(pid, signal.SIGKILL)
             code = run.wait(120)
@@ -161,8 +165,8 @@ def test_a_node_that_dies_is_named_with_its_code_and_log(tmp_path, repo):
         run.close()
     text = run.text()
     assert code == 1, text
-    assert 'the run did not complete: servo_driver was killed by signal 9 (SIGKILL)' in text
-    assert 'last lines of' in text and 'servo_driver.log' in text
+    assert f'the run did not complete: {name} was killed by signal 9 (SIGKILL)' in text
+    assert 'last lines of' in text and f'{name}.log' in text
     # The rest was stopped in order, so the recorder finished its bag.
     assert 'Recovered bag' not in text
     assert topic_counts_rosbags(bag)[f'{NS}/{contract.JOINT_TARGETS}'][1] >= 1

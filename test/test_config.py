@@ -19,7 +19,7 @@ def node_classes():
     """(node name, class) of every ROS node of the stack."""
     from snake_gait.node import GaitPlannerNode
     from snake_kinematics.node import KinematicsNode
-    from snake_msgs_py.recorder import Recorder
+    from snake_msgs_py.recorder.node import Recorder
     from snake_servo_driver.node import ServoDriverNode
     return {'gait_planner': GaitPlannerNode, 'kinematics': KinematicsNode,
             'servo_driver': ServoDriverNode, 'recorder': Recorder}

@@ -17,7 +17,7 @@ from snake_msgs_py.bag import BagReader
 from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
 
 STOP_BOUND_S = 2.0   # the same bound as every per-node process
-NODES = ['snake_msgs_py.recorder:Recorder', 'snake_servo_driver.node:ServoDriverNode',
+NODES = ['snake_msgs_py.recorder.node:Recorder', 'snake_servo_driver.node:ServoDriverNode',
          'snake_kinematics.node:KinematicsNode', 'snake_gait.node:GaitPlannerNode']
 ROWS = 3
 

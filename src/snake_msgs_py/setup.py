@@ -22,7 +22,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'recorder = snake_msgs_py.recorder:main',
+            'recorder = snake_msgs_py.recorder.node:main',
             'snake_bag = snake_msgs_py.review.cli:main',
             'snake_container = snake_msgs_py.container:main',
         ],

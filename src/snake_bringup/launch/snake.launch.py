@@ -96,7 +96,7 @@ def _graph(context, *_args, **_kwargs):
     def robot(port):
         """The robot-side nodes for a serial device: separate processes, or one container."""
         if composed:
-            classes = (['snake_msgs_py.recorder:Recorder'] if record else []) + [
+            classes = (['snake_msgs_py.recorder.node:Recorder'] if record else []) + [
                 'snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
                 'snake_gait.node:GaitPlannerNode']
             # Per node, from a file: in one process a parameter given to the container reaches

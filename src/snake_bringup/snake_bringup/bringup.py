@@ -46,7 +46,7 @@ FINISH_BASE_S, FINISH_PER_CYCLE_S = 60.0, 15.0
 LOG_TAIL_LINES = 8
 WAKE_S = 0.1                   # the supervising loop's longest sleep (signals set a flag)
 # One-process mode: the node classes in the container (recorder first, so it is destroyed last).
-CONTAINER_NODES = ('snake_msgs_py.recorder:Recorder', 'snake_servo_driver.node:ServoDriverNode',
+CONTAINER_NODES = ('snake_msgs_py.recorder.node:Recorder', 'snake_servo_driver.node:ServoDriverNode',
                    'snake_kinematics.node:KinematicsNode', 'snake_gait.node:GaitPlannerNode')
 
 

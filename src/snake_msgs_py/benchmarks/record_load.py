@@ -137,7 +137,7 @@ def run_benchmark(args: argparse.Namespace) -> dict:
     work = Path(tempfile.mkdtemp(prefix='record_load-'))
     bag = work / 'bag'
     recorder = NodeProcess(
-        [sys.executable, '-m', 'snake_msgs_py.recorder', '--ros-args', '-r',
+        [sys.executable, '-m', 'snake_msgs_py.recorder.node', '--ros-args', '-r',
          f'__ns:={NAMESPACE}', '-p', f'output:={bag}', '-p', f'compression:={args.compression}',
          '-p', f'executor:={args.executor}'],
         env, name='recorder', workdir=work)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from snake_msgs_py.bag.files import RECOVER_MARGIN_BYTES, recover_command
-from snake_msgs_py.recorder_disk import MIB, DiskWatch
+from snake_msgs_py.recorder.disk import MIB, DiskWatch
 
 
 class FakeDisk:

@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
 
 from snake_msgs_py import contract, messages, qos
-from snake_msgs_py.recorder import EXIT_WRITE_FAILED
+from snake_msgs_py.recorder.node import EXIT_WRITE_FAILED
 from snake_msgs_py.spin import EXIT_BAD_CONFIGURATION
 from snake_msgs_py.bag import BagReader
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
@@ -82,7 +82,7 @@ def graph(monkeypatch: pytest.MonkeyPatch,
 
 
 def _recorder(env: dict[str, str], bag: Path, tmp_path: Path, *extra: str) -> NodeProcess:
-    return NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder', '--ros-args',
+    return NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder.node', '--ros-args',
                         '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}', *extra],
                        env, name='recorder', workdir=tmp_path)
 
@@ -260,7 +260,7 @@ def test_full_disk_while_recording_is_a_write_failure_exit(graph, tmp_path: Path
     limit = 12_000
     wrapper = ('import os, resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE,'
                f' ({limit}, {limit})); os.execv(sys.executable, [sys.executable] + sys.argv[1:])')
-    proc = NodeProcess([sys.executable, '-c', wrapper, '-m', 'snake_msgs_py.recorder',
+    proc = NodeProcess([sys.executable, '-c', wrapper, '-m', 'snake_msgs_py.recorder.node',
                         '--ros-args', '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}',
                         '-p', 'chunk_size_kib:=1', '-p', 'compression:=none'],
                        env, name='recorder', workdir=tmp_path)
@@ -477,7 +477,7 @@ def test_flood_of_large_messages_keeps_it_recording_reporting_and_stoppable(grap
 
 
 def test_many_topics_give_capped_diagnostics(graph, tmp_path: Path) -> None:
-    from snake_msgs_py.recorder import MAX_TOPIC_VALUES
+    from snake_msgs_py.recorder.node import MAX_TOPIC_VALUES
     g, env = graph
     names = [f'silent_topic_{i:04d}' for i in range(300)]   # requested, never published
     latest = []
@@ -504,7 +504,7 @@ def test_many_topics_give_capped_diagnostics(graph, tmp_path: Path) -> None:
 def test_bad_start_parameter_exits_2_naming_it(graph, tmp_path: Path, param: str,
                                                value: str) -> None:
     _, env = graph
-    proc = NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder', '--ros-args',
+    proc = NodeProcess([sys.executable, '-m', 'snake_msgs_py.recorder.node', '--ros-args',
                         '-p', f'output:={tmp_path / "bag"}', '-p', f'{param}:={value}'],
                        env, name='recorder', workdir=tmp_path)
     wait_until(lambda: not proc.alive(), TIMEOUT_S, 'the recorder to exit')

@@ -1,4 +1,4 @@
-"""The recorder's /diagnostics report without a ROS graph (recorder_report)."""
+"""The recorder's /diagnostics report without a ROS graph (recorder.report)."""
 
 from pathlib import Path
 
@@ -6,8 +6,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from snake_msgs_py import diagnostics
 from snake_msgs_py.bag import BagWriter
-from snake_msgs_py.recorder_report import MAX_TOPIC_VALUES, fill_status
-from snake_msgs_py.recorder_topics import RecordedTopic
+from snake_msgs_py.recorder.report import MAX_TOPIC_VALUES, fill_status
+from snake_msgs_py.recorder.topics import RecordedTopic
 
 
 def _status(topics: dict[str, RecordedTopic], bag: Path) -> diagnostics.StatusWrapper:

@@ -23,7 +23,7 @@ from snake_msgs_py.bag import schema as schema_mod
 from snake_msgs_py.bag.decoding import message_class
 from snake_msgs_py.bag.writer import BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
-from snake_msgs_py.recorder_qos import contract_profile, offered_profile, request_profile
+from snake_msgs_py.recorder.qos import contract_profile, offered_profile, request_profile
 
 
 @dataclass

@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING, Mapping
 
 from snake_msgs_py import contract, diagnostics
 from snake_msgs_py.bag.writer import BagWriter
-from snake_msgs_py.recorder_disk import DiskState
+from snake_msgs_py.recorder.disk import DiskState
 
 if TYPE_CHECKING:   # the topics' module talks to rclpy; only its type is needed here
-    from snake_msgs_py.recorder_topics import RecordedTopic
+    from snake_msgs_py.recorder.topics import RecordedTopic
 
 MAX_TOPIC_VALUES = 100   # per-topic counts in one /diagnostics report (the contract's come first)
 LISTED_TOPICS = 3   # topic names quoted in a /diagnostics message (the report's cap is 240 characters)

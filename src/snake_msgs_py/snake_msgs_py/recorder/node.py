@@ -22,8 +22,9 @@ parameters are capped (contract.quote, quote_names, cap_reason), and /diagnostic
 most MAX_TOPIC_VALUES per-topic counts.
 
 This module is the node: parameters, start-up, timers, shutdown. Which topics are recorded
-and how they are subscribed is ``recorder_topics``; the /diagnostics report is
-``recorder_report``; QoS in rosbag2's terms is ``recorder_qos``.
+and how they are subscribed is ``recorder.topics``; the /diagnostics report is
+``recorder.report``; QoS in rosbag2's terms is ``recorder.qos``; the disk watch is
+``recorder.disk``.
 """
 
 from __future__ import annotations
@@ -43,9 +44,9 @@ from rclpy.node import Node
 from snake_msgs_py import contract, diagnostics, spin
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
-from snake_msgs_py.recorder_disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTES, DiskWatch
-from snake_msgs_py.recorder_report import MAX_TOPIC_VALUES, fill_status
-from snake_msgs_py.recorder_topics import RecordedTopics
+from snake_msgs_py.recorder.disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTES, DiskWatch
+from snake_msgs_py.recorder.report import MAX_TOPIC_VALUES, fill_status
+from snake_msgs_py.recorder.topics import RecordedTopics
 
 __all__ = ['DIAGNOSTIC_NAME', 'EXIT_WRITE_FAILED', 'MAX_TOPIC_VALUES', 'NODE_NAME', 'Recorder',
            'main']
@@ -258,7 +259,7 @@ class Recorder(Node):
         self._disk_warned = bool(state.level)
 
     def _report(self, stat: diagnostics.StatusWrapper) -> None:
-        """The recorder's state for /diagnostics (recorder_report)."""
+        """The recorder's state for /diagnostics (recorder.report)."""
         fill_status(stat, self._recorded.topics, self._writer, self._disk.state)
 
     # -- shutdown -----------------------------------------------------------------------

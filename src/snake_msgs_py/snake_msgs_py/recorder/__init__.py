@@ -1,0 +1,1 @@
+"""The recorder node: topics into a rosbag2-compatible MCAP bag (``node``), its topics and raw subscriptions (``topics``), QoS in rosbag2's terms (``qos``), its /diagnostics report (``report``) and its watch on the disk (``disk``)."""

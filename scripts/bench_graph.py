@@ -63,7 +63,8 @@ FLOORS: dict[str, dict[str, object]] = {
 FLOOR_NODE = r'''
 import importlib, json, sys
 import rclpy
-from snake_msgs_py import qos, spin
+from snake_msgs_py import qos
+from snake_msgs_py.runtime import spin
 
 spec = json.loads(sys.argv[1])
 

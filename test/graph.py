@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from snake_bringup.graph import Graph
-from snake_msgs_py.process import executable
+from snake_msgs_py.testing import executable
 
 __all__ = ['Graph', 'child_pid', 'children', 'executable']
 

@@ -24,7 +24,7 @@ setup(
         'console_scripts': [
             'recorder = snake_msgs_py.recorder.node:main',
             'snake_bag = snake_msgs_py.review.cli:main',
-            'snake_container = snake_msgs_py.container:main',
+            'snake_container = snake_msgs_py.runtime.container:main',
         ],
     },
 )

@@ -28,7 +28,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Callable, Sequence
 
 from snake_msgs_py import contract
-from snake_msgs_py.process import describe_exit, executable
+from snake_msgs_py.runtime.process import describe_exit, executable
 
 from snake_bringup import options as opts
 from snake_bringup import params_file, recovery

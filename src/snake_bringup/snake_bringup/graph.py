@@ -1,7 +1,7 @@
 """The processes of one snake graph under a namespace: start, watch, stop in order (no rclpy).
 
 The one way the stack's processes are started, by the bring-up and by the integration tests.
-Each node is a console script of the stack run as its own process (snake_msgs_py.process),
+Each node is a console script of the stack run as its own process (snake_msgs_py.runtime.process),
 its log in ``<workdir>/<name>.log``.
 """
 
@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
-from snake_msgs_py.process import NodeProcess, describe_exit, executable
+from snake_msgs_py.runtime.process import NodeProcess, describe_exit, executable
 
 from snake_bringup.errors import StartError
 

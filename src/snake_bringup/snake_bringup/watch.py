@@ -108,7 +108,7 @@ class GraphWatch:
 
     def start_gait(self, timeout_s: float) -> tuple[bool, str]:
         """Call gait/start, resent while unanswered; (started, the planner's reply)."""
-        from snake_msgs_py.deadline import call_service
+        from snake_msgs_py.runtime.deadline import call_service
         try:
             reply = call_service(self._start, Trigger.Request(), 'a reply from gait/start',
                                  timeout_s=timeout_s)

@@ -71,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     from snake_msgs_py import contract, qos
-    from snake_msgs_py.spin import StopSignals
+    from snake_msgs_py.runtime.spin import StopSignals
 
     from snake_gait.steering import steering_map_for
 

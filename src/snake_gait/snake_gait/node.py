@@ -27,7 +27,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py import contract, diagnostics, messages, qos
+from snake_msgs_py.runtime import spin
 from snake_msgs_py.errors import ContractError
 
 from snake_gait import control, report

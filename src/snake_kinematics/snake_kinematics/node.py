@@ -37,7 +37,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py import contract, diagnostics, messages, qos
+from snake_msgs_py.runtime import spin
 from snake_msgs_py.errors import ConfigurationError, ContractError
 from snake_kinematics import body, chassis, friction, robot_model, ros_output, world
 from snake_kinematics.errors import KinematicsError
@@ -56,7 +57,7 @@ DEFAULT_MARKERS_RATE_HZ = 10.0
 # The path marker goes out when the path changed, and at least this often (s) for a
 # subscriber that joins while the body stands still.
 PATH_REFRESH_S = 1.0
-# rclpy's executors (snake_msgs_py.spin). events, rclpy's C++ EventsExecutor, is the
+# rclpy's executors (snake_msgs_py.runtime.spin). events, rclpy's C++ EventsExecutor, is the
 # default because it dispatches each message for less: at 1 kHz joint_states the node took
 # 29–35 % of a core on it against 40–42 % on the SingleThreadedExecutor (BENCHMARKS.md).
 EXECUTORS = spin.EXECUTOR_KINDS

@@ -13,8 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
-from snake_msgs_py.deadline import call_service, wait_until
-from snake_msgs_py.process import NodeProcess, executable
+from snake_msgs_py.runtime.deadline import call_service, wait_until
+from snake_msgs_py.runtime.process import NodeProcess, executable
 
 __all__ = ['GraphProbe', 'NodeProcess', 'call_service', 'executable', 'isolated_env', 'wait_until']
 

@@ -22,7 +22,7 @@ from std_msgs.msg import UInt8MultiArray
 
 from snake_msgs_py import contract, messages, qos
 from snake_msgs_py.recorder.node import EXIT_WRITE_FAILED
-from snake_msgs_py.spin import EXIT_BAD_CONFIGURATION
+from snake_msgs_py.runtime.spin import EXIT_BAD_CONFIGURATION
 from snake_msgs_py.bag import BagReader
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 

@@ -14,7 +14,7 @@ from snake_msgs_py.testing import isolated_env
 NODE = textwrap.dedent('''
     import os, signal, sys
     from rclpy.node import Node
-    from snake_msgs_py import spin
+    from snake_msgs_py.runtime import spin
 
     class Node_(Node):
         def __init__(self):
@@ -55,7 +55,7 @@ def test_sigterm_stops_the_node_cleanly(when, executor):
 COMMON = textwrap.dedent('''
     import sys
     from rclpy.node import Node
-    from snake_msgs_py import spin
+    from snake_msgs_py.runtime import spin
 
     class Plain(Node):
         def __init__(self):

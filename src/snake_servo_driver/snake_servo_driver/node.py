@@ -27,7 +27,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py import contract, diagnostics, messages, qos
+from snake_msgs_py.runtime import spin
 
 from snake_servo_driver import dxl_params, replay, report, sc16a_params
 from snake_servo_driver.board import Written

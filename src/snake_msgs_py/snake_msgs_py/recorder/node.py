@@ -41,7 +41,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.node import Node
 
-from snake_msgs_py import contract, diagnostics, spin
+from snake_msgs_py import contract, diagnostics
+from snake_msgs_py.runtime import spin
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
 from snake_msgs_py.recorder.disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTES, DiskWatch

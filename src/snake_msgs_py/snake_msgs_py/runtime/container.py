@@ -8,7 +8,7 @@ apply to all of them: ``-r __ns:=/snake`` puts every node in the namespace, ``-p
 sets ``name`` in every node that declares it (rcl has no per-node ``-p``; for a value meant
 for one node only, use ``--params-file`` with the node's name as the key, or a node-targeted
 remap ``-r node_name:from:=to``). One executor spins them all: its kind is the nodes'
-common ``executor`` parameter (spin.executor_parameter), so ``-p executor:=events`` or
+common ``executor`` parameter (parameters.executor), so ``-p executor:=events`` or
 ``:=python`` picks it for all; nodes that disagree are bad configuration (exit code 2).
 SIGINT/SIGTERM or an rclpy shutdown from any node (the planner's exit_when_done) stops and
 destroys every node, in reverse order of creation.
@@ -23,7 +23,8 @@ from typing import Callable, Sequence
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from snake_msgs_py import spin
+from snake_msgs_py import parameters
+from snake_msgs_py.runtime import spin
 from snake_msgs_py.errors import ConfigurationError
 
 USAGE = 'usage: snake_container MODULE:CLASS [MODULE:CLASS ...] [--ros-args ...]'
@@ -45,10 +46,10 @@ def node_factory(spec: str) -> Callable[[], Node]:
 
 def common_executor(nodes: list[Node]) -> str:
     """The executor kind every node's ``executor`` parameter names (ConfigurationError if not one)."""
-    kinds = {node.get_name(): spin.executor_parameter(node) for node in nodes}
+    kinds = {node.get_name(): parameters.executor(node) for node in nodes}
     if len(set(kinds.values())) > 1:
         listed = ', '.join(f'{name}: {kind}' for name, kind in kinds.items())
-        raise ConfigurationError(f'parameter {spin.EXECUTOR_PARAMETER} differs between the'
+        raise ConfigurationError(f'parameter {parameters.EXECUTOR_PARAMETER} differs between the'
                                  f' nodes ({listed}); set one with -p executor:=KIND')
     return next(iter(kinds.values()), 'python')
 

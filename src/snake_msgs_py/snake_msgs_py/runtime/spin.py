@@ -21,7 +21,7 @@ from rclpy.node import Node
 
 from snake_msgs_py import parameters
 from snake_msgs_py.errors import ConfigurationError
-from snake_msgs_py.parameters import EXECUTOR_KINDS, EXECUTOR_PARAMETER
+from snake_msgs_py.parameters import EXECUTOR_KINDS
 
 # Exit code of a node whose start-up configuration is unusable (every node, one policy).
 EXIT_BAD_CONFIGURATION = 2
@@ -82,25 +82,20 @@ class Spinner:
         raise ExternalShutdownException()
 
 
-def executor_parameter(node: Node, default: str = 'python') -> str:
-    """The node's ``executor`` parameter (parameters.executor: declared read-only if it is not yet)."""
-    return parameters.executor(node, default)
-
-
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         executor_kind: Callable[[Node], str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C/SIGTERM, then clean up.
 
     ``executor_kind(node)`` picks 'python' (rclpy's SingleThreadedExecutor) or 'events'
     once the node exists, so it can come from one of the node's parameters; without it the
-    node's ``executor`` parameter decides (executor_parameter: declared if the node has
+    node's ``executor`` parameter decides (parameters.executor: declared if the node has
     none, default python).
     A signal while the node is being built stops it as soon as it exists, without spinning.
     A ConfigurationError from the node's constructor is bad configuration: one line on
     stderr naming it, and EXIT_BAD_CONFIGURATION (2) returned, in every node alike; else 0.
     Entry points end with ``sys.exit(spin.run(...))``.
     """
-    pick = executor_kind if executor_kind is not None else executor_parameter
+    pick = executor_kind if executor_kind is not None else parameters.executor
     return run_nodes([make_node], args, lambda nodes: pick(nodes[0]))
 
 

@@ -87,11 +87,16 @@ def on_set(node: Node, check: Check) -> None:
 
 
 def executor(node: Node, default: str = 'python',
-             error: type[ConfigurationError] = ConfigurationError) -> str:
-    """The node's read-only ``executor`` parameter (declared here if it is not yet); one of EXECUTOR_KINDS."""
+             error: type[ConfigurationError] = ConfigurationError, *,
+             description: str = EXECUTOR_DESCRIPTION) -> str:
+    """The node's read-only ``executor`` parameter (declared here if it is not yet); one of EXECUTOR_KINDS.
+
+    A node whose choice of executor changes what it does (the recorder's publish_time) says
+    so in its own ``description``; the declaration, the kinds and the check stay here.
+    """
     if not node.has_parameter(EXECUTOR_PARAMETER):
         declare(node, EXECUTOR_PARAMETER, default,
-                descriptor(EXECUTOR_DESCRIPTION, ParameterType.PARAMETER_STRING, read_only=True),
+                descriptor(description, ParameterType.PARAMETER_STRING, read_only=True),
                 error)
     kind = node.get_parameter(EXECUTOR_PARAMETER).value
     if kind not in EXECUTOR_KINDS:

@@ -96,3 +96,14 @@ def test_executor_is_declared_once_and_checked(context):
     with pytest.raises(ConfigurationError, match="parameter executor is 'threads'; expected one of python, events"):
         parameters.executor(node)
     node.destroy_node()
+
+
+def test_executor_takes_a_nodes_own_description_and_is_declared_once(context):
+    node = make_node(context, '-p', 'executor:=python')
+    assert parameters.executor(node, 'events', description='events: cheaper; python: exact') == 'python'
+    d = node.describe_parameter('executor')
+    assert (d.description, d.read_only) == ('events: cheaper; python: exact', True)
+    # Asked again (the runner after the node's constructor): the declared value, no redeclaration.
+    assert parameters.executor(node) == 'python'
+    assert node.describe_parameter('executor').description == 'events: cheaper; python: exact'
+    node.destroy_node()

@@ -500,7 +500,8 @@ def test_many_topics_give_capped_diagnostics(graph, tmp_path: Path) -> None:
     assert len(listed) == MAX_TOPIC_VALUES and values['topics_not_listed'] == str(300 - MAX_TOPIC_VALUES)
 
 
-@pytest.mark.parametrize('param,value', [('executor', 'threads'), ('compression', 'gzip')])
+@pytest.mark.parametrize('param,value', [('executor', 'threads'), ('compression', 'gzip'),
+                                         ('chunk_size_kib', '0')])
 def test_bad_start_parameter_exits_2_naming_it(graph, tmp_path: Path, param: str,
                                                value: str) -> None:
     _, env = graph

@@ -37,17 +37,17 @@ import threading
 import time
 from typing import Any, Iterator, NoReturn
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
+from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 
-from snake_msgs_py import contract, diagnostics
-from snake_msgs_py.runtime import spin
+from snake_msgs_py import contract, diagnostics, parameters
 from snake_msgs_py.bag.writer import COMPRESSIONS, BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
+from snake_msgs_py.parameters import declare, descriptor
 from snake_msgs_py.recorder.disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTES, DiskWatch
 from snake_msgs_py.recorder.report import MAX_TOPIC_VALUES, fill_status
 from snake_msgs_py.recorder.topics import RecordedTopics
+from snake_msgs_py.runtime import spin
 
 __all__ = ['DIAGNOSTIC_NAME', 'EXIT_WRITE_FAILED', 'MAX_TOPIC_VALUES', 'NODE_NAME', 'Recorder',
            'main']
@@ -59,12 +59,13 @@ FINISHED_LINE_CHARS = 2000   # the 'bag finished' line: every count of our graph
 DISK_CHECK_S = 1.0   # period (s) of the look at the free space
 
 
-def _period_descriptor(description: str, read_only: bool = True) -> ParameterDescriptor:
-    """A period parameter (s), 0.05..60 s; rclpy refuses a value outside before any callback."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, read_only=read_only, description=description,
-        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)])
-
+# Range (s) of the recorder's periods: flush, diagnostics, discovery.
+PERIOD_RANGE_S = (0.05, 60.0)
+EXECUTOR_DESCRIPTION = ('python: rclpy\'s Python executor, publish_time = the sender\'s source'
+                        ' timestamp (docs/design.md#bag-layout); events: rclpy\'s C++ events'
+                        ' executor, about a fifth of the CPU per message, but publish_time ='
+                        ' receive time (it cannot pass message info to raw subscriptions in'
+                        ' rclpy 7.1)')
 
 
 class Recorder(Node):
@@ -72,64 +73,51 @@ class Recorder(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        self.declare_parameter('output', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='bag directory to create (must not exist, or be empty)'))
-        self.declare_parameter('topics', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record (relative names resolve in the node namespace);'
-                        ' empty: every topic of the contract, and tf, tf_static and'
-                        ' robot_description once they have publishers'))
-        self.declare_parameter('include', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='regular expressions: also record discovered topics whose full name'
-                        ' matches one (e.g. ".*" for everything)'))
-        self.declare_parameter('exclude', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='regular expressions: never record discovered topics matching one'))
-        self.declare_parameter('compression', 'zstd', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description=f'chunk compression, one of {sorted(COMPRESSIONS)}'))
-        self.declare_parameter('chunk_size_kib', 256, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='MCAP chunk size (KiB); a chunk is also closed every flush_period_s',
-            integer_range=[IntegerRange(from_value=1, to_value=65536, step=1)]))
-        self.declare_parameter('flush_period_s', 1.0, _period_descriptor(
+        P = ParameterType
+        declare(self, 'output', '', descriptor(
+            'bag directory to create (must not exist, or be empty)', P.PARAMETER_STRING,
+            read_only=True))
+        declare(self, 'topics', [''], descriptor(
+            'topics to record (relative names resolve in the node namespace); empty: every'
+            ' topic of the contract, and tf, tf_static and robot_description once they have'
+            ' publishers', P.PARAMETER_STRING_ARRAY, read_only=True))
+        declare(self, 'include', [''], descriptor(
+            'regular expressions: also record discovered topics whose full name matches one'
+            ' (e.g. ".*" for everything)', P.PARAMETER_STRING_ARRAY, read_only=True))
+        declare(self, 'exclude', [''], descriptor(
+            'regular expressions: never record discovered topics matching one',
+            P.PARAMETER_STRING_ARRAY, read_only=True))
+        declare(self, 'compression', 'zstd', descriptor(
+            f'chunk compression, one of {sorted(COMPRESSIONS)}', P.PARAMETER_STRING,
+            read_only=True))
+        declare(self, 'chunk_size_kib', 256, descriptor(
+            'MCAP chunk size (KiB); a chunk is also closed every flush_period_s',
+            P.PARAMETER_INTEGER, read_only=True, int_range=(1, 65536)))
+        declare(self, 'flush_period_s', 1.0, descriptor(
             'longest time (s) data waits in memory; bounds the loss after SIGKILL',
-            read_only=False))
-        self.declare_parameter('diagnostics_period_s', 1.0, _period_descriptor(
-            'period (s) of the /diagnostics report'))
-        self.declare_parameter('discovery_period_s', 0.5, _period_descriptor(
-            'period (s) of the topic discovery and QoS check'))
-        self.declare_parameter('disk_warn_minutes', DEFAULT_WARN_MINUTES, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE,
-            description='/diagnostics WARN when the free space lasts fewer minutes than this at'
-                        ' the bag\'s current growth rate (before disk_reserve_mib is reached)',
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=10000.0, step=0.0)]))
-        self.declare_parameter('disk_reserve_mib', DEFAULT_RESERVE_MIB, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE,
-            description='stop recording, with the bag finalised, once the free space (MiB)'
-                        ' falls below this (room for the summary and metadata.yaml)',
-            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1e9, step=0.0)]))
-        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='subscription queue depth (messages) absorbing bursts',
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter('executor', 'python', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='python: rclpy\'s Python executor, publish_time = the sender\'s source'
-                        ' timestamp (docs/design.md#bag-layout); events: rclpy\'s C++ events executor, about a'
-                        ' fifth of the CPU per message, but publish_time = receive time'
-                        ' (it cannot pass message info to raw subscriptions in rclpy 7.1)'))
+            P.PARAMETER_DOUBLE, float_range=PERIOD_RANGE_S))
+        declare(self, 'diagnostics_period_s', 1.0, descriptor(
+            'period (s) of the /diagnostics report', P.PARAMETER_DOUBLE, read_only=True,
+            float_range=PERIOD_RANGE_S))
+        declare(self, 'discovery_period_s', 0.5, descriptor(
+            'period (s) of the topic discovery and QoS check', P.PARAMETER_DOUBLE,
+            read_only=True, float_range=PERIOD_RANGE_S))
+        declare(self, 'disk_warn_minutes', DEFAULT_WARN_MINUTES, descriptor(
+            '/diagnostics WARN when the free space lasts fewer minutes than this at the'
+            ' bag\'s current growth rate (before disk_reserve_mib is reached)',
+            P.PARAMETER_DOUBLE, float_range=(0.1, 10000.0)))
+        declare(self, 'disk_reserve_mib', DEFAULT_RESERVE_MIB, descriptor(
+            'stop recording, with the bag finalised, once the free space (MiB) falls below'
+            ' this (room for the summary and metadata.yaml)', P.PARAMETER_DOUBLE,
+            float_range=(1.0, 1e9)))
+        declare(self, 'queue_depth', 1000, descriptor(
+            'subscription queue depth (messages) absorbing bursts', P.PARAMETER_INTEGER,
+            read_only=True, int_range=(1, 100000)))
+        self.executor_kind = parameters.executor(self, 'python', description=EXECUTOR_DESCRIPTION)
         # The only runtime-settable parameter's range is its descriptor's (rclpy checks it
         # before any callback), so a batch is applied here, after it was accepted whole.
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self.executor_kind: str = self.get_parameter('executor').value
-        if self.executor_kind not in spin.EXECUTOR_KINDS:
-            raise ConfigurationError(
-                f'parameter executor is {contract.quote(self.executor_kind)}; expected one of'
-                f' {", ".join(spin.EXECUTOR_KINDS)}')
         output = self.get_parameter('output').value
         if not output:
             raise ConfigurationError('parameter output (the bag directory) is empty; set it'
@@ -318,14 +306,10 @@ def _signals_ignored() -> Iterator[None]:
                 signal.signal(sig, handler)
 
 
-def _executor_kind(node: Node) -> str:
-    return node.executor_kind if isinstance(node, Recorder) else 'python'
-
-
 def main(args: list[str] | None = None) -> None:
     """Entry point: spin the recorder; exit 2 on bad configuration, 1 if writing fails."""
     try:
-        code = spin.run(Recorder, args, executor_kind=_executor_kind)
+        code = spin.run(Recorder, args)
     except BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr, flush=True)
         code = EXIT_WRITE_FAILED

@@ -18,18 +18,16 @@ from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from snake_msgs_py import contract, diagnostics, messages, qos
-from snake_msgs_py.runtime import spin
+from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ContractError
+from snake_msgs_py.runtime import spin
 
 from snake_gait import control, report
 from snake_gait.drive import Drive
@@ -76,11 +74,7 @@ class GaitPlannerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('gait_planner')
-        try:
-            declare_parameters(self)
-        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
-            # An override out of its descriptor's range or of the wrong type.
-            raise GaitConfigurationError(str(err)) from err
+        declare_parameters(self)   # a bad override: GaitConfigurationError naming it
         p = self.get_parameter
         self._limit_deg = float(p('joint_limit_deg').value)
         self._gait_spec = str(p('gait').value)
@@ -138,7 +132,7 @@ class GaitPlannerNode(Node):
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        parameters.on_set(self, self._check_batch)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         # One-shot: re-armed after every step for the next time the cores name.
         self._wake = self.create_timer(SUBSCRIBER_POLL_S, self._on_wake)
@@ -386,8 +380,8 @@ class GaitPlannerNode(Node):
 
     # -- parameters ---------------------------------------------------------------------
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the whole batch (nothing applied yet); the post-set callback applies it."""
+    def _check_batch(self, params: Sequence[Parameter]) -> str:
+        """Validate the whole batch, nothing applied yet ('' or why not); post-set applies it."""
         drive = self._drive
         current = Current(
             config=self._planner.config, joint_count=self._planner.gait.joint_count,
@@ -400,9 +394,9 @@ class GaitPlannerNode(Node):
                 self._planner.check_gait(staged.gait)
         except SnakeGaitError as err:
             self._staged = None
-            return SetParametersResult(successful=False, reason=contract.cap_reason(str(err)))
+            return str(err)
         self._staged = staged
-        return SetParametersResult(successful=True)
+        return ''
 
     def _on_parameters_set(self, params: list[Parameter]) -> None:
         """Apply the batch the on-set callback validated (it cannot fail any more)."""

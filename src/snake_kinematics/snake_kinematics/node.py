@@ -24,22 +24,21 @@ import importlib
 import math
 import sys
 import time
-from typing import Any, Sequence, cast
+from typing import Any, Sequence
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from snake_msgs_py import contract, diagnostics, messages, qos
-from snake_msgs_py.runtime import spin
+from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ConfigurationError, ContractError
+from snake_msgs_py.parameters import declare, descriptor
+from snake_msgs_py.runtime import spin
 from snake_kinematics import body, chassis, friction, robot_model, ros_output, world
 from snake_kinematics.errors import KinematicsError
 from snake_kinematics.rate_gate import RateGate
@@ -57,10 +56,13 @@ DEFAULT_MARKERS_RATE_HZ = 10.0
 # The path marker goes out when the path changed, and at least this often (s) for a
 # subscriber that joins while the body stands still.
 PATH_REFRESH_S = 1.0
-# rclpy's executors (snake_msgs_py.runtime.spin). events, rclpy's C++ EventsExecutor, is the
-# default because it dispatches each message for less: at 1 kHz joint_states the node took
-# 29–35 % of a core on it against 40–42 % on the SingleThreadedExecutor (BENCHMARKS.md).
-EXECUTORS = spin.EXECUTOR_KINDS
+# The executor parameter (snake_msgs_py.parameters.executor). events, rclpy's C++
+# EventsExecutor, is the default because it dispatches each message for less: at 1 kHz
+# joint_states the node took 29–35 % of a core on it against 40–42 % on the
+# SingleThreadedExecutor (BENCHMARKS.md).
+DEFAULT_EXECUTOR = 'events'
+EXECUTOR_DESCRIPTION = ("events: rclpy's C++ EventsExecutor (cheap per message); python: "
+                        "rclpy's SingleThreadedExecutor")
 
 
 def _tf_message_class() -> Any:
@@ -91,91 +93,84 @@ DEFAULT_DRIFT = chassis.DriftRates(position_m2_per_m=0.003, yaw_rad2_per_m=4e-4,
 DEFAULT_TWIST_WINDOW_S = 0.1
 
 
-def _float_param(description: str, low: float, high: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=read_only,
-                               floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-
-
-def _int_param(description: str, low: int, high: int, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=read_only,
-                               integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-
-
 class KinematicsNode(Node):
     """Body shape and world motion from measured joint angles."""
 
     def __init__(self) -> None:
         super().__init__('kinematics')
         defaults = friction.Friction()
-        self._declare('l', body.DEFAULT_HALF_LENGTH_M, _float_param(
+        declare(self, 'l', body.DEFAULT_HALF_LENGTH_M, descriptor(
             'Link half-length l in m: half the centre member and the transverse half-length '
-            'of each cross (r = sqrt(2)*l)', 1e-3, 10.0))
-        self._declare('joint_count', contract.NUM_JOINTS, _int_param(
-            'Number of joints (links = joints + 1); names joint_1..joint_N', 1, 64, read_only=True))
-        self._declare('joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD, _float_param(
-            'Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a '
-            'margin for measurement); beyond it a message is rejected', 0.01, math.pi))
-        self._declare('friction_forward', defaults.forward, _float_param(
-            'Friction coefficient of a scale tip sliding forwards (towards the head)', 1e-4, 1e4))
-        self._declare('friction_backward', defaults.backward, _float_param(
-            'Friction coefficient of a scale tip sliding backwards', 1e-4, 1e4))
-        self._declare('friction_lateral', defaults.lateral, _float_param(
-            'Friction coefficient of a scale tip sliding sideways', 1e-4, 1e4))
-        self._declare('friction_connector', defaults.connector, _float_param(
-            'Isotropic friction coefficient of the tips of the plain links 2, 4, ...', 1e-4, 1e4))
-        self._declare('world_step_rad', math.radians(2.0), _float_param(
+            'of each cross (r = sqrt(2)*l)', float_range=(1e-3, 10.0)))
+        declare(self, 'joint_count', contract.NUM_JOINTS, descriptor(
+            'Number of joints (links = joints + 1); names joint_1..joint_N',
+            int_range=(1, 64), read_only=True))
+        declare(self, 'joint_limit_rad', contract.JOINT_LIMIT_RAD + DEFAULT_LIMIT_MARGIN_RAD,
+                descriptor(
+                    'Largest |joint angle| in rad accepted from joint_states (eq. 12 limit plus a '
+                    'margin for measurement); beyond it a message is rejected',
+                    float_range=(0.01, math.pi)))
+        declare(self, 'friction_forward', defaults.forward, descriptor(
+            'Friction coefficient of a scale tip sliding forwards (towards the head)',
+            float_range=(1e-4, 1e4)))
+        declare(self, 'friction_backward', defaults.backward, descriptor(
+            'Friction coefficient of a scale tip sliding backwards', float_range=(1e-4, 1e4)))
+        declare(self, 'friction_lateral', defaults.lateral, descriptor(
+            'Friction coefficient of a scale tip sliding sideways', float_range=(1e-4, 1e4)))
+        declare(self, 'friction_connector', defaults.connector, descriptor(
+            'Isotropic friction coefficient of the tips of the plain links 2, 4, ...',
+            float_range=(1e-4, 1e4)))
+        declare(self, 'world_step_rad', math.radians(2.0), descriptor(
             'Joint change in rad that triggers a world-motion step (and the step size a big '
-            'jump is walked in)', math.radians(0.05), math.radians(20.0)))
-        self._declare('max_steps_per_message', 100, _int_param(
+            'jump is walked in)', float_range=(math.radians(0.05), math.radians(20.0))))
+        declare(self, 'max_steps_per_message', 100, descriptor(
             'Most world-motion steps for one joint_states message (a larger jump is walked in '
-            'fewer, larger steps)', 1, 10000))
-        self._declare('path_length', 2000, _int_param(
-            'Points kept of the body path drawn in markers', 2, 100000, read_only=True))
-        self._declare('max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
-            'Most body_poses/odom messages per second (0 = one per processed joint_states)', 0.0, 1e5))
-        self._declare('max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, _float_param(
-            'Most markers messages per second (0 = one per processed joint_states)', 0.0, 1e5))
-        self._declare('process_rate_hz', DEFAULT_PROCESS_RATE_HZ, _float_param(
+            'fewer, larger steps)', int_range=(1, 10000)))
+        declare(self, 'path_length', 2000, descriptor(
+            'Points kept of the body path drawn in markers', int_range=(2, 100000), read_only=True))
+        declare(self, 'max_output_rate_hz', DEFAULT_PROCESS_RATE_HZ, descriptor(
+            'Most body_poses/odom messages per second (0 = one per processed joint_states)',
+            float_range=(0.0, 1e5)))
+        declare(self, 'max_markers_rate_hz', DEFAULT_MARKERS_RATE_HZ, descriptor(
+            'Most markers messages per second (0 = one per processed joint_states)',
+            float_range=(0.0, 1e5)))
+        declare(self, 'process_rate_hz', DEFAULT_PROCESS_RATE_HZ, descriptor(
             'Rate in Hz of the timer that processes the newest joint_states (messages in '
-            'between are superseded, which the world motion does not notice)', 1.0, 1e4,
-            read_only=True))
-        self._declare('executor', 'events', ParameterDescriptor(
-            description="events: rclpy's C++ EventsExecutor (cheap per message); python: "
-                        "rclpy's SingleThreadedExecutor", read_only=True))
-        self._declare('odom_variance_per_m', DEFAULT_DRIFT.position_m2_per_m, _float_param(
+            'between are superseded, which the world motion does not notice)',
+            float_range=(1.0, 1e4), read_only=True))
+        declare(self, 'odom_variance_per_m', DEFAULT_DRIFT.position_m2_per_m, descriptor(
             'Variance in m^2 added to odom x and y per m the body travels (a dead-reckoned '
-            'model drifts)', 0.0, 100.0))
-        self._declare('odom_yaw_variance_per_m', DEFAULT_DRIFT.yaw_rad2_per_m, _float_param(
-            'Variance in rad^2 added to odom yaw per m the body travels', 0.0, 100.0))
-        self._declare('odom_yaw_variance_per_rad', DEFAULT_DRIFT.yaw_rad2_per_rad, _float_param(
-            'Variance in rad^2 added to odom yaw per rad the body turns', 0.0, 100.0))
-        self._declare('odom_twist_relative_error', DEFAULT_DRIFT.twist_relative_error, _float_param(
-            'Standard deviation of the odom twist as a fraction of it (plus a small floor)', 0.0, 10.0))
-        self._declare('twist_window_s', DEFAULT_TWIST_WINDOW_S, _float_param(
+            'model drifts)', float_range=(0.0, 100.0)))
+        declare(self, 'odom_yaw_variance_per_m', DEFAULT_DRIFT.yaw_rad2_per_m, descriptor(
+            'Variance in rad^2 added to odom yaw per m the body travels', float_range=(0.0, 100.0)))
+        declare(self, 'odom_yaw_variance_per_rad', DEFAULT_DRIFT.yaw_rad2_per_rad, descriptor(
+            'Variance in rad^2 added to odom yaw per rad the body turns', float_range=(0.0, 100.0)))
+        declare(self, 'odom_twist_relative_error', DEFAULT_DRIFT.twist_relative_error, descriptor(
+            'Standard deviation of the odom twist as a fraction of it (plus a small floor)',
+            float_range=(0.0, 10.0)))
+        declare(self, 'twist_window_s', DEFAULT_TWIST_WINDOW_S, descriptor(
             'The odom twist is the mean velocity of base_link over this window in s (0 = the '
-            'difference to the previous odom)', 0.0, 5.0))
-        self._declare('diagnostics_period_s', 1.0, _float_param(
-            'Period of the /diagnostics report in s', 0.05, 60.0, read_only=True))
-        self._declare('odom_frame', contract.ODOM_FRAME, ParameterDescriptor(
-            description='Frame id of the world-fixed odometry frame (REP 105): the parent of '
-                        'odom, body_poses, markers and the tf tree', read_only=True))
-        self._declare('base_frame', contract.BASE_FRAME, ParameterDescriptor(
-            description="Frame id of the body frame (the virtual chassis): odom's child frame",
+            'difference to the previous odom)', float_range=(0.0, 5.0)))
+        declare(self, 'diagnostics_period_s', 1.0, descriptor(
+            'Period of the /diagnostics report in s', float_range=(0.05, 60.0), read_only=True))
+        declare(self, 'odom_frame', contract.ODOM_FRAME, descriptor(
+            'Frame id of the world-fixed odometry frame (REP 105): the parent of '
+            'odom, body_poses, markers and the tf tree', read_only=True))
+        declare(self, 'base_frame', contract.BASE_FRAME, descriptor(
+            "Frame id of the body frame (the virtual chassis): odom's child frame",
             read_only=True))
-        self._declare('publish_tf', True, ParameterDescriptor(
-            description='Publish odom -> base_link -> link_1 on tf with each odom (needs tf2_msgs)',
+        declare(self, 'publish_tf', True, descriptor(
+            'Publish odom -> base_link -> link_1 on tf with each odom (needs tf2_msgs)',
             read_only=True))
-        self._declare('publish_link_tf', True, ParameterDescriptor(
-            description='Also publish the joints down the chain on tf (off when robot_state_publisher '
-                        'runs with the robot model and publishes them)', read_only=True))
-        self._declare('publish_robot_description', True, ParameterDescriptor(
-            description='Publish the URDF of the current geometry on robot_description (off when '
-                        'robot_state_publisher publishes it)', read_only=True))
+        declare(self, 'publish_link_tf', True, descriptor(
+            'Also publish the joints down the chain on tf (off when robot_state_publisher '
+            'runs with the robot model and publishes them)', read_only=True))
+        declare(self, 'publish_robot_description', True, descriptor(
+            'Publish the URDF of the current geometry on robot_description (off when '
+            'robot_state_publisher publishes it)', read_only=True))
 
-        self.executor_kind = self._value('executor')
-        if self.executor_kind not in EXECUTORS:
-            raise ConfigurationError(
-                f'parameter executor = {contract.quote(self.executor_kind)}; expected one of {EXECUTORS}')
+        self.executor_kind = parameters.executor(self, DEFAULT_EXECUTOR,
+                                                 description=EXECUTOR_DESCRIPTION)
         self._joint_names = contract.joint_names(self._value('joint_count'))
         self._odom_frame, self._base_frame = self._value('odom_frame'), self._value('base_frame')
         self._check_frames()
@@ -232,20 +227,13 @@ class KinematicsNode(Node):
         self.create_timer(1.0 / self._value('process_rate_hz'), self._tick)
         self._updater = diagnostics.Updater(self, self._value('diagnostics_period_s'), 'snake_kinematics')
         self._updater.add('kinematics', self._diagnose)
-        self.add_on_set_parameters_callback(self._validate_parameters)
+        parameters.on_set(self, self._check_batch)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'kinematics: {len(self._joint_names)} joints, l = {self._settings.l_m:.4f} m, '
             f'joint limit ±{math.degrees(self._settings.limit_rad):.1f}°, friction {self._settings.friction}')
 
     # -- parameters -------------------------------------------------------------------------
-    def _declare(self, name: str, default: Any, descriptor: ParameterDescriptor) -> None:
-        """Declare a parameter; a start value outside its type or range is a ConfigurationError."""
-        try:
-            self.declare_parameter(name, default, descriptor)
-        except (InvalidParameterValueException, InvalidParameterTypeException) as err:
-            raise ConfigurationError(f'parameter {name}: {contract.cap_reason(str(err))}') from err
-
     def _check_frames(self) -> None:
         """Frame ids must be valid, distinct, and not names of the body's own frames."""
         body_frames = (contract.link_frames(len(self._joint_names))
@@ -281,13 +269,13 @@ class KinematicsNode(Node):
         values.update({p.name: p.value for p in params})
         return values
 
-    def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
-        """On-set: the whole batch must make valid settings, else nothing of it applies."""
+    def _check_batch(self, params: Sequence[Parameter]) -> str:
+        """On-set: the whole batch must make valid settings, else nothing of it applies (the reason)."""
         try:
             settings(self._batch(params))
         except (KinematicsError, TypeError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=contract.cap_reason(str(err)))
-        return SetParametersResult(successful=True)
+            return str(err)
+        return ''
 
     def _apply_parameters(self, params: Sequence[Parameter]) -> None:
         """Post-set: apply the accepted batch at once."""
@@ -448,8 +436,7 @@ class KinematicsNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the kinematics node until Ctrl-C / SIGTERM (exit 2 on bad configuration)."""
-    sys.exit(spin.run(KinematicsNode, args,
-                      executor_kind=lambda node: cast(KinematicsNode, node).executor_kind))
+    sys.exit(spin.run(KinematicsNode, args))
 
 
 if __name__ == '__main__':

@@ -112,12 +112,16 @@ def test_a_remapped_joint_states_topic_is_followed(graph, kind):
     assert yaw2 == pytest.approx(0.2)
 
 
-def test_a_bad_start_parameter_exits_2_naming_it(graph):
+@pytest.mark.parametrize('override, named', [
+    ('friction_forward:=-1.0', 'parameter friction_forward'),
+    ('executor:=threads', "parameter executor is 'threads'"),
+])
+def test_a_bad_start_parameter_exits_2_naming_it(graph, override, named):
     env, _, _ = graph
-    with testing.NodeProcess(kinematics_argv('friction_forward:=-1.0'), env) as proc:
+    with testing.NodeProcess(kinematics_argv(override), env) as proc:
         code = proc.proc.wait(timeout=60.0)
     assert code == 2, proc.stderr()
-    assert 'friction_forward' in proc.stderr()
+    assert named in proc.stderr()
     assert 'Traceback' not in proc.stderr()
 
 

@@ -28,7 +28,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Callable, Sequence
 
 from snake_msgs_py import contract
-from snake_msgs_py.process import describe_exit, executable
+from snake_msgs_py.runtime.process import describe_exit, executable
 
 from snake_bringup import options as opts
 from snake_bringup import params_file, recovery
@@ -46,7 +46,7 @@ FINISH_BASE_S, FINISH_PER_CYCLE_S = 60.0, 15.0
 LOG_TAIL_LINES = 8
 WAKE_S = 0.1                   # the supervising loop's longest sleep (signals set a flag)
 # One-process mode: the node classes in the container (recorder first, so it is destroyed last).
-RECORDER_NODE = 'snake_msgs_py.recorder:Recorder'
+RECORDER_NODE = 'snake_msgs_py.recorder.node:Recorder'
 ROBOT_NODES = ('snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
                'snake_gait.node:GaitPlannerNode')
 # The one process's executor unless --executor says otherwise: cheaper per callback.

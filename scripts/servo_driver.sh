@@ -25,6 +25,6 @@ parse_common "$@"
 [ -e "$port" ] || echo "servo_driver.sh: warning: '$port' does not exist yet; the driver retries until it appears" >&2
 node_ros_args+=(-p "port:=$port")
 if [ -n "$baud" ]; then
-  if [ "$board" = dynamixel ]; then node_ros_args+=(-p "dxl_baudrate:=$baud"); else node_ros_args+=(-p "baudrate:=$baud"); fi
+  node_ros_args+=(-p "$board.baudrate:=$baud")   # sc16a.baudrate or dynamixel.baudrate
 fi
 exec_node servo_driver

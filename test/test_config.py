@@ -25,32 +25,56 @@ def node_classes():
             'servo_driver': ServoDriverNode, 'recorder': Recorder}
 
 
+def _flat(params: dict, prefix: str = '') -> dict:
+    """A ros__parameters map with nested maps as dotted names, as ROS reads it (sc16a: {baudrate} -> sc16a.baudrate)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f'{prefix}{key}.'))
+        else:
+            out[prefix + key] = value
+    return out
+
+
 def config_sections() -> dict[str, dict]:
-    """node name -> its ros__parameters in src/snake_bringup/config/snake.yaml (keys like /**/name)."""
+    """node name -> its ros__parameters in src/snake_bringup/config/snake.yaml (keys like /**/name), flat."""
     data = yaml.safe_load(CONFIG.read_text())
-    return {key.rsplit('/', 1)[-1]: value['ros__parameters'] for key, value in data.items()}
+    return {key.rsplit('/', 1)[-1]: _flat(value['ros__parameters']) for key, value in data.items()}
+
+
+def _declared(cls) -> set[str]:
+    """The parameters a node of ``cls`` declares, without the deprecated old names."""
+    node = cls()
+    try:
+        return {name for name, p in node._parameters.items() if name not in ROS_OWN
+                and not node.describe_parameter(name).description.startswith('deprecated:')}
+    finally:
+        node.destroy_node()
 
 
 def test_every_declared_parameter_is_in_the_config(tmp_path):
     import rclpy
     env = isolated_env()
     sections = config_sections()
+    declared: dict[str, set[str]] = {}
     with GraphProbe(env):  # an isolated domain for the nodes built in this process
-        # The nodes are built in the default context, with the two parameters that
-        # have no usable default.
-        rclpy.init(args=['--ros-args', '-p', f'output:={tmp_path}/bag', '-p', 'port:=/dev/null'])
-        try:
-            for name, cls in node_classes().items():
-                node = cls()
-                declared = set(node._parameters) - ROS_OWN
-                node.destroy_node()
-                assert name in sections, f'src/snake_bringup/config/snake.yaml has no section for {name}'
-                missing = declared - set(sections[name])
-                unknown = set(sections[name]) - declared
-                assert not missing, f'{name} parameters missing from src/snake_bringup/config/snake.yaml: {sorted(missing)}'
-                assert not unknown, f'{name} parameters in src/snake_bringup/config/snake.yaml it does not declare: {sorted(unknown)}'
-        finally:
-            rclpy.try_shutdown()
+        # The nodes are built in the default context, with the two parameters that have no
+        # usable default; the servo driver once per board (each declares only its own board's).
+        for board in ('sc16a', 'dynamixel'):
+            rclpy.init(args=['--ros-args', '-p', f'output:={tmp_path}/bag', '-p', 'port:=/dev/null',
+                             '-p', f'board:={board}'])
+            try:
+                for name, cls in node_classes().items():
+                    if board == 'sc16a' or name == 'servo_driver':
+                        declared.setdefault(name, set()).update(_declared(cls))
+            finally:
+                rclpy.try_shutdown()
+    for name, params in declared.items():
+        assert name in sections, f'src/snake_bringup/config/snake.yaml has no section for {name}'
+        missing = params - set(sections[name])
+        unknown = set(sections[name]) - params
+        assert not missing, f'{name} parameters missing from src/snake_bringup/config/snake.yaml: {sorted(missing)}'
+        assert not unknown, f'{name} parameters in src/snake_bringup/config/snake.yaml it does not declare: {sorted(unknown)}'
 
 
 @pytest.mark.parametrize('script, args', [

@@ -36,8 +36,10 @@ from snake_msgs_py.bag import BagReader
 from snake_msgs_py.review import analysis, cli, results
 from snake_msgs_py import contract
 from snake_msgs_py.testing import isolated_env, wait_until
-from snake_servo_driver import dxl_packet, dxl_table, protocol
-from snake_servo_driver.board_sim import read_arrivals, read_events
+from snake_servo_driver.dynamixel import packet as dxl_packet
+from snake_servo_driver.dynamixel import table as dxl_table
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sim.pty import read_arrivals, read_events
 
 REPO = Path(__file__).resolve().parents[1]
 TOLERANCE_S = 0.001

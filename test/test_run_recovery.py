@@ -14,8 +14,8 @@ from bag_contents import NS, decoded, recorded, topic_counts_rosbags
 from graph import child_pid, children
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import GraphProbe, NodeProcess, wait_until
-from snake_servo_driver import protocol
-from snake_servo_driver.board_sim import read_arrivals
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sim.pty import read_arrivals
 
 
 def test_killed_recorder_is_recovered_by_run_sh(tmp_path, repo, ros_env):

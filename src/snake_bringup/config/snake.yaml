@@ -80,73 +80,21 @@
     # Take the node to active by itself once the port is open and checked (false:
     # wait for configure and activate, e.g. ros2 lifecycle set) [read-only]
     autostart: true
-    # Line rate in baud, 8N1 [read-only]
-    baudrate: 9600
     # Servo board: sc16a (Cytron SC16A, paper) or dynamixel (ROBOTIS X series, Protocol 2.0
     # through dynamixel-sdk, e.g. on a U2D2) [read-only]
     board: sc16a
-    # After every (re)connect or port change, consistent replies each joint must give
-    # before any position frame is written; as many confirm a jump in the reports [read-
-    # only]
-    check_replies: 3
-    # YAML calibration (position and speed tables per joint); empty = paper Tables 2 and 3
-    # [read-only]
-    calibration_file: ''
-    # SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count [read-
-    # only]
-    channels: [1, 2, 3, 4]
     # Longest the configure transition waits for the port to open and pass the
     # start-up check (s); then it fails and the node stays unconfigured [read-only]
     configure_timeout_s: 5.0
-    # events: rclpy's C++ EventsExecutor (a target reaches the callback sooner); python:
-    # rclpy's SingleThreadedExecutor [read-only]
+    # python: rclpy's SingleThreadedExecutor; events: rclpy's C++ EventsExecutor
+    # (rclpy.experimental), cheaper per callback [read-only]
     executor: events
     # Period of /diagnostics (s) [read-only]
     diagnostics_period_s: 1.0
-    # board dynamixel: bus baud rate (57600 is the factory setting; 1000000 is common)
-    # [read-only]
-    dxl_baudrate: 57600
-    # board dynamixel: +1 or -1 per joint, the sign of the joint angle on the servo (the
-    # servo's own reverse bit in Drive Mode is cleared) [read-only]
-    dxl_directions: [1, 1, 1, 1]
-    # board dynamixel: period (s) of the Hardware Error Status read (also read at once when a
-    # status packet raises its alert bit) [read-only]
-    dxl_error_check_period_s: 1.0
-    # board dynamixel: servo ID (0-252) of joint_1..joint_N; the list length is the joint
-    # count [read-only]
-    dxl_ids: [1, 2, 3, 4]
-    # board dynamixel: time (Drive Mode bit 2: one move time for every joint of a target, so
-    # they arrive together) or velocity (Profile Velocity per joint in 0.229 rpm steps)
-    # [read-only]
-    dxl_profile: time
-    # board dynamixel, time profile: acceleration ramp as a fraction of the move time (0 =
-    # constant speed, as the planner assumes) [read-only]
-    dxl_ramp_fraction: 0.0
-    # board dynamixel: how long a read waits for status packets beyond their wire time (ms);
-    # the SDK's 34 covers the U2D2's 16 ms USB latency timer twice; bounds each blocking read
-    # [read-only]
-    dxl_read_margin_ms: 34.0
-    # board dynamixel: Return Delay Time written to every servo at start-up (µs, even; the
-    # factory 500 µs per servo lengthens every Sync Read round by 2 ms for 4 servos)
-    # [read-only]
-    dxl_return_delay_us: 0
-    # board dynamixel: servo angle (deg from position 2048) at joint angle 0, per joint
-    # [read-only]
-    dxl_zero_offsets_deg: [0.0, 0.0, 0.0, 0.0]
-    # Window (s) of the lost and discarded reply share
-    health_window_s: 2.0
     # Period of the serial service timer (s) [read-only]
     io_period_s: 0.008
     # Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter
     joint_limit_deg: 45.0
-    # /diagnostics WARN when more than this share of the replies due in the window were
-    # lost or discarded
-    max_bad_reply_share: 0.2
-    # Synchronised plan: most bytes of position requests it may put between frames to time
-    # them (0 = frames back to back, timing by slow starts and follow-up frames)
-    max_filler_bytes: 0
-    # Largest fraction the synchronised plan may lengthen a move over its ideal time
-    max_move_stretch: 0.03
     # Position poll rounds per second (every joint once per round); 0 is refused: without
     # replies there is no joint_states and no check of the device
     poll_rate_hz: 30.0
@@ -154,16 +102,70 @@
     # symlink such as /dev/serial/by-id/... is resolved at every open. Settable at run time:
     # the driver closes the old device and checks the new one before any position frame
     port: ''
-    # Seconds a position reply may be late beyond its own wire time [read-only]
-    reply_timeout_s: 0.05
-    # Slack (deg) on every reply plausibility bound (speed, targets, move plan)
-    reply_tolerance_deg: 0.2
-    # A reply may imply a speed up to this fraction above the commanded one; faster is
-    # discarded and counted
-    speed_tolerance: 0.25
-    # synchronised: planned speeds and frame offsets so joints arrive together; paper:
-    # rounded speeds, frames back to back
-    sync_mode: synchronised
+    # The SC16A board's parameters (board: sc16a); the old bare names (baudrate, channels,
+    # ...) still work until the next release, with a deprecation warning.
+    sc16a:
+      # Line rate in baud, 8N1 [read-only]
+      baudrate: 9600
+      # YAML calibration (position and speed tables per joint); empty = paper Tables 2 and
+      # 3 [read-only]
+      calibration_file: ''
+      # SC16A channel (1-32) of joint_1..joint_N; the list length is the joint count
+      # [read-only]
+      channels: [1, 2, 3, 4]
+      # After every (re)connect or port change, consistent replies each joint must give
+      # before any position frame is written; as many confirm a jump in the reports
+      # [read-only]
+      check_replies: 3
+      # Window (s) of the lost and discarded reply share
+      health_window_s: 2.0
+      # /diagnostics WARN when more than this share of the replies due in the window were
+      # lost or discarded
+      max_bad_reply_share: 0.2
+      # Synchronised plan: most bytes of position requests it may put between frames to
+      # time them (0 = frames back to back, timing by slow starts and follow-up frames)
+      max_filler_bytes: 0
+      # Largest fraction the synchronised plan may lengthen a move over its ideal time
+      max_move_stretch: 0.03
+      # Seconds a position reply may be late beyond its own wire time [read-only]
+      reply_timeout_s: 0.05
+      # Slack (deg) on every reply plausibility bound (speed, targets, move plan)
+      reply_tolerance_deg: 0.2
+      # A reply may imply a speed up to this fraction above the commanded one; faster is
+      # discarded and counted
+      speed_tolerance: 0.25
+      # synchronised: planned speeds and frame offsets so joints arrive together; paper:
+      # rounded speeds, frames back to back
+      sync_mode: synchronised
+    # The Dynamixel board's parameters (board: dynamixel); the old dxl_* names still work
+    # until the next release, with a deprecation warning.
+    dynamixel:
+      # Bus baud rate (57600 is the factory setting; 1000000 is common) [read-only]
+      baudrate: 57600
+      # +1 or -1 per joint, the sign of the joint angle on the servo (the servo's own
+      # reverse bit in Drive Mode is cleared) [read-only]
+      directions: [1, 1, 1, 1]
+      # Period (s) of the Hardware Error Status read (also read at once when a status
+      # packet raises its alert bit) [read-only]
+      error_check_period_s: 1.0
+      # Servo ID (0-252) of joint_1..joint_N; the list length is the joint count
+      # [read-only]
+      ids: [1, 2, 3, 4]
+      # time (Drive Mode bit 2: one move time for every joint of a target, so they arrive
+      # together) or velocity (Profile Velocity per joint in 0.229 rpm steps) [read-only]
+      profile: time
+      # Time profile: acceleration ramp as a fraction of the move time (0 = constant
+      # speed, as the planner assumes) [read-only]
+      ramp_fraction: 0.0
+      # How long a read waits for status packets beyond their wire time (ms); the SDK's 34
+      # covers the U2D2's 16 ms USB latency timer twice; bounds each blocking read
+      # [read-only]
+      read_margin_ms: 34.0
+      # Return Delay Time written to every servo at start-up (µs, even; the factory 500 µs
+      # per servo lengthens every Sync Read round by 2 ms for 4 servos) [read-only]
+      return_delay_us: 0
+      # Servo angle (deg from position 2048) at joint angle 0, per joint [read-only]
+      zero_offsets_deg: [0.0, 0.0, 0.0, 0.0]
 
 # snake_kinematics: joint_states -> body_poses, odom, markers, tf, robot_description.
 /**/kinematics:

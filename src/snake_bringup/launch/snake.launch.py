@@ -74,8 +74,8 @@ def _graph(context, *_args, **_kwargs):
     def params(**values):
         return [*files, values] if values else files
 
-    driver_params = ({'board': 'dynamixel', 'dxl_baudrate': int(baud)} if board == 'dynamixel'
-                     else {'baudrate': int(baud)})
+    driver_params = ({'board': 'dynamixel', 'dynamixel.baudrate': int(baud)} if board == 'dynamixel'
+                     else {'sc16a.baudrate': int(baud)})
     # Held until snake_bringup --attach starts the gait; the first row waits for the driver
     # (and the recorder) to take joint_targets, so the bag holds the whole gait.
     planner_params = {'cycles': cycles, 'autostart': False,

@@ -116,8 +116,8 @@ class Run:
 
     def _driver_values(self, port: str) -> dict[str, object]:
         if self.o.board == 'dynamixel':
-            return {'port': port, 'board': 'dynamixel', 'dxl_baudrate': self.o.baud}
-        return {'port': port, 'baudrate': self.o.baud}
+            return {'port': port, 'board': 'dynamixel', 'dynamixel.baudrate': self.o.baud}
+        return {'port': port, 'sc16a.baudrate': self.o.baud}
 
     def _planner_values(self) -> dict[str, object]:
         # Held until the bring-up's gait/start; the first row waits for two joint_targets

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     procs: list[NodeProcess] = []
     teleop = None
     try:
-        board = NodeProcess(_python_cmd('snake_servo_driver.board_sim'), env, name='board_sim')
+        board = NodeProcess(_python_cmd('snake_servo_driver.sim.sc16a_sim'), env, name='board_sim')
         procs.append(board)
         port = wait_until(lambda: board.stdout().split('\n')[0].strip()
                           if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')

@@ -247,7 +247,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     try:
         if args.graph == 'sim':
             events = Path(tempfile.mkdtemp(prefix='gait-bench-')) / 'board_events.jsonl'
-            board = NodeProcess(_python_cmd('snake_servo_driver.board_sim')
+            board = NodeProcess(_python_cmd('snake_servo_driver.sim.sc16a_sim')
                                 + ['--baud', str(args.baud), '--events', str(events)],
                                 env, name='board_sim')
             procs.append(board)

@@ -1,6 +1,6 @@
 """End to end in the simulated graph: board_sim + servo_driver feed joint_states, closed loop.
 
-Needs the servo driver package (snake_servo_driver.board_sim and .node); skipped where that
+Needs the servo driver package (snake_servo_driver.sim.sc16a_sim and .node); skipped where that
 package is not present (e.g. on the gait branch alone).
 """
 
@@ -30,7 +30,7 @@ def _have(module: str) -> bool:
 
 
 pytestmark = pytest.mark.skipif(
-    not (_have('snake_servo_driver.board_sim') and _have('snake_servo_driver.node')),
+    not (_have('snake_servo_driver.sim.sc16a_sim') and _have('snake_servo_driver.node')),
     reason='snake_servo_driver (board_sim, servo_driver) is not available')
 
 
@@ -47,7 +47,7 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
     states = []
     graph.node.create_subscription(JointState, contract.JOINT_STATES,
                                    lambda m: states.append(m), qos.for_topic(contract.JOINT_STATES))
-    board = NodeProcess(_python('snake_servo_driver.board_sim'), graph.env, name='board_sim')
+    board = NodeProcess(_python('snake_servo_driver.sim.sc16a_sim'), graph.env, name='board_sim')
     driver = planner = None
     try:
         port = wait_until(lambda: board.stdout().split('\n')[0].strip()
@@ -85,7 +85,7 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
 
 def _graph(graph, board_args, driver_params):
     """board_sim, servo_driver and a running closed-loop planner: (board, driver, planner)."""
-    board = NodeProcess(_python('snake_servo_driver.board_sim') + list(board_args), graph.env,
+    board = NodeProcess(_python('snake_servo_driver.sim.sc16a_sim') + list(board_args), graph.env,
                         name='board_sim')
     port = wait_until(lambda: board.stdout().split('\n')[0].strip()
                       if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')

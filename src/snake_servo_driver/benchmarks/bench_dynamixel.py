@@ -29,9 +29,9 @@ from pathlib import Path
 
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 
-from snake_servo_driver import dxl_table as T
-from snake_servo_driver.board_sim import read_arrivals
-from snake_servo_driver.dxl_link import SYNC_OVERHEAD_BYTES
+from snake_servo_driver.dynamixel import table as T
+from snake_servo_driver.dynamixel.link import SYNC_OVERHEAD_BYTES
+from snake_servo_driver.sim.pty import read_arrivals
 
 from probe import MAX_SPEED, TABLE_1, TargetProbe, speeds_for
 
@@ -57,8 +57,8 @@ class Rig(TargetProbe):
         path = wait_until(lambda: self.sim.stdout().endswith('\n') and self.sim.stdout().splitlines()[0],
                           30, 'dxl_sim path')
         self.drv = NodeProcess([shutil.which('servo_driver'), '--ros-args', '-p', f'port:={path}',
-                                '-p', 'board:=dynamixel', '-p', f'dxl_baudrate:={baud}',
-                                '-p', f'dxl_profile:={profile}', '-p', f'poll_rate_hz:={POLL_HZ[baud]}'],
+                                '-p', 'board:=dynamixel', '-p', f'dynamixel.baudrate:={baud}',
+                                '-p', f'dynamixel.profile:={profile}', '-p', f'poll_rate_hz:={POLL_HZ[baud]}'],
                                self.env, 'servo_driver', workdir)
         super().__init__(domain, 'dxl_bench', time.time_ns)
 

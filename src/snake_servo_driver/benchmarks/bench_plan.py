@@ -19,8 +19,9 @@ import random
 import statistics
 import time
 
-from snake_servo_driver import motion, sync
-from snake_servo_driver.calibration import joint_calibration
+from snake_servo_driver.sc16a import arrival as sync
+from snake_servo_driver.sc16a import motion
+from snake_servo_driver.sc16a.calibration import joint_calibration
 
 from probe import TABLE_1
 CAL = joint_calibration('servo')

@@ -30,8 +30,8 @@ from pathlib import Path
 
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 
-from snake_servo_driver.board_sim import read_events
-from snake_servo_driver.calibration import joint_calibration
+from snake_servo_driver.sc16a.calibration import joint_calibration
+from snake_servo_driver.sim.pty import read_events
 
 from probe import MAX_SPEED, TABLE_1, TargetProbe, speeds_for
 
@@ -55,7 +55,7 @@ class Rig(TargetProbe):
         if pythonpath:
             # Another copy of the package (e.g. an older commit) for a before/after comparison.
             self.env['PYTHONPATH'] = os.pathsep.join(filter(None, [pythonpath, self.env.get('PYTHONPATH')]))
-            sim_cmd = [sys.executable, '-m', 'snake_servo_driver.board_sim']
+            sim_cmd = [sys.executable, '-m', 'snake_servo_driver.sim.sc16a_sim']
             drv_cmd = [sys.executable, '-m', 'snake_servo_driver.node']
         else:
             sim_cmd, drv_cmd = [shutil.which('board_sim')], [shutil.which('servo_driver')]
@@ -66,8 +66,8 @@ class Rig(TargetProbe):
         path = wait_until(lambda: self.sim.stdout().endswith('\n') and self.sim.stdout().splitlines()[0],
                           30, 'board_sim path')
         self.drv = NodeProcess(drv_cmd + ['--ros-args', '-p', f'port:={path}',
-                                '-p', f'baudrate:={baud}', '-p', f'sync_mode:={mode}',
-                                '-p', f'max_filler_bytes:={fillers}'],
+                                '-p', f'sc16a.baudrate:={baud}', '-p', f'sc16a.sync_mode:={mode}',
+                                '-p', f'sc16a.max_filler_bytes:={fillers}'],
                                self.env, 'servo_driver', workdir)
         super().__init__(domain, 'servo_bench', time.monotonic)
 

@@ -3,7 +3,7 @@
 
 Starts a board_sim process (by default with --events and --arrivals, so the streamed logs
 are part of what is measured) and drives it for --minutes with driver-like traffic: the
-servo driver's own core (ServoDriverCore, no ROS graph) polls every joint at its default
+servo driver's own core (SC16ACore, no ROS graph) polls every joint at its default
 rate and sends the paper's Table 1 gait closed-loop (the next row once every joint is
 within 2° of its target). Every --sample-s it reads board_sim's VmRSS from /proc and prints
 it; at the end it reports RSS at start (after --warmup-s of traffic), at the end, the
@@ -28,9 +28,10 @@ from pathlib import Path
 from snake_msgs_py import contract
 from snake_msgs_py.testing import NodeProcess, wait_until
 
-from snake_servo_driver.board_sim import read_arrivals
-from snake_servo_driver.calibration import default_calibration
-from snake_servo_driver.driver import DriverConfig, ServoDriverCore
+from snake_servo_driver.sc16a.calibration import default_calibration
+from snake_servo_driver.sc16a.config import SC16AConfig
+from snake_servo_driver.sc16a.core import SC16ACore
+from snake_servo_driver.sim.pty import read_arrivals
 
 TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
            (1, -17, 28, -37), (-36, 27, -16, 0), (-45, 45, -45, 45)]
@@ -70,7 +71,7 @@ def main() -> None:
         env = dict(os.environ)
         if opts.pythonpath:
             env['PYTHONPATH'] = os.pathsep.join(filter(None, [opts.pythonpath, env.get('PYTHONPATH')]))
-            argv = [sys.executable, '-m', 'snake_servo_driver.board_sim', '--baud', str(opts.baud)]
+            argv = [sys.executable, '-m', 'snake_servo_driver.sim.sc16a_sim', '--baud', str(opts.baud)]
         else:
             argv = [shutil.which('board_sim'), '--baud', str(opts.baud)]
         arrivals_file = None if opts.no_logs or opts.pythonpath else work / 'arrivals.csv'
@@ -81,7 +82,7 @@ def main() -> None:
         sim = NodeProcess(argv, env, 'board_sim', work)
         path = wait_until(lambda: sim.stdout().endswith('\n') and sim.stdout().splitlines()[0], 30,
                           'board_sim path')
-        core = ServoDriverCore(DriverConfig(port=path, baudrate=opts.baud, joint_names=names,
+        core = SC16ACore(SC16AConfig(port=path, baudrate=opts.baud, joint_names=names,
                                             channels=(1, 2, 3, 4), calibration=default_calibration(names)),
                                time.monotonic)
         rows = moves = 0

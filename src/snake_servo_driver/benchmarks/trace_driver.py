@@ -18,8 +18,10 @@ import sys
 import time
 from typing import Any, Callable
 
-from snake_servo_driver import driver, link, node, sc16a
-
+from snake_servo_driver import node
+from snake_servo_driver.common import reconnect as link
+from snake_servo_driver.sc16a import board as sc16a
+from snake_servo_driver.sc16a import core as driver
 EVENTS: list[dict[str, Any]] = []
 _state = {'in_callback': False}
 
@@ -58,7 +60,7 @@ def _wrap_callback() -> None:
 
 
 def _dump(path: str) -> None:
-    from snake_servo_driver import sync
+    from snake_servo_driver.sc16a import arrival as sync
     cache = getattr(sync, 'PLAN_CACHE', None)
     if cache is not None:
         EVENTS.append({'kind': 'plan_cache', 't0': 0.0, 't1': 0.0, 'hits': cache.hits, 'misses': cache.misses})
@@ -72,13 +74,13 @@ def main() -> None:
     out = sys.argv.pop(1)
     atexit.register(_dump, out)
     _wrap_callback()
-    _wrap(driver.ServoDriverCore, 'submit_target', 'submit')
-    _wrap(driver.ServoDriverCore, 'service', 'service')
-    _wrap(driver.ServoDriverCore, '_read', 'read')
-    _wrap(driver.ServoDriverCore, 'plan', 'plan')
+    _wrap(driver.SC16ACore, 'submit_target', 'submit')
+    _wrap(driver.SC16ACore, 'service', 'service')
+    _wrap(driver.SC16ACore, '_read', 'read')
+    _wrap(driver.SC16ACore, 'plan', 'plan')
     _wrap(sc16a.SC16ABoard, 'plan', 'board_plan',
           lambda args, out: {'moving': sum(g.start_at is not None for g in args[1]), 'mode': out.mode})
-    _wrap(driver.ServoDriverCore, '_send_move', 'send_move')
+    _wrap(driver.SC16ACore, '_send_move', 'send_move')
     _wrap(link.SerialLink, 'write', 'write', lambda args, out: {'hex': bytes(args[1]).hex()})
     node.main()
 

@@ -1,4 +1,4 @@
-"""servo_driver node: a thin ROS adapter around ServoDriverCore (parameters in, messages out).
+"""servo_driver node: a thin ROS adapter around a board's core (parameters in, messages out).
 
 A managed (lifecycle) node, as a driver that owns hardware usually is: configure opens the
 port and runs the start-up plausibility check (up to configure_timeout_s), activate lets
@@ -12,35 +12,32 @@ change. servo/enable stays the emergency stop in every state.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from snake_msgs_py import contract, diagnostics, messages, qos, spin
+from snake_msgs_py import contract, diagnostics, messages, parameters, qos, spin
+from snake_msgs_py.parameters import descriptor
 
-from snake_servo_driver import dxl_params, replay, report, sc16a_params
-from snake_servo_driver.board import Written
-from snake_servo_driver.board_params import BoardParams
-from snake_servo_driver.core import ServoCore
-from snake_servo_driver.driver import MAX_LIMIT_DEG, MIN_LIMIT_DEG, MIN_POLL_RATE_HZ
+from snake_servo_driver import boards
+from snake_servo_driver.common import report
+from snake_servo_driver.common.interface import ServoCore, Written
+from snake_servo_driver.common.params import MIN_POLL_RATE_HZ, BoardParams
+from snake_servo_driver.common.targets import MAX_LIMIT_DEG, MIN_LIMIT_DEG
 from snake_servo_driver.errors import ServoConfigurationError, ServoDriverError
 
 # Longest device path accepted for ``port`` (Linux PATH_MAX).
 MAX_PORT_CHARS = 4096
-
-# Value of the ``board`` parameter -> that board's params module: the one list of boards.
-BOARD_PARAMS: dict[str, BoardParams] = {'sc16a': sc16a_params, 'dynamixel': dxl_params}
 
 
 def _poll_rate_reason(rate_hz: float) -> str:
@@ -64,19 +61,6 @@ def port_change_reason(port: object) -> str:
     return ''
 
 
-def _descriptor(description: str, type_: int, read_only: bool = False,
-                float_range: tuple[float, float] | None = None,
-                int_range: tuple[int, int] | None = None, constraints: str = '') -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, type=type_, read_only=read_only,
-                            additional_constraints=constraints)
-    if float_range is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
-                                                     to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        d.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    return d
-
-
 class ServoDriverNode(LifecycleNode):
     """joint_targets -> SC16A frames on a serial port; position replies -> joint_states.
 
@@ -84,90 +68,83 @@ class ServoDriverNode(LifecycleNode):
     call: a move's burst, a follow-up frame, or a poll round's requests), published
     right after the write; layout.dim has one entry per write, its label the clock around the
     write call (contract.WRITE_LABEL_PREFIX). servo_config: the configuration
-    (replay.configuration), latched. The bytes of one message leave the wire back to back, 10 bits per
+    (the board's params.configuration), latched. The bytes of one message leave the wire back to back, 10 bits per
     byte at ``baudrate`` (8N1), the first when the line is free (at most one poll round's
     bytes after the publish); so byte i of a message left the wire (i + 1) × 10 / baud s after
     its first byte began.
 
     joint_states: one message per poll round; each position is the joint's last report moved
-    on by its move plan to header.stamp (tracking.MoveTracker.estimate_deg), so the joints
+    on by its move plan to header.stamp (sc16a.tracking.MoveTracker.estimate_deg), so the joints
     are seen at one time, not each as last read, up to a round apart.
     """
 
     def __init__(self) -> None:
         super().__init__('servo_driver')
-        try:
-            self._declare_parameters()
-        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
-            # An override out of its descriptor's range or of the wrong type: exit 2 naming it.
-            raise ServoConfigurationError(contract.cap_reason(str(err))) from err
+        # An override out of its descriptor's range or of the wrong type: exit 2 naming it.
+        self._board: BoardParams = self._declare_parameters()
         self._setup()
 
-    def _declare_parameters(self) -> None:
-        """Declare every parameter (rclpy enforces the descriptors' ranges at start and on set)."""
+    def _declare_parameters(self) -> BoardParams:
+        """Declare every parameter, the chosen board's too (rclpy enforces the descriptors'
+        ranges at start and on set); the chosen board's params module."""
         P = ParameterType
-        self.declare_parameter('board', 'sc16a', _descriptor(
+
+        def declare(name: str, default: Any, desc: Any) -> None:
+            parameters.declare(self, name, default, desc, ServoConfigurationError)
+
+        declare('board', 'sc16a', descriptor(
             'Servo board: sc16a (Cytron SC16A, paper) or dynamixel (ROBOTIS X series, Protocol 2.0'
-            ' through dynamixel-sdk, e.g. on a U2D2)', P.PARAMETER_STRING, True,
-            constraints=' or '.join(BOARD_PARAMS)))
-        self.declare_parameter('port', '', _descriptor(
+            ' through dynamixel-sdk, e.g. on a U2D2)', P.PARAMETER_STRING, read_only=True,
+            constraints=' or '.join(boards.BOARDS)))
+        declare('port', '', descriptor(
             'Serial device of the board (SC16A, U2D2, or board_sim\'s/dxl_sim\'s pseudo-terminal); a'
             ' symlink such as /dev/serial/by-id/... is resolved at every open. Settable at run time:'
             ' the driver closes the old device and checks the new one before any position frame',
             P.PARAMETER_STRING, constraints='an existing device path'))
-        self.declare_parameter('joint_limit_deg', MAX_LIMIT_DEG, _descriptor(
+        declare('joint_limit_deg', MAX_LIMIT_DEG, descriptor(
             f'Symmetric joint limit in degrees (paper eq. 12: at most 45; at least {MIN_LIMIT_DEG:g},'
             ' tighter refuses every gait row); at run time only tighter',
             P.PARAMETER_DOUBLE, float_range=(MIN_LIMIT_DEG, MAX_LIMIT_DEG)))
-        self.declare_parameter('poll_rate_hz', 30.0, _descriptor(
+        declare('poll_rate_hz', 30.0, descriptor(
             'Position poll rounds per second (every joint once per round); a change applies at'
             f' once. Below {MIN_POLL_RATE_HZ:g} the replies go stale between rounds (joint_states'
             ' stopped)', P.PARAMETER_DOUBLE, float_range=(MIN_POLL_RATE_HZ, 100.0)))
-        self.declare_parameter('io_period_s', 0.008, _descriptor(
-            'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, True, float_range=(0.001, 0.1)))
-        self.declare_parameter('executor', 'events', _descriptor(
-            "events: rclpy's C++ EventsExecutor (a target reaches the callback sooner:"
-            " BENCHMARKS.md); python: rclpy's SingleThreadedExecutor",
-            P.PARAMETER_STRING, True, constraints=' or '.join(spin.EXECUTOR_KINDS)))
-        self.declare_parameter('diagnostics_period_s', 1.0, _descriptor(
-            'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, True, float_range=(0.1, 60.0)))
-        self.declare_parameter('autostart', True, _descriptor(
+        declare('io_period_s', 0.008, descriptor(
+            'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, read_only=True, float_range=(0.001, 0.1)))
+        declare('diagnostics_period_s', 1.0, descriptor(
+            'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, read_only=True, float_range=(0.1, 60.0)))
+        declare('autostart', True, descriptor(
             'Take the node to active by itself once the port is open and checked (false: wait for'
-            ' configure and activate, e.g. ros2 lifecycle set)', P.PARAMETER_BOOL, True))
-        self.declare_parameter('configure_timeout_s', 5.0, _descriptor(
+            ' configure and activate, e.g. ros2 lifecycle set)', P.PARAMETER_BOOL, read_only=True))
+        declare('configure_timeout_s', 5.0, descriptor(
             'Longest the configure transition waits for the port to open and pass the start-up'
             ' check (s); then it fails and the node stays unconfigured',
-            P.PARAMETER_DOUBLE, True, float_range=(0.1, 120.0)))
-        for params in BOARD_PARAMS.values():
-            params.declare(self, _descriptor)
+            P.PARAMETER_DOUBLE, read_only=True, float_range=(0.1, 120.0)))
+        self.executor_kind = parameters.executor(self, 'events', ServoConfigurationError)
+        board = boards.load(self.get_parameter('board').value)
+        board.declare(self)
+        return board
 
     def _setup(self) -> None:
         """The core, topics, services and timers from the declared parameters."""
         g = self.get_parameter
         self._port = g('port').value
         self.board = g('board').value
-        if self.board not in BOARD_PARAMS:
-            raise ServoConfigurationError(f'parameter board = {contract.quote(self.board)};'
-                                          f' expected one of {list(BOARD_PARAMS)}')
-        self._board = BOARD_PARAMS[self.board]
         self._names = contract.joint_names(max(1, len(g(self._board.COUNT_PARAMETER).value)))
-        self.executor_kind = g('executor').value
-        if self.executor_kind not in spin.EXECUTOR_KINDS:
-            raise ServoConfigurationError(f'parameter executor = {contract.quote(self.executor_kind)};'
-                                          f' expected one of {list(spin.EXECUTOR_KINDS)}')
         self.core: ServoCore = self._board.make_core(self, self._names, self._port, _poll_rate_reason)
         self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
         self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS, qos.COMMANDS)
         # What the bag review needs to time the bytes as the board did, once, latched.
         self._config = self.create_publisher(String, contract.SERVO_CONFIG, qos.LATCHED)
-        self._config.publish(String(data=replay.configuration_json(self.core.config)))
+        self._config.publish(String(data=json.dumps(self._board.configuration(self.core),
+                                                    separators=(',', ':'))))
         self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS)
         self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
         self.create_service(Trigger, contract.SERVO_REBOOT, self._on_reboot)
         self.create_timer(g('io_period_s').value, self._service)
         self._diagnostics = diagnostics.Updater(self, g('diagnostics_period_s').value, self._port)
         self._diagnostics.add(self.core.task_name, self._diagnose)
-        self.add_on_set_parameters_callback(self._check_parameters)
+        parameters.on_set(self, self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._was_open = False
         self._was_checked = False
@@ -333,8 +310,8 @@ class ServoDriverNode(LifecycleNode):
         elif was_bad:
             self.get_logger().info(f'status back to {message}')
 
-    def _check_parameters(self, params: Sequence) -> SetParametersResult:
-        """Refuse the whole batch if any change is bad (nothing applied yet: post-set applies)."""
+    def _check_parameters(self, params: Sequence) -> str:
+        """Why the whole batch is refused if any change is bad ('' to accept; nothing applied yet: post-set applies)."""
         for p in params:
             reason = ''
             if p.name == 'joint_limit_deg':
@@ -347,11 +324,10 @@ class ServoDriverNode(LifecycleNode):
             elif p.name == 'port':
                 reason = port_change_reason(p.value)
             else:
-                # Every board's parameters are declared, so every board checks its own.
-                reason = next((r for r in (b.check_change(p) for b in BOARD_PARAMS.values()) if r), '')
+                reason = self._board.check_change(p)
             if reason:
-                return SetParametersResult(successful=False, reason=contract.cap_reason(reason))
-        return SetParametersResult(successful=True)
+                return reason
+        return ''
 
     def _apply_parameters(self, params: Sequence) -> None:
         """Apply an accepted batch (all of it was checked by _check_parameters)."""
@@ -371,7 +347,7 @@ class ServoDriverNode(LifecycleNode):
                 self.get_logger().warning(f'port changed from {old} to {p.value}: checking the new'
                                           ' device before any position frame')
             else:
-                self._board.apply_change(core, p)   # another board's parameters do nothing here
+                self._board.apply_change(core, p)
 
     def destroy_node(self) -> None:
         """Close the port, then the node."""

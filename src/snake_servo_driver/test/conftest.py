@@ -5,8 +5,8 @@ import threading
 import pytest
 
 from snake_msgs_py.testing import GraphProbe
-from snake_servo_driver.board_model import BoardModel
-from snake_servo_driver.board_sim import PtyBoard
+from snake_servo_driver.sim.sc16a_board import BoardModel
+from snake_servo_driver.sim.sc16a_sim import PtyBoard
 
 
 class RunningBoard:

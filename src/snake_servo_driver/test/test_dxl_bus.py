@@ -2,10 +2,10 @@
 
 import pytest
 
-from snake_servo_driver import dxl_packet as pkt
-from snake_servo_driver import dxl_table as tbl
-from snake_servo_driver.dxl_bus import DxlBus, DxlFaults
-from snake_servo_driver.dxl_packet import PacketDecoder
+from snake_servo_driver.dynamixel import packet as pkt
+from snake_servo_driver.dynamixel import table as tbl
+from snake_servo_driver.dynamixel.packet import PacketDecoder
+from snake_servo_driver.sim.dynamixel_bus import DxlBus, DxlFaults
 
 BAUD = 57600
 BYTE_S = 10 / BAUD
@@ -17,7 +17,7 @@ def exchange(bus, packet, t):
     bus.feed(packet, t)
     end = t + len(packet) * bus.byte_s
     bus.advance(end)   # the instruction acts; its status packets are still on the wire
-    timed = list(bus._tx_pending)
+    timed = list(bus._tx.pending)
     bus.advance(end + 10.0)
     dec = PacketDecoder()
     out = []

@@ -4,14 +4,14 @@ import dataclasses
 
 import pytest
 
-from snake_servo_driver import dxl_table as T
-from snake_servo_driver.dxl_config import DynamixelConfig
-from snake_servo_driver.dxl_feedback import (FEEDBACK_SIZE, MISSES_FOR_FAULT, DxlCounters, decode_reading,
+from snake_servo_driver.dynamixel import table as T
+from snake_servo_driver.dynamixel.config import DynamixelConfig
+from snake_servo_driver.dynamixel.feedback import (FEEDBACK_SIZE, MISSES_FOR_FAULT, DxlCounters, decode_reading,
                                             judge_status)
-from snake_servo_driver.dxl_joint import DxlJoint
-from snake_servo_driver.dxl_link import COMM_RX_TIMEOUT, COMM_SUCCESS, Status
+from snake_servo_driver.dynamixel.joint import DxlJoint
+from snake_servo_driver.dynamixel.link import COMM_RX_TIMEOUT, COMM_SUCCESS, Status
 from snake_servo_driver.errors import DxlError
-from snake_servo_driver.testing import NAMES
+from snake_servo_driver.testing.cores import NAMES
 
 
 def config(**kw):
@@ -41,12 +41,12 @@ def test_a_good_config_has_no_problem():
 
 
 def test_every_checked_field_maps_to_a_node_parameter():
-    from snake_servo_driver.dxl_params import PARAMETER_OF
+    from snake_servo_driver.dynamixel.params import PARAMETER_OF
     fields = {f.name for f in dataclasses.fields(DynamixelConfig)}
     assert set(PARAMETER_OF) <= fields
     for change, field in (({'ids': (1, 1, 2, 3)}, 'ids'), ({'baudrate': 1}, 'baudrate'),
                           ({'return_delay_us': 1}, 'return_delay_us')):
-        assert PARAMETER_OF[config(**change).problem()[0]] == 'dxl_' + field
+        assert PARAMETER_OF[config(**change).problem()[0]] == 'dynamixel.' + field
 
 
 def test_a_status_of_the_wrong_length_is_corrupt_and_faults_after_the_misses():

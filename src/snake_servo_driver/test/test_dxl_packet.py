@@ -6,8 +6,8 @@ import random
 import pytest
 from dynamixel_sdk import PacketHandler
 
-from snake_servo_driver import dxl_packet as pkt
-from snake_servo_driver.dxl_packet import Packet, PacketDecoder
+from snake_servo_driver.dynamixel import packet as pkt
+from snake_servo_driver.dynamixel.packet import Packet, PacketDecoder
 from snake_servo_driver.errors import DxlError
 
 SDK = PacketHandler(2.0)

@@ -15,9 +15,9 @@ from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, Group
                            GroupSyncWrite, PacketHandler, PortHandler)
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import dxl_table as tbl
-from snake_servo_driver.board_sim import read_arrivals, read_events
-from snake_servo_driver.dxl_sim import DXL_ARRIVALS_HEADER
+from snake_servo_driver.dynamixel import table as tbl
+from snake_servo_driver.sim.dynamixel_sim import DXL_ARRIVALS_HEADER
+from snake_servo_driver.sim.pty import read_arrivals, read_events
 
 BAUD = 57600
 DEADLINE_S = 20.0

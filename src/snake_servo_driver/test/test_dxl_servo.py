@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from snake_servo_driver import dxl_table as tbl
-from snake_servo_driver.dxl_servo import PULSES_PER_S_PER_VELOCITY, DxlServo
+from snake_servo_driver.dynamixel import table as tbl
+from snake_servo_driver.sim.dynamixel_servo import DxlServo, PULSES_PER_S_PER_VELOCITY
 
 
 def servo(dxl_id=1, position=2048, drive_mode=0, **kw):

@@ -2,9 +2,9 @@
 
 import pytest
 
-from snake_servo_driver import dxl_table as tbl
-from snake_servo_driver.dxl_sim import main, parse_hw_error, parse_ids
+from snake_servo_driver.dynamixel import table as tbl
 from snake_servo_driver.errors import DxlError
+from snake_servo_driver.sim.dynamixel_sim import main, parse_hw_error, parse_ids
 
 
 def test_parse_ids():

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from snake_servo_driver import dxl_table as t
+from snake_servo_driver.dynamixel import table as t
 from snake_servo_driver.errors import DxlError
 
 

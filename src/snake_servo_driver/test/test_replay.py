@@ -13,14 +13,16 @@ import random
 
 import pytest
 
-from snake_servo_driver import dxl_packet, protocol, replay
-from snake_servo_driver import dxl_table as T
-from snake_servo_driver.board_model import BoardModel, Move
-from snake_servo_driver.calibration import PAPER_POSITION_TABLE, PAPER_SPEED_TABLE
-from snake_servo_driver.dxl_bus import DxlBus
-from snake_servo_driver.dxl_move import move_block
-from snake_servo_driver.dxl_servo import DxlMove
+from snake_servo_driver.dynamixel import packet as dxl_packet
+from snake_servo_driver.dynamixel import table as T
+from snake_servo_driver.dynamixel.move import move_block
 from snake_servo_driver.errors import ServoConfigurationError
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sc16a.calibration import PAPER_POSITION_TABLE, PAPER_SPEED_TABLE
+from snake_servo_driver.sim import replay
+from snake_servo_driver.sim.dynamixel_bus import DxlBus
+from snake_servo_driver.sim.dynamixel_servo import DxlMove
+from snake_servo_driver.sim.sc16a_board import BoardModel, Move
 
 NAMES = ['joint_1', 'joint_2', 'joint_3', 'joint_4']
 CHANNELS = [3, 1, 7, 2]   # not joint i = channel i: the map comes from the configuration

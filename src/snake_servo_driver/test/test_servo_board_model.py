@@ -2,9 +2,9 @@
 
 import pytest
 
-from snake_servo_driver import protocol
-from snake_servo_driver.board_model import BoardModel, Faults
-from snake_servo_driver.protocol import ReplyDecoder
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sc16a.protocol import ReplyDecoder
+from snake_servo_driver.sim.sc16a_board import BoardModel, Faults
 
 TAU = 10 / 9600
 
@@ -114,7 +114,7 @@ def test_stores_stay_bounded_after_many_frames():
     assert len(m.frames) == len(m.moves) == len(m.requests) == len(m.rx_log) == 50
     assert 256 <= len(m.rx) <= 512 and bytes(m.rx).endswith(burst)
     assert len(m.servos) == 4 and len(m._running) <= 4
-    assert not m._rx_pending and not m._tx_pending
+    assert not m._rx.pending and not m._tx.pending
     # The recent history is the latest: the last frames are the last burst's.
     assert [f.channel for _, f in list(m.frames)[-4:]] == [1, 2, 3, 4]
     # Defaults bound a model too.

@@ -5,8 +5,9 @@ import time
 
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import protocol
-from snake_servo_driver.board_sim import ARRIVALS_HEADER, read_arrivals
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sim.pty import read_arrivals
+from snake_servo_driver.sim.sc16a_sim import ARRIVALS_HEADER
 
 TAU_NS = 10 / 9600 * 1e9   # one byte on the wire at 9600 baud
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from snake_servo_driver.calibration import (PAPER_POSITION_TABLE, PAPER_SPEED_TABLE,
+from snake_servo_driver.sc16a.calibration import (PAPER_POSITION_TABLE, PAPER_SPEED_TABLE,
                                             calibration_from_dict, default_calibration,
                                             interpolate, joint_calibration, load_calibration)
 from snake_servo_driver.errors import CalibrationError

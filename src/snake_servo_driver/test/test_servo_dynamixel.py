@@ -6,10 +6,10 @@ import pytest
 
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import dxl_table as T
-from snake_servo_driver.dynamixel import DynamixelConfig, DynamixelCore
+from snake_servo_driver.dynamixel import table as T
+from snake_servo_driver.dynamixel.core import DynamixelConfig, DynamixelCore
 from snake_servo_driver.errors import DxlError, SafetyError
-from snake_servo_driver.testing import NAMES, FakeDxlLink
+from snake_servo_driver.testing.cores import FakeDxlLink, NAMES
 
 
 class Clock:
@@ -267,8 +267,8 @@ def test_enable_on_a_lost_bus_is_no_crash():
 
 @pytest.mark.parametrize('mode', ['silent', 'garbage'])
 def test_a_device_that_is_no_dynamixel_bus_is_never_driven(mode):
-    from snake_servo_driver.dxl_setup import CHECK_RETRY_S
-    from snake_servo_driver.testing import Impostor
+    from snake_servo_driver.dynamixel.startup import CHECK_RETRY_S
+    from snake_servo_driver.testing.serial import Impostor
     imp = Impostor(mode, seed=3)
     clock = Clock()
     try:

@@ -9,8 +9,8 @@ from std_srvs.srv import SetBool, Trigger
 from snake_msgs_py import contract
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver.board_sim import read_arrivals
-from snake_servo_driver.ros_testing import Topics, call_service
+from snake_servo_driver.sim.pty import read_arrivals
+from snake_servo_driver.testing.ros import Topics, call_service
 
 NAMES = contract.JOINT_NAMES
 ERROR, WARN, OK = b'\x02', b'\x01', b'\x00'
@@ -157,9 +157,11 @@ def test_bus_unplugged_and_back_is_reopened(ros_probe, processes, tmp_path):
 def test_bad_board_configuration_exits_2_naming_the_parameter(processes, tmp_path):
     from snake_msgs_py.testing import isolated_env
     env = isolated_env()
-    for params, name in ((('board:=dynamixel', 'dxl_ids:=[1, 1, 2, 3]'), 'dxl_ids'),
-                         (('board:=dynamixel', 'dxl_directions:=[1, 1, 1]'), 'dxl_directions'),
-                         (('board:=dynamixel', 'dxl_baudrate:=12345'), 'dxl_baudrate'),
+    for params, name in ((('board:=dynamixel', 'dynamixel.ids:=[1, 1, 2, 3]'), 'dynamixel.ids'),
+                         (('board:=dynamixel', 'dynamixel.directions:=[1, 1, 1]'), 'dynamixel.directions'),
+                         (('board:=dynamixel', 'dynamixel.baudrate:=12345'), 'dynamixel.baudrate'),
+                         # an old name's value is taken, so its refusal names the new one
+                         (('board:=dynamixel', 'dxl_baudrate:=12345'), 'dynamixel.baudrate'),
                          (('board:=can',), 'board')):
         drv = processes.servo_driver(env, 'port:=/dev/null', *params)
         wait_until(lambda: not drv.alive(), 60, f'servo_driver to refuse {params}')

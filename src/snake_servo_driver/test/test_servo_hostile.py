@@ -7,11 +7,11 @@ import pytest
 
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import protocol
-from snake_servo_driver import testing as hostile
-from snake_servo_driver.driver import ERROR, OK, WARN
-from snake_servo_driver.ros_testing import Topics, call_service
-from snake_servo_driver.testing import NAMES, HostileProxy, Impostor, make_core, pump_until
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.common.report import ERROR, OK, WARN
+from snake_servo_driver.testing.cores import NAMES, make_core, pump_until, true_angle_deg
+from snake_servo_driver.testing.serial import HostileProxy, Impostor
+from snake_servo_driver.testing.ros import Topics, call_service
 
 
 def _frames(data: bytes) -> list:
@@ -75,7 +75,7 @@ def _truth_error_deg(board, core) -> float:
         # came back: the truth is the servo's angle somewhere in that interval.
         t0, t1 = m.t_sample - 0.005, max(m.t, m.t_sample)
         ts = [t0 + (t1 - t0) * k / 40 for k in range(41)]
-        worst = max(worst, min(abs(hostile.true_angle_deg(moves, ch, t, initial) - m.angle_deg) for t in ts))
+        worst = max(worst, min(abs(true_angle_deg(moves, ch, t, initial) - m.angle_deg) for t in ts))
     return worst
 
 
@@ -190,7 +190,7 @@ def test_port_parameter_moves_the_driver_off_an_impostor_without_a_restart(ros_p
     import signal
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
-    from snake_servo_driver.board_sim import read_events
+    from snake_servo_driver.sim.pty import read_events
     env, probe = ros_probe
     link = str(tmp_path / 'usb-board-link')
     sim_a, _ = processes.board_sim(env, '--link', link)
@@ -240,7 +240,7 @@ def test_port_parameter_moves_the_driver_off_an_impostor_without_a_restart(ros_p
 
 def test_last_reject_is_capped_and_reported_only_while_recent():
     from snake_msgs_py import contract
-    from snake_servo_driver.driver import REJECT_REPORT_S
+    from snake_servo_driver.common.report import REJECT_REPORT_S
     core = make_core('/dev/null-not-a-port')
     reason = core.submit_target([f'n{i}' for i in range(100_000)], [0.0] * 100_000, [], 100.0)
     assert reason and len(reason) <= contract.MAX_REASON_CHARS + 40
@@ -289,7 +289,7 @@ def test_hostile_board_published_joint_states_within_3_deg_and_levels(ros_probe,
             # Every report in a message came after the previous message's reports.
             ts = [t_prev - 0.02 + (t_now - t_prev + 0.02) * k / 40 for k in range(41)]
             for ch, angle in zip((1, 2, 3, 4), pos):
-                worst = max(worst, min(abs(hostile.true_angle_deg(moves, ch, x) - angle) for x in ts))
+                worst = max(worst, min(abs(true_angle_deg(moves, ch, x) - angle) for x in ts))
         print(f'hostile board: {len(states)} joint_states, worst {worst:.2f}° from the servo; {proxy.counts}')
         assert len(states) > 40 and worst <= 3.0
         assert b'\x01' in levels, 'lost and discarded replies above the share must show as WARN'

@@ -11,7 +11,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from snake_msgs_py import contract
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver.ros_testing import Topics, call_service
+from snake_servo_driver.testing.ros import Topics, call_service
 
 
 def _state(probe) -> str:

@@ -7,13 +7,15 @@ import pytest
 
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import protocol
-from snake_servo_driver.calibration import default_calibration
-from snake_servo_driver.driver import ERROR, OK, WARN, DriverConfig, ServoDriverCore
+from snake_servo_driver.common.reconnect import Backoff
+from snake_servo_driver.sc16a.link import SerialLink
 from snake_servo_driver.errors import LinkError
-from snake_servo_driver.link import Backoff, SerialLink
-
-from snake_servo_driver.testing import NAMES, make_core, pump_until
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sc16a.calibration import default_calibration
+from snake_servo_driver.common.report import ERROR, OK, WARN
+from snake_servo_driver.sc16a.config import SC16AConfig
+from snake_servo_driver.sc16a.core import SC16ACore
+from snake_servo_driver.testing.cores import NAMES, make_core, pump_until
 
 
 def test_link_writes_frames_and_reads_replies(make_board):
@@ -273,7 +275,7 @@ def test_link_loss_forgets_follow_ups(make_board):
 def test_bad_configuration_is_named(kw, match):
     args = {'channels': (1, 2, 3, 4), **kw}
     with pytest.raises(Exception, match=match):
-        ServoDriverCore(DriverConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args),
+        SC16ACore(SC16AConfig(port='/x', joint_names=NAMES, calibration=default_calibration(NAMES), **args),
                         time.monotonic)
 
 
@@ -290,7 +292,7 @@ def test_poll_resumes_at_once_when_a_tiny_rate_is_raised_again(make_board):
 
 
 def test_two_rejected_targets_in_a_row_are_an_error_until_one_is_accepted():
-    from snake_servo_driver.report import reject_status, reject_values
+    from snake_servo_driver.common.report import reject_status, reject_values
     core = make_core('/dev/null-not-a-port')
     outside = [math.radians(44.0)] * 4
     core.set_limit_deg(1.0)

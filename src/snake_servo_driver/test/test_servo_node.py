@@ -11,9 +11,9 @@ from std_msgs.msg import UInt8MultiArray
 from snake_msgs_py import contract, messages, qos
 from snake_msgs_py.testing import wait_until
 
-from snake_servo_driver import protocol
-from snake_servo_driver.board_sim import read_events
-from snake_servo_driver.ros_testing import Topics, call_service
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sim.pty import read_events
+from snake_servo_driver.testing.ros import Topics, call_service
 
 
 def test_target_to_joint_states_through_board_sim(ros_probe, processes, tmp_path):
@@ -202,7 +202,7 @@ def test_calibration_file_parameter(ros_probe, processes, tmp_path):
     cal.write_text('joints:\n  joint_3:\n    position: [[-45, 1202], [0, 811], [45, 420]]\n')
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
-    processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}')
+    processes.servo_driver(env, f'port:={path}', f'sc16a.calibration_file:={cal}')
     t = Topics(probe.node, path)
     wait_until(lambda: t.latest_deg() is not None, 60, 'joint_states')
     wait_until(lambda: (t.publish_deg(contract.JOINT_NAMES, [20.0] * 4),
@@ -222,21 +222,21 @@ def test_invalid_calibration_file_exits_2_naming_it_and_writes_nothing(ros_probe
     cal.write_text('default:\n  speed: [[2, 1], [50, 0]]\n')
     events = tmp_path / 'events.jsonl'
     sim, path = processes.board_sim(env, '--events', str(events))
-    drv = processes.servo_driver(env, f'port:={path}', f'calibration_file:={cal}')
+    drv = processes.servo_driver(env, f'port:={path}', f'sc16a.calibration_file:={cal}')
     wait_until(lambda: not drv.alive(), 60, 'servo_driver to exit on its bad calibration')
     err = drv.stderr()
     assert drv.stop() == 2, err
-    assert 'calibration_file' in err and 'speed[1]' in err and 'outside 1–63' in err, err
+    assert 'sc16a.calibration_file' in err and 'speed[1]' in err and 'outside 1–63' in err, err
     assert not [e for e in read_events(events) if e['kind'] == 'rx']
 
 
 def test_bad_channels_exit_2_naming_the_parameter(processes):
     from snake_msgs_py.testing import isolated_env
-    drv = processes.servo_driver(isolated_env(), 'port:=/dev/null', 'channels:=[1, 2, 2, 4]')
+    drv = processes.servo_driver(isolated_env(), 'port:=/dev/null', 'sc16a.channels:=[1, 2, 2, 4]')
     wait_until(lambda: not drv.alive(), 60, 'servo_driver to exit on repeated channels')
     err = drv.stderr()
     assert drv.stop() == 2, err
-    assert 'channels' in err and 'repeat a channel' in err, err
+    assert 'sc16a.channels' in err and 'repeat a channel' in err, err
 
 
 def test_tiny_parameters_are_refused_and_a_limit_that_rejects_every_target_is_an_error(ros_probe, processes):
@@ -253,8 +253,8 @@ def test_tiny_parameters_are_refused_and_a_limit_that_rejects_every_target_is_an
         return call_service(probe, SetParameters, '/servo_driver/set_parameters',
                             SetParameters.Request(parameters=[p])).results[0]
 
-    for name in ('poll_rate_hz', 'joint_limit_deg', 'speed_tolerance', 'max_bad_reply_share',
-                 'reply_tolerance_deg', 'max_move_stretch'):
+    for name in ('poll_rate_hz', 'joint_limit_deg', 'sc16a.speed_tolerance', 'sc16a.max_bad_reply_share',
+                 'sc16a.reply_tolerance_deg', 'sc16a.max_move_stretch'):
         for value in (1e-300, 0.0):
             result = set_param(name, value)
             assert not result.successful and name in result.reason, (name, value, result.reason)

@@ -4,9 +4,10 @@ import random
 
 import pytest
 
-from snake_servo_driver import protocol
+from snake_servo_driver.common import wire
 from snake_servo_driver.errors import ProtocolError
-from snake_servo_driver.protocol import (CommandDecoder, PositionFrame, PositionReply,
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sc16a.protocol import (CommandDecoder, PositionFrame, PositionReply,
                                          PositionRequest, ReplyDecoder)
 
 
@@ -25,8 +26,8 @@ def test_encoder_refuses_out_of_range(args):
 
 
 def test_wire_time():
-    assert protocol.wire_time_s(4, 9600) == pytest.approx(4.1667e-3, rel=1e-4)
-    assert protocol.wire_time_s(16, 9600) == pytest.approx(16.667e-3, rel=1e-4)
+    assert wire.wire_time_s(4, 9600) == pytest.approx(4.1667e-3, rel=1e-4)
+    assert wire.wire_time_s(16, 9600) == pytest.approx(16.667e-3, rel=1e-4)
 
 
 def test_round_trip_every_channel_position_speed():

@@ -4,9 +4,11 @@ import itertools
 
 import pytest
 
-from snake_servo_driver import protocol, sync
-from snake_servo_driver.board_model import BoardModel
-from snake_servo_driver.calibration import joint_calibration
+from snake_servo_driver.common import wire
+from snake_servo_driver.sc16a import arrival as sync
+from snake_servo_driver.sc16a import protocol
+from snake_servo_driver.sc16a.calibration import joint_calibration
+from snake_servo_driver.sim.sc16a_board import BoardModel
 
 # Paper Table 1 (degrees); row 7 repeats row 1.
 TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38), (35, -25, 13, 3), (45, -45, 45, -45),
@@ -180,7 +182,7 @@ def _moving_goals(rng, fillers_ok=True):
     target = [rng.uniform(-45, 45) for _ in range(4)]
     d = [abs(b - a) for a, b in zip(start, target)]
     speeds = [rng.uniform(10, 95) for _ in range(4)]
-    from snake_servo_driver import motion
+    from snake_servo_driver.sc16a import motion
     return [sync.JointGoal(f'joint_{k + 1}', k + 1, CAL, target[k], start[k], 95 * d[k] / max(d),
                            (lambda t, s=start[k], e=prev[k], v=speeds[k]: motion.toward(s, e, v * t)))
             for k in range(4)]
@@ -214,7 +216,7 @@ def test_plan_of_a_moving_start_equals_the_three_pass_plan(baud):
             # Only where the plan from the current angles holds a frame back (its landing
             # times are then not the back-to-back ones the shortcut assumes).
             first = sync._plan_once(g, baud, itertools.cycle([1, 2, 3, 4]), 0.03, 0)
-            assert first.request_channels or any(f.start_s >= len(first.burst) * protocol.byte_time_s(baud)
+            assert first.request_channels or any(f.start_s >= len(first.burst) * wire.byte_time_s(baud)
                                                  for f in first.frames)
             held += 1
     assert same >= 140, (same, held)

@@ -4,10 +4,10 @@ import itertools
 
 import pytest
 
-from snake_servo_driver import sync
-from snake_servo_driver.board_model import BoardModel
-from snake_servo_driver.calibration import joint_calibration
-from snake_servo_driver.tracking import TRUST_PLAN_DEG, Measurement, MoveTracker
+from snake_servo_driver.sc16a import arrival as sync
+from snake_servo_driver.sc16a.calibration import joint_calibration
+from snake_servo_driver.sc16a.tracking import Measurement, MoveTracker, TRUST_PLAN_DEG
+from snake_servo_driver.sim.sc16a_board import BoardModel
 
 # Rows 1 and 2 of the paper's Table 1 (degrees).
 TABLE_1 = [(-45, 45, -45, 45), (-3, 19, -30, 38)]

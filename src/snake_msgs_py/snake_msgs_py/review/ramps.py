@@ -4,7 +4,7 @@ servo_config (latched) holds the driver's configuration and servo_commands every
 wrote, each write with the clock around the write call (layout.dim labels; a bag without
 them times a message's bytes from its publish time, too late by the rest of the driver's
 service call). The servo driver's replay
-(``snake_servo_driver.replay``: the boards' own frame parsers and motion models) turns them
+(``snake_servo_driver.sim.replay``: the boards' own frame parsers and motion models) turns them
 into each servo's ramps: when the board acted on a frame or Sync Write, where the servo
 started, its target and its arrival. A joint's arrival at a move's target is the arrival of
 the last ramp to that target, and joint_states confirms it: a joint whose reported positions
@@ -59,7 +59,7 @@ class BoardRamps:
             return  # latched: the first is the one the bytes were written with
         try:
             from snake_servo_driver.errors import ServoConfigurationError
-            from snake_servo_driver.replay import parse_configuration, replay_for
+            from snake_servo_driver.sim.replay import parse_configuration, replay_for
         except ImportError as err:
             self.problem = f'snake_servo_driver is not installed ({err}): no board model'
             return

@@ -121,7 +121,9 @@ def run_nodes(makers: Sequence[Callable[[], Node]], args: Sequence[str] | None =
 
     The nodes are built in order in one context (its arguments apply to all of them); a
     ConfigurationError from any is exit code 2, the ones already built are destroyed
-    (in reverse order, as after a signal).
+    (in reverse order, as after a signal). With several nodes, one that raises from a
+    callback is named on stderr and every node is destroyed: EXIT_NODE_FAILED (a single
+    node's exception goes to its entry point, which says what it means).
     """
     rclpy.init(args=None if args is None else list(args))
     stop = StopSignals()
@@ -143,8 +145,10 @@ def run_nodes(makers: Sequence[Callable[[], Node]], args: Sequence[str] | None =
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as err:   # noqa: BLE001 - the process boundary: any callback's failure
-        # A node that raised leaves the process: name it and stop the others with it, rather
-        # than a traceback that names no node, or nodes left running beside a dead one.
+        if len(makers) == 1:
+            raise   # one node: its own entry point says what its failure means
+        # A node that raised leaves the shared process: name it and stop the others with it,
+        # rather than a traceback that names no node, or nodes left running beside a dead one.
         name = failed_node(err, nodes)
         others = [n.get_name() for n in nodes if n.get_name() != name]
         print(f'node {name} failed: {type(err).__name__}: {err}'

@@ -42,7 +42,7 @@ CLK_TCK = os.sysconf('SC_CLK_TCK')
 PAGE_KIB = os.sysconf('SC_PAGE_SIZE') // 1024
 
 # What each robot-side node subscribes to and which timers it runs, at the defaults of
-# scripts/run.sh (node.py of each package: rate_hz, io_period_s, process_rate_hz, the
+# scripts/run.sh (node.py of each package: rate_hz, process_rate_hz, the
 # Updater's diagnostics_period_s; the recorder's flush, discovery and diagnostics timers).
 # Names and QoS come from the contract, so the floor follows a renamed topic.
 _STATE = ('sensor_msgs/msg/JointState', contract.JOINT_STATES)

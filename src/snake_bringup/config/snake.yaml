@@ -94,7 +94,6 @@
     # Period of /diagnostics (s) [read-only]
     diagnostics_period_s: 1.0
     # Period of the serial service timer (s) [read-only]
-    io_period_s: 0.008
     # Symmetric joint limit in degrees (paper eq. 12: at most 45); at run time only tighter
     joint_limit_deg: 45.0
     # Position poll rounds per second (every joint once per round); 0 is refused: without

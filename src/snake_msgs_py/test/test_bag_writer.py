@@ -229,6 +229,24 @@ def test_unflushed_writer_reads_up_to_last_chunk(tmp_path: Path) -> None:
     assert [m.header.stamp.sec for _, m in reader.decoded()] == list(range(30))
 
 
+def test_a_message_waits_at_most_the_flush_interval_and_none_means_nothing_waits(tmp_path: Path) -> None:
+    now = [100.0]
+    writer = BagWriter(tmp_path / 'due', flush_interval_s=0.5, clock=lambda: now[0])
+    channel = writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+    assert writer.flush_due_s() is None            # nothing written: no wake needed
+    now[0] = 103.0
+    writer.write(channel, serialize_message(_joint_state(0)), T0)
+    now[0] = 103.4
+    writer.write(channel, serialize_message(_joint_state(1)), T0 + 1)
+    assert writer.flush_due_s() == 103.5           # from the oldest unflushed message
+    assert not writer.flush_if_due()
+    now[0] = 103.5
+    assert writer.flush_if_due()
+    assert writer.flush_due_s() is None
+    writer.close()
+    assert writer.flush_due_s() is None
+
+
 def test_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(BagError, match='compression'):
         BagWriter(tmp_path / 'x', compression='gzip')

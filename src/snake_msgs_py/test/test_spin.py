@@ -88,7 +88,7 @@ def test_an_unknown_executor_is_bad_configuration():
 TWO_NODES = textwrap.dedent('''
     import sys
     from rclpy.node import Node
-    from snake_msgs_py import spin
+    from snake_msgs_py.runtime import spin
 
     class Good(Node):
         def __init__(self):

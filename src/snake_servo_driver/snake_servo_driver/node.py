@@ -8,6 +8,12 @@ shutdown closes it from any state. With autostart (the default) the node takes i
 active: it services the port as it always did (opening, reconnecting, checking) until the
 check passes, then configures and activates, so users that never drive the lifecycle see no
 change. servo/enable stays the emergency stop in every state.
+
+No polling timer: the port is serviced when reply bytes arrive (common.port_watch: a reader
+thread wakes the executor through a guard condition), when a target arrives, and at the
+time the core names for its next work (a poll round at poll_rate_hz, a reply's deadline, a
+follow-up frame, a reopen attempt: ServoCore.next_due_s), so an idle line costs nothing
+between poll rounds.
 """
 
 from __future__ import annotations
@@ -29,16 +35,20 @@ from std_srvs.srv import SetBool, Trigger
 from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.parameters import descriptor
 from snake_msgs_py.runtime import spin
+from snake_msgs_py.wake import OneShot
 
 from snake_servo_driver import boards
 from snake_servo_driver.common import report
 from snake_servo_driver.common.interface import ServoCore, Written
+from snake_servo_driver.common.port_watch import PortWatch
 from snake_servo_driver.common.params import MIN_POLL_RATE_HZ, BoardParams
 from snake_servo_driver.common.targets import MAX_LIMIT_DEG, MIN_LIMIT_DEG
 from snake_servo_driver.errors import ServoConfigurationError, ServoDriverError
 
 # Longest device path accepted for ``port`` (Linux PATH_MAX).
 MAX_PORT_CHARS = 4096
+# The port-ready timer fires this soon (s) after the reader thread resets it: at once.
+PORT_READY_DELAY_S = 0.0001
 
 
 def _poll_rate_reason(rate_hz: float) -> str:
@@ -110,8 +120,6 @@ class ServoDriverNode(LifecycleNode):
             'Position poll rounds per second (every joint once per round); a change applies at'
             f' once. Below {MIN_POLL_RATE_HZ:g} the replies go stale between rounds (joint_states'
             ' stopped)', P.PARAMETER_DOUBLE, float_range=(MIN_POLL_RATE_HZ, 100.0)))
-        declare('io_period_s', 0.008, descriptor(
-            'Period of the serial service timer (s)', P.PARAMETER_DOUBLE, read_only=True, float_range=(0.001, 0.1)))
         declare('diagnostics_period_s', 1.0, descriptor(
             'Period of /diagnostics (s)', P.PARAMETER_DOUBLE, read_only=True, float_range=(0.1, 60.0)))
         declare('autostart', True, descriptor(
@@ -142,7 +150,12 @@ class ServoDriverNode(LifecycleNode):
         self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS)
         self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
         self.create_service(Trigger, contract.SERVO_REBOOT, self._on_reboot)
-        self.create_timer(g('io_period_s').value, self._service)
+        # Event-driven serial work: when reply bytes arrive (the reader thread resets a
+        # stopped timer, which wakes either executor at once: rclpy's EventsExecutor has no
+        # guard conditions), when a target arrives, and when the core next has work due.
+        self._port_ready = self.create_timer(PORT_READY_DELAY_S, self._on_port_ready, autostart=False)
+        self._port_watch = PortWatch(self._port_ready.reset, name='servo-port-watch')
+        self._wake = OneShot(self, self._service)
         self._diagnostics = diagnostics.Updater(self, g('diagnostics_period_s').value, self._port)
         self._diagnostics.add(self.core.task_name, self._diagnose)
         parameters.on_set(self, self._check_parameters)
@@ -154,6 +167,7 @@ class ServoDriverNode(LifecycleNode):
         self._autostarting = bool(g('autostart').value)
         self._active = False
         self.get_logger().info(self._board.started_line(self, self._port))
+        self._wake.set(time.monotonic())   # the first open attempt
 
     # ---- lifecycle -----------------------------------------------------------------------
     def _state(self) -> str:
@@ -179,6 +193,7 @@ class ServoDriverNode(LifecycleNode):
         """Let target frames through (and polls, so joint_states flow)."""
         self._active = True
         self.get_logger().info('active: target frames allowed')
+        self._wake.set(time.monotonic())   # polls resume now
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -218,7 +233,7 @@ class ServoDriverNode(LifecycleNode):
         if reason:
             self.get_logger().error(contract.cap_reason(reason), throttle_duration_sec=1.0)
             return
-        self._service()   # a free line takes the target now, not at the next tick
+        self._service()   # a free line takes the target now
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.core.set_enabled(request.data)
@@ -226,6 +241,7 @@ class ServoDriverNode(LifecycleNode):
         response.message = self._board.ENABLED_TEXT if request.data else self._board.DISABLED_TEXT
         self.get_logger().warning(response.message)
         self._publish_written()
+        self._arm()
         return response
 
     def _on_reboot(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -238,6 +254,7 @@ class ServoDriverNode(LifecycleNode):
         (self.get_logger().warning if response.success else self.get_logger().error)(
             f'servo/reboot: {response.message}')
         self._publish_written()
+        self._arm()
         return response
 
     def _publish_written(self) -> None:
@@ -251,12 +268,35 @@ class ServoDriverNode(LifecycleNode):
             self._commands.publish(messages.servo_commands(chunks, times))
 
     def _service(self) -> None:
+        """The serial work due now; then wait for the next reply byte or the core's next due time."""
         if self._active:
             self._service_port()
         elif self._autostarting:
             self._service_port()
             if self.core.checked:
                 self._autostart()
+        self._arm()
+
+    def _on_port_ready(self) -> None:
+        self._port_ready.cancel()
+        self._service()
+
+    def _arm(self) -> None:
+        """Watch the port and set the wake for the core's next work (nothing while inactive)."""
+        if not (self._active or self._autostarting):
+            self._port_watch.watch(None)
+            self._wake.set(None)
+            return
+        now = time.monotonic()
+        due = self.core.next_due_s(now)
+        read_from = self.core.read_from_s(now)
+        if read_from <= now:
+            self._port_watch.watch(self.core.fileno())
+        else:
+            # The awaited reply cannot be whole yet: wake when it can (one wake-up a reply).
+            self._port_watch.watch(None)
+            due = read_from if due is None else min(due, read_from)
+        self._wake.set(due, now)
 
     def _service_port(self) -> None:
         core = self.core
@@ -349,9 +389,11 @@ class ServoDriverNode(LifecycleNode):
                                           ' device before any position frame')
             else:
                 self._board.apply_change(core, p)
+        self._arm()   # a new poll rate or port: the next work moves
 
     def destroy_node(self) -> None:
-        """Close the port, then the node."""
+        """Stop the reader thread, close the port, then the node."""
+        self._port_watch.close()
         self.core.close()
         super().destroy_node()
 

@@ -7,8 +7,9 @@ with log_time = receive time and publish_time = send time (ns since the epoch), 
 with message indexes, chunk indexes and statistics; a Metadata record ``rosbag2`` holding
 ``serialized_metadata``; and metadata.yaml version 9 next to the file.
 
-Chunks are written as they fill and at least every ``flush_interval_s`` (see flush_if_due),
-so a killed process loses at most the open chunk; close() writes the summary.
+Chunks are written as they fill, and a message waits at most ``flush_interval_s`` in the open
+chunk (flush_due_s says when; flush_if_due flushes then), so a killed process loses at most
+that much; close() writes the summary.
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._last_log_ns = 0
-        self._last_flush = 0.0
+        self._unflushed_since: float | None = None   # clock time of the oldest unflushed message
         self._closed = False
         self.reordered = 0  # messages whose log_time was raised to keep the order non-decreasing
         self._stream, self._mcap = self._open()
@@ -114,7 +115,6 @@ class BagWriter:
         mcap = Writer(stream, chunk_size=self._chunk_size,
                       compression=COMPRESSIONS[self._compression])
         self._guard(lambda: mcap.start(profile=PROFILE, library=LIBRARY), 'write')
-        self._last_flush = self._clock()
         return stream, mcap
 
     def _guard(self, action: Callable[[], _T], doing: str) -> _T:
@@ -202,6 +202,8 @@ class BagWriter:
         except OSError as err:
             raise _describe_os_error(err, self.file_path, 'write') from err
         record.message_count += 1
+        if self._unflushed_since is None:
+            self._unflushed_since = self._clock()
         if self._start_ns is None:
             self._start_ns = log_time_ns
         self._end_ns = log_time_ns
@@ -210,11 +212,18 @@ class BagWriter:
         """Close the open chunk and hand everything written to the OS."""
         self._check_open()
         self._guard(self._mcap.flush, 'write')
-        self._last_flush = self._clock()
+        self._unflushed_since = None
+
+    def flush_due_s(self) -> float | None:
+        """When (the writer's clock, s) the oldest unflushed message has waited flush_interval_s; None if none waits."""
+        if self._closed or self._unflushed_since is None:
+            return None
+        return self._unflushed_since + self._flush_interval_s
 
     def flush_if_due(self) -> bool:
-        """flush() when flush_interval_s passed since the last one; True if it flushed."""
-        if self._closed or self._clock() - self._last_flush < self._flush_interval_s:
+        """flush() when a message has waited flush_interval_s; True if it flushed."""
+        due = self.flush_due_s()
+        if due is None or self._clock() < due:
             return False
         self.flush()
         return True

@@ -48,6 +48,7 @@ from snake_msgs_py.recorder.disk import DEFAULT_RESERVE_MIB, DEFAULT_WARN_MINUTE
 from snake_msgs_py.recorder.report import MAX_TOPIC_VALUES, fill_status
 from snake_msgs_py.recorder.topics import RecordedTopics
 from snake_msgs_py.runtime import spin
+from snake_msgs_py.wake import OneShot
 
 __all__ = ['DIAGNOSTIC_NAME', 'EXIT_WRITE_FAILED', 'MAX_TOPIC_VALUES', 'NODE_NAME', 'Recorder',
            'main']
@@ -145,7 +146,7 @@ class Recorder(Node):
         self._disk_warned = False
         self._recorded = RecordedTopics(
             self, self._writer, depth=depth, include=include, exclude=exclude,
-            executor_kind=self.executor_kind, fail=self._fail)
+            executor_kind=self.executor_kind, fail=self._fail, written=self._arm_flush)
         try:
             self._start()
         except BagError as err:
@@ -177,7 +178,9 @@ class Recorder(Node):
             self, float(self.get_parameter('diagnostics_period_s').value),
             hardware_id=str(self._writer.file_path))
         self._updater.add(DIAGNOSTIC_NAME, self._report)
-        self.create_timer(0.05, self._flush_tick)  # flush_if_due is cheap when not due
+        # No fast timer: the first message into an empty chunk sets the flush for when it
+        # has waited flush_period_s (a full chunk is written by the MCAP writer at once).
+        self._flush_wake = OneShot(self, self._flush_tick)
         self.create_timer(DISK_CHECK_S, self._check_disk)
         self.create_timer(float(self.get_parameter('discovery_period_s').value),
                           self._recorded.discover)
@@ -214,6 +217,9 @@ class Recorder(Node):
         for param in params:
             if param.name == 'flush_period_s' and hasattr(self, '_writer'):
                 self._writer.flush_interval_s = float(param.value)
+                if hasattr(self, '_flush_wake'):
+                    self._flush_wake.set(None)   # the new period applies to what waits now
+                    self._arm_flush()
             elif param.name == 'disk_warn_minutes' and hasattr(self, '_disk'):
                 self._disk.warn_minutes = float(param.value)
             elif param.name == 'disk_reserve_mib' and hasattr(self, '_disk'):
@@ -225,11 +231,18 @@ class Recorder(Node):
         raise err
 
     # -- timers -------------------------------------------------------------------------
+    def _arm_flush(self) -> None:
+        if self._flush_wake.due_s is None:
+            due = self._writer.flush_due_s()
+            if due is not None:
+                self._flush_wake.set(due)
+
     def _flush_tick(self) -> None:
         try:
             self._writer.flush_if_due()
         except BagError as err:
             self._fail(err)
+        self._arm_flush()   # early (the period was shortened meanwhile): set again
 
     def _check_disk(self) -> None:
         """Look at the free space: WARN early (logged once per episode), stop before it is gone."""

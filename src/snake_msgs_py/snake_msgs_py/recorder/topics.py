@@ -45,8 +45,10 @@ class RecordedTopics:
 
     def __init__(self, node: Node, writer: BagWriter, *, depth: int,
                  include: Sequence[re.Pattern[str]], exclude: Sequence[re.Pattern[str]],
-                 executor_kind: str, fail: Callable[[BagError], NoReturn]) -> None:
+                 executor_kind: str, fail: Callable[[BagError], NoReturn],
+                 written: Callable[[], None] = lambda: None) -> None:
         self._node = node
+        self._written = written   # after each message written (the node sets its flush wake)
         self._writer = writer
         self._depth = depth
         self._include = include
@@ -135,6 +137,7 @@ class RecordedTopics:
     def _callback_for(self, entry: RecordedTopic):
         writer = self._writer
         clock = self._node.get_clock()
+        written = self._written
 
         def store(data: bytes, receive_ns: int, source_ns: int, sequence: int) -> None:
             channel = entry.channel if entry.channel is not None else self._register(entry)
@@ -143,6 +146,7 @@ class RecordedTopics:
             except BagError as err:
                 self._fail(err)
             entry.count += 1
+            written()
 
         if self._executor_kind == 'python':
             def on_message_with_info(data: bytes, info: dict) -> None:

@@ -83,6 +83,15 @@ class ServoCore(Protocol):
     def service(self, now: float | None = None) -> None:
         """Do all device work that is due now (bounded in time)."""
 
+    def next_due_s(self, now: float) -> float | None:
+        """When (s) service() next has work if no byte and no target arrives; None: only they start work."""
+
+    def read_from_s(self, now: float) -> float:
+        """When (s) to wait on fileno() again: once the awaited reply bytes can have arrived (≤ now: at once)."""
+
+    def fileno(self) -> int | None:
+        """The open port's descriptor to wait on for reply bytes (None: closed, or read inside each call)."""
+
     def take_written(self) -> list[bytes]:
         """The byte chunks written since the last call (for servo_commands)."""
 

@@ -195,6 +195,29 @@ class DynamixelCore(CoreBase):
         finally:
             self._collect_written()
 
+    def fileno(self) -> None:
+        """None: the SDK reads each reply inside its own call (bounded by the reply timeout)."""
+        return None
+
+    def read_from_s(self, now: float) -> float:
+        """``now``: no port to wait on (the SDK reads inside its calls)."""
+        return now
+
+    def next_due_s(self, now: float) -> float | None:
+        """When (clock s) service() next has work if no target arrives: the reopen attempt,
+        the next start-up step, a waiting target, the next feedback or error read."""
+        if not self.bus.is_open:
+            return self.reconnect.backoff.next_at
+        if not self.startup.passed:
+            return max(now, self.startup.retry_at)
+        dues = [self._next_error_check_at]
+        if self.targets.pending is not None:
+            dues.append(now)
+        rate = min(self.config.poll_rate_hz, self.poll_rate_fit_hz)
+        if rate > 0:
+            dues.append(min(self._next_poll_at, now + 1.0 / rate))
+        return min(dues)
+
     def _link_failed(self, err: LinkError, now: float) -> None:
         self.bus.close()
         self.reconnect.lost(err, now, self.counters)

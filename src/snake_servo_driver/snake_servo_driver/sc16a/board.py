@@ -75,6 +75,10 @@ class Board(Protocol):
     def reset(self) -> None:
         """Forget any partial reply (after a reconnect)."""
 
+    @property
+    def partial_bytes(self) -> int:
+        """Bytes of a reply received so far whose rest has not come yet."""
+
     def requests_in(self, data: bytes) -> Iterator[tuple[int, int]]:
         """(byte offset, channel) of each position request in written ``data``."""
 
@@ -143,6 +147,11 @@ class SC16ABoard:
     def reset(self) -> None:
         """Forget a partial reply."""
         self._decoder.reset()
+
+    @property
+    def partial_bytes(self) -> int:
+        """Bytes of a reply received so far whose rest has not come yet."""
+        return self._decoder.pending
 
     def requests_in(self, data: bytes) -> Iterator[tuple[int, int]]:
         """(offset, channel) of the position requests in written ``data``."""

@@ -3,13 +3,14 @@
 One ``service(now)`` call does all serial work: reconnect with backoff, read and decode
 replies, expire unanswered requests, then use the free line for the newest target (never a
 backlog: a target waits for the line and a newer one replaces it), a follow-up frame that is
-due, or else a position request. The node calls it from a timer and after each target.
+due, or else a position request. The node calls it when reply bytes arrive (its reader
+thread), after each target, and when next_due_s says work is due.
 
 The parts: the board (board.SC16ABoard) turns moves into bytes and bytes into replies;
 common.targets.TargetQueue holds limits, e-stop and the newest target; replies.ReplyChecker
 judges replies (start-up check, plausibility, health); tracking.MoveTracker estimates where
 the joints are from the plans sent; report.py builds /diagnostics. This module schedules the
-line: polling, writes and follow-up frames.
+line: polling, writes and follow-up frames, and says when it next has work (next_due_s).
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ class SC16ACore(CoreBase):
             self.replies.opened_at = now
         try:
             # A waiting target goes out before any reply work (its frames leave
-            # sooner); its plan uses the reports of earlier calls (io_period_s old at most).
+            # sooner); its plan uses the reports read so far.
             first = self.targets.pending is not None and self.replies.checked and self._write_due(now)
             self._read(now)
             self._expire(now)
@@ -151,6 +152,45 @@ class SC16ACore(CoreBase):
             # A follow-up belongs to a move the board may have lost (or restarted from):
             # never send it late into a new connection.
             self._followups.clear()
+
+    def fileno(self) -> int | None:
+        """The open port's descriptor, for the node's reader thread (None while closed)."""
+        fileno = getattr(self.link, 'fileno', None)   # test links without a descriptor: None
+        return fileno() if fileno is not None and self.link.is_open else None
+
+    def next_due_s(self, now: float) -> float | None:
+        """When (clock s) service() next has work if no reply byte and no target arrives:
+        the reopen attempt, a reply's deadline, a follow-up frame, the next poll round, or a
+        waiting target's line; each no sooner than the line lets it out. None: nothing due."""
+        if not self.link.is_open:
+            return self.reconnect.backoff.next_at
+        busy_s = self.link.busy_for(now)
+        request_s = self.board.request_bytes * self.byte_s
+        free_at = now + max(0.0, busy_s - request_s)   # when _line_free holds
+        dues = []
+        if self._outstanding:
+            dues.append(self._outstanding[0][1])
+        if self._followups:
+            dues.append(max(self._followups[0][0] - self.byte_s, free_at))
+        if self.targets.pending is not None and self.replies.checked:
+            round_s = len(self.config.channels) * request_s
+            dues.append(now + max(0.0, busy_s - round_s))
+        rate_hz = self.config.poll_rate_hz if self.replies.checked else max(self.config.poll_rate_hz, CHECK_POLL_HZ)
+        waiting = {ch for ch, _, _ in self._outstanding}
+        if rate_hz > 0 and any(ch not in waiting for ch in self.config.channels):
+            dues.append(max(min(self._next_poll_at, now + 1.0 / rate_hz), free_at))
+        return min(dues) if dues else None
+
+    def read_from_s(self, now: float) -> float:
+        """When (clock s) to wait on the port again: once the rest of a partial reply, or the
+        oldest awaited reply whole, can have arrived; ``now`` if no reply is awaited (stray
+        bytes are read at once). So a reply costs one wake-up, not one per byte."""
+        partial = self.board.partial_bytes
+        if partial:
+            return now + max(0, self.board.reply_bytes - partial) * self.byte_s
+        if self._outstanding:   # its deadline is the expected arrival plus reply_timeout_s
+            return self._outstanding[0][1] - self.config.reply_timeout_s
+        return now
 
     def _read(self, now: float) -> None:
         data = self.link.read()
@@ -199,8 +239,8 @@ class SC16ACore(CoreBase):
         """Write the most urgent due item if the line is free; True if something was written."""
         busy_s = self.link.busy_for(now)
         # A target goes out behind at most one poll round still on the wire: its frames then
-        # leave the moment the line frees, instead of at a later service call (up to
-        # io_period_s later). Never behind more: no backlog.
+        # leave the moment the line frees, instead of at a later service call. Never
+        # behind more: no backlog.
         if busy_s > len(self.config.channels) * self.board.request_bytes * self.byte_s + 1e-9:
             return False
         if not self.replies.checked:

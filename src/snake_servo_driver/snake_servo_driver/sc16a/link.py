@@ -91,6 +91,10 @@ class SerialLink:
         self.bytes_sent += len(data)
         return self.line_free_at
 
+    def fileno(self) -> int | None:
+        """The open port's file descriptor (None while closed)."""
+        return None if self._serial is None else self._serial.fileno()
+
     def read(self) -> bytes:
         """Every byte received so far (non-blocking; b'' if none)."""
         if self._serial is None:

@@ -234,9 +234,9 @@ def fig_envelope(runs: dict[str, GaitRun], out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--cycles', type=int, default=3)
-    parser.add_argument('--quick', action='store_true', help='only the SPEC friction setting')
+    parser.add_argument('--quick', action='store_true', help='only the default friction setting')
     args = parser.parse_args()
-    settings = [('SPEC: fwd 0.1, back/lat 1.0, links 2/4 0.1', friction.Friction(0.1, 1.0, 1.0, 0.1))]
+    settings = [('default: fwd 0.1, back/lat 1.0, links 2/4 0.1', friction.Friction(0.1, 1.0, 1.0, 0.1))]
     if not args.quick:
         settings += [
             ('fwd 0.05, back/lat 1.0, links 2/4 0.05', friction.Friction(0.05, 1.0, 1.0, 0.05)),
@@ -269,12 +269,12 @@ def main() -> None:
         (f'serpenoid α = {a:.0f}°', lambda fr, c, a=a: run_serpenoid(fr, c, alpha_deg=a))
         for a in (15.0, 30.0)]
     for label, fr in settings:
-        for gait, runner in gaits + (extra if label.startswith('SPEC') else []):
+        for gait, runner in gaits + (extra if label.startswith('default') else []):
             started = time.perf_counter()
             run = runner(fr, args.cycles)
             m = measure(run)
             elapsed = time.perf_counter() - started
-            if label.startswith('SPEC'):
+            if label.startswith('default'):
                 spec_runs[gait] = run
             lines.append(
                 f'| {label} | {gait} | {m.displacement_l:.3f} | {m.displacement_l * L / BODY_LENGTH:.3f} '

@@ -5,7 +5,7 @@ so a run recorded under any namespace is reviewed the same way. Times are second
 first message of the bag; a message's time is its header stamp when it has one, else the
 log (receive) time.
 
-Definitions (the review issue, #12):
+Definitions:
 - a *move* starts at each joint_targets message; a joint *moves* when its target changes by
   more than MOVING_TOLERANCE_DEG;
 - a joint's *arrival* is when the board brought it to its target, replayed from what the

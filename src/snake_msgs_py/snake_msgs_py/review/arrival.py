@@ -2,7 +2,7 @@
 
 Servos run at a constant speed (the one their frame commands), so the samples on the way lie
 on a line: a Theil-Sen line through the last APPROACH_SAMPLES samples after the move's last
-frame is intersected with the target (see ``estimate_arrival``; the review issue, #12).
+frame is intersected with the target (see ``estimate_arrival``).
 """
 
 from __future__ import annotations

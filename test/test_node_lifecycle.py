@@ -11,7 +11,7 @@ import pytest
 from graph import Graph
 from snake_msgs_py.testing import GraphProbe, isolated_env, wait_until
 
-# The bound for a clean stop; a node that needs longer blocks a robot's shutdown.
+# The bound for a clean stop; a node that needs longer blocks a robot's shutdown.
 STOP_BOUND_S = 2.0
 
 

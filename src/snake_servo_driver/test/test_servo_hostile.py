@@ -142,7 +142,7 @@ def test_clean_board_stays_ok_and_health_counts_nothing_bad(make_board):
 
 
 def _oversized_targets():
-    """The issue-11 probes: each must be rejected, cheaply, with a short reason."""
+    """The hostile-input probes: each must be rejected, cheaply, with a short reason."""
     from sensor_msgs.msg import JointState
     names = list(NAMES)
     return [

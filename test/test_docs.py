@@ -41,8 +41,8 @@ def links(path: Path) -> list[str]:
     return LINK.findall(INLINE_CODE.sub('', _prose(path.read_text(encoding='utf-8'))))
 
 
-def broken_links(path: Path) -> list[str]:
-    """Each relative link of the file whose target or anchor does not exist, with the reason."""
+def broken_links(path: Path, root: Path = REPO) -> list[str]:
+    """Each relative link of the file whose target or anchor does not exist, with the reason (paths from root)."""
     bad = []
     for target in links(path):
         if re.match(r'^[a-z][a-z0-9+.-]*:', target):  # http:, https:, mailto:
@@ -50,9 +50,10 @@ def broken_links(path: Path) -> list[str]:
         file_part, _, anchor = target.partition('#')
         dest = (path.parent / file_part).resolve() if file_part else path
         if not dest.exists():
-            bad.append(f'{target}: {dest.relative_to(REPO) if REPO in dest.parents else dest} does not exist')
+            shown = dest.relative_to(root) if root in dest.parents else dest
+            bad.append(f'{target}: {shown} does not exist')
         elif anchor and dest.suffix == '.md' and anchor not in anchors(dest):
-            bad.append(f'{target}: no heading #{anchor} in {dest.relative_to(REPO)}')
+            bad.append(f'{target}: no heading #{anchor} in {dest.relative_to(root)}')
     return bad
 
 
@@ -70,10 +71,5 @@ def test_checker_finds_a_broken_link_and_anchor(tmp_path: Path) -> None:
     """The check itself can fail: a missing file and a missing anchor are both reported."""
     (tmp_path / 'a.md').write_text('# Title one\n\n[ok](#title-one) [gone](b.md) [bad](#nope)\n'
                                    '```\n[in code](missing.md)\n```\n', encoding='utf-8')
-    global REPO
-    saved, REPO = REPO, tmp_path
-    try:
-        bad = broken_links(tmp_path / 'a.md')
-    finally:
-        REPO = saved
+    bad = broken_links(tmp_path / 'a.md', root=tmp_path)
     assert len(bad) == 2 and 'b.md' in bad[0] and '#nope' in bad[1]

@@ -4,10 +4,12 @@
     scripts/bench_graph.py [--cycles N] [--out FILE.json] [-- RUN_SH_ARGS...]
 
 Runs ``scripts/run.sh --cycles N --no-report`` (board_sim, servo_driver, gait_planner,
-kinematics, recorder under one namespace) in an isolated ROS domain, and in the same run one
-*floor* process per robot-side node: a bare rclpy node with the same subscriptions (topics,
-types, QoS from the contract) and timers (the nodes' default periods) and the same executor,
-whose callbacks do nothing. Each process's CPU is its utime+stime from /proc/<pid>/stat over
+kinematics, recorder under one namespace; by default the first three in one process) in an
+isolated ROS domain, and in the same run the *listener*: one bare rclpy node on the default
+executor (SingleThreadedExecutor) subscribed to every contract topic, whose callbacks do
+nothing, the floor of the goal "the whole robot side no dearer than one passive listener";
+and one floor process per robot-side node: a bare rclpy node with the same subscriptions
+(topics, types, QoS from the contract), timers (the nodes' default periods) and executor. Each process's CPU is its utime+stime from /proc/<pid>/stat over
 the steady part (from --warmup-s after the planner's first target to the planner's exit),
 as a fraction of one core; its peak RSS is VmHWM. Prints a markdown table; --out writes the
 figures as JSON. The floors' subscriptions are one more reader per topic for the graph's
@@ -41,23 +43,26 @@ SAMPLE_PERIOD_S = 0.25
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 PAGE_KIB = os.sysconf('SC_PAGE_SIZE') // 1024
 
-# What each robot-side node subscribes to and which timers it runs, at the defaults of
-# scripts/run.sh (node.py of each package: rate_hz, process_rate_hz, the
-# Updater's diagnostics_period_s; the recorder's flush, discovery and diagnostics timers).
+# What each robot-side node subscribes to and which periodic timers it runs, at the defaults
+# of scripts/run.sh: every node's diagnostics_period_s; the recorder's discovery and disk
+# looks. The rest is event-driven (one-shot wakes, the servo port's reader thread).
 # Names and QoS come from the contract, so the floor follows a renamed topic.
 _STATE = ('sensor_msgs/msg/JointState', contract.JOINT_STATES)
+# Every contract topic of one type (cmd_vel, of more than one possible type, only once it has
+# a publisher: none here).
+_EVERY_TOPIC = [(t, n) for n, t in contract.TOPIC_TYPES.items()
+                if n not in contract.TOPIC_TYPE_ALTERNATIVES]
+LISTENER = 'listener'
 FLOORS: dict[str, dict[str, object]] = {
+    LISTENER: {'subscriptions': _EVERY_TOPIC, 'timers_s': [], 'executor': 'python', 'raw': False},
     'servo_driver': {'subscriptions': [('sensor_msgs/msg/JointState', contract.JOINT_TARGETS)],
-                     'timers_s': [0.008, 1.0], 'executor': 'python', 'raw': False},
-    'gait_planner': {'subscriptions': [_STATE], 'timers_s': [0.01, 1.0],
-                     'executor': 'python', 'raw': False},
-    # kinematics: process_rate_hz 100 and the diagnostics period (no other timer).
-    'kinematics': {'subscriptions': [_STATE], 'timers_s': [0.01, 1.0],
+                     'timers_s': [1.0], 'executor': 'events', 'raw': False},
+    'gait_planner': {'subscriptions': [_STATE], 'timers_s': [1.0],
+                     'executor': 'events', 'raw': False},
+    'kinematics': {'subscriptions': [_STATE], 'timers_s': [1.0],
                    'executor': 'events', 'raw': False},
-    # cmd_vel (of more than one possible type) only once it has a publisher: none here.
-    'recorder': {'subscriptions': [(t, n) for n, t in contract.TOPIC_TYPES.items()
-                                   if n not in contract.TOPIC_TYPE_ALTERNATIVES],
-                 'timers_s': [0.05, 0.5, 1.0], 'executor': 'python', 'raw': True},
+    'recorder': {'subscriptions': _EVERY_TOPIC, 'timers_s': [0.5, 1.0, 1.0], 'executor': 'python',
+                 'raw': True},
 }
 
 FLOOR_NODE = r'''
@@ -163,7 +168,8 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
     chosen = (run_args[run_args.index('--executor') + 1]
               if '--executor' in run_args[:-1] else None)
     for name, spec in FLOORS.items():
-        spec = {**spec, 'executor': chosen or spec['executor']}
+        if name != LISTENER:   # the listener stays on the default executor
+            spec = {**spec, 'executor': chosen or spec['executor']}
         payload = json.dumps({'name': name, 'namespace': ns, **spec})
         floors[name] = subprocess.Popen([sys.executable, '-c', FLOOR_NODE, payload], env=env,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -239,6 +245,8 @@ def table(result: dict) -> str:
     robot = [n for n in by_name if by_name[n]['kind'] == 'node']
     # Per-node processes, or one process holding the robot-side nodes (--one-process).
     for name in sorted(robot, key=lambda n: (n not in ROBOT_NODES, n)):
+        if name == LISTENER:
+            continue
         row = by_name[name]
         floor = by_name.get(f'floor {name}')
         cpu = row['cpu_core']
@@ -255,6 +263,10 @@ def table(result: dict) -> str:
     ratio = f'{total / floor_total:.2f}×' if floor_total else '–'
     lines.append(f'| **robot side (all but board_sim)** | **{pct(total)}** |'
                  f' **{pct(floor_total)}** | **{ratio}** | | |')
+    listener = by_name.get(f'floor {LISTENER}', {}).get('cpu_core')
+    ratio = f'{total / listener:.2f}×' if listener else '–'
+    lines.append(f'| **robot side vs the listener** (one bare subscriber of every topic) |'
+                 f' **{pct(total)}** | **{pct(listener)}** | **{ratio}** | | |')
     load = result['load_average_1min']
     lines.append('')
     lines.append(f'{result["cycles"]} cycles, steady window from {result["warmup_s"]:g} s after'

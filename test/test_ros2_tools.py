@@ -24,6 +24,9 @@ from snake_msgs_py.testing import GraphProbe, NodeProcess, isolated_env, wait_un
 NS = '/snake'
 NODES = {f'{NS}/{name}' for name in ('servo_driver', 'kinematics', 'gait_planner', 'recorder')}
 CLI_TIMEOUT_S = 120
+# ros2 service call: how long a reply may take before the call goes out again, and how often.
+SERVICE_REPLY_S = 30
+SERVICE_CALL_TRIES = 3
 # The launch process's own node (launch_ros) is listed by ros2 node list too.
 LAUNCH_NODE_PREFIX = '/launch_ros_'
 TWIST_FORWARD = '{linear: {x: 0.02}}'
@@ -53,6 +56,27 @@ class Tools:
         if check:
             assert proc.returncode == 0, f'ros2 {" ".join(args)}: {proc.stdout}\n{proc.stderr}'
         return proc
+
+    def call(self, service: str, srv_type: str, request: str) -> str:
+        """``ros2 service call``'s output; asked again when its reply was lost.
+
+        A server that has just been discovered can answer before its reply writer has
+        matched the CLI's reader (DDS discovery is per endpoint, and the CLI sends once): the
+        CLI then waits for ever after 'making request'. That is the CLI's race, not the
+        service's, so a call whose reply does not come within SERVICE_REPLY_S goes out again.
+        """
+        argv = self.argv('service', 'call', service, srv_type, request)
+        for _ in range(SERVICE_CALL_TRIES - 1):
+            try:
+                done = subprocess.run(argv, env=self.env, capture_output=True, text=True,
+                                      timeout=SERVICE_REPLY_S, stdin=subprocess.DEVNULL)
+            except subprocess.TimeoutExpired as err:
+                if b'making request' not in (err.stdout or b''):
+                    raise
+                continue
+            assert done.returncode == 0, f'ros2 service call {service}: {done.stdout}\n{done.stderr}'
+            return done.stdout
+        return self.run('service', 'call', service, srv_type, request).stdout
 
     def start(self, name: str, *args: str, workdir: Path) -> NodeProcess:
         """``ros2 args...`` in the background (stopped by the caller)."""
@@ -228,10 +252,9 @@ def test_service_call_of_every_service(graph):
              contract.SERVO_REBOOT: ('std_srvs/srv/Trigger', '{}'),
              contract.SERVO_ENABLE: ('std_srvs/srv/SetBool', '{data: true}')}
     for name, (srv_type, request) in calls.items():
-        out = cli.run('service', 'call', f'{NS}/{name}', srv_type, request).stdout
+        out = cli.call(f'{NS}/{name}', srv_type, request)
         assert 'response:' in out and 'success=' in out, (name, out)
-    enabled = cli.run('service', 'call', f'{NS}/{contract.SERVO_ENABLE}', 'std_srvs/srv/SetBool',
-                      '{data: true}').stdout
+    enabled = cli.call(f'{NS}/{contract.SERVO_ENABLE}', 'std_srvs/srv/SetBool', '{data: true}')
     assert 'success=True' in enabled, enabled
 
 
@@ -254,7 +277,7 @@ def test_lifecycle_deactivate_holds_the_gait_and_activate_resumes(graph, tmp_pat
         wait_until(lambda: _holds(launch) > held_before, 120, 'the planner to hold')
         assert 'Transitioning successful' in cli.run('lifecycle', 'set', driver, 'activate').stdout
         assert cli.run('lifecycle', 'get', driver).stdout.startswith('active [3]')
-        cli.run('service', 'call', f'{NS}/{contract.GAIT_START}', 'std_srvs/srv/Trigger', '{}')
+        cli.call(f'{NS}/{contract.GAIT_START}', 'std_srvs/srv/Trigger', '{}')
         moved_from = odom[-1].pose.pose.position.x
         wait_until(lambda: odom[-1].pose.pose.position.x > moved_from + 0.005, 120,
                    'the body to move again once active')

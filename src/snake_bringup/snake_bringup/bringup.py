@@ -41,6 +41,11 @@ if TYPE_CHECKING:   # rclpy is imported once the graph starts (option errors nee
 EXIT_OK, EXIT_FAILED, EXIT_BAD_OPTIONS, EXIT_INTERRUPTED = 0, 1, 2, 130
 READY_TIMEOUT_S = 90.0         # start-up of every node, on a loaded machine
 START_TIMEOUT_S = 30.0         # gait/start answered and accepted
+# After the planner is done: joint_states the recorder must report more before the stop (a
+# little over the review's MOVE_SETTLE_S at the 30 Hz poll rate: the last move has ended in
+# the bag), and the longest wait.
+SETTLE_STATES = 36
+SETTLE_TIMEOUT_S = 10.0
 # A gait cycle takes about 3 s at full speed; the limit counts from the gait's start.
 FINISH_BASE_S, FINISH_PER_CYCLE_S = 60.0, 15.0
 LOG_TAIL_LINES = 8
@@ -310,7 +315,23 @@ class Run:
                 raise Failed(f'gait_planner did not finish {cycles} cycles within {limit:.0f} s'
                              f' of the gait\'s start{said}') from None
             raise
+        self._settle()
         return summary[0]
+
+    def _settle(self) -> None:
+        """After the planner's done: until the recorder reports SETTLE_STATES more joint_states,
+        so the bag shows the last move ending (the planner is done when every joint is within
+        its tolerance, a few degrees before it arrives); at most SETTLE_TIMEOUT_S."""
+        watch = self.watch
+        if watch is None or not self.o.record:
+            return
+        topic = f'{self.o.namespace.rstrip("/")}/{contract.JOINT_STATES}'
+        want = watch.recorded(topic) + SETTLE_STATES
+        try:
+            self._wait(lambda: watch.recorded(topic) >= want, SETTLE_TIMEOUT_S, 'the last move to settle')
+        except Failed as err:
+            if 'not within' not in str(err):
+                raise   # a death or a signal meanwhile; a slow recorder only shortens the record
 
     # -- stop and report ----------------------------------------------------------------
 

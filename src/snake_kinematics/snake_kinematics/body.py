@@ -106,7 +106,7 @@ def link_poses(theta: Sequence[float] | np.ndarray, l: float = DEFAULT_HALF_LENG
 
 
 # One body at a time, numpy's per-call overhead outweighs its speed for chains this short
-# (see BENCHMARKS.md), so a plain loop builds them.
+# (measured with scripts/benchmark.py), so a plain loop builds them.
 _LOOP_MAX_JOINTS = 200
 
 

@@ -52,7 +52,7 @@ DEFAULT_LIMIT_MARGIN_RAD = math.radians(5.0)
 # RViz and the planner, and a tenth of the work of processing every 1 kHz message.
 DEFAULT_PROCESS_RATE_HZ = 100.0
 # Markers are for a person watching RViz, for whom 10 Hz is enough; at the servo
-# driver's 30 Hz joint_states they cost about three times as much (BENCHMARKS.md).
+# driver's 30 Hz joint_states they cost about three times as much (measured with scripts/benchmark.py).
 DEFAULT_MARKERS_RATE_HZ = 10.0
 # The path marker goes out when the path changed, and at least this often (s) for a
 # subscriber that joins while the body stands still.
@@ -60,7 +60,7 @@ PATH_REFRESH_S = 1.0
 # The executor parameter (snake_msgs_py.parameters.executor). events, rclpy's C++
 # EventsExecutor, is the default because it dispatches each message for less: at 1 kHz
 # joint_states the node took 29–35 % of a core on it against 40–42 % on the
-# SingleThreadedExecutor (BENCHMARKS.md).
+# SingleThreadedExecutor (measured with scripts/benchmark.py).
 DEFAULT_EXECUTOR = 'events'
 EXECUTOR_DESCRIPTION = ("events: rclpy's C++ EventsExecutor (cheap per message); python: "
                         "rclpy's SingleThreadedExecutor")

@@ -7,7 +7,7 @@ machine). So :class:`PathPoints` converts a path array only when it is a new one
 model replaces it when it appends a point, a few times a second), and the node sends the
 path marker only then (and once a second for late subscribers). Each builder also takes the
 message it built last time (``out``) and updates it in place: rclpy's message constructors
-were about half of the node's output work (BENCHMARKS.md).
+were about half of the node's output work (measured with scripts/benchmark.py).
 """
 
 from __future__ import annotations

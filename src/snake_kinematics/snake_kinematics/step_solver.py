@@ -24,14 +24,14 @@ NEWTON_ITERATIONS = 6
 # Along two Table 1 cycles the tips that did stick slipped at most 8.7e-4 of the step after
 # Newton: 0.01 keeps a margin of 11 and tries 78 pins that fail, where 0.05 tried 231 (a
 # third of the solve time). The motion came out identical for the default friction and for
-# two high-grip sets; 0.005 changed one of them by 5e-5 m (BENCHMARKS.md).
+# two high-grip sets; 0.005 changed one of them by 5e-5 m (measured with scripts/benchmark.py).
 PIN_CANDIDATES = 2
 PIN_SLIP = 0.01
 # Newton in the rotation about a pinned tip: at most this many iterations, done when the
 # update is below the tolerance (rad). A step's rotation is ~1e-2 rad; 4–6 iterations.
 # Newton converges quadratically here (updates 1e-5, 1e-8, 1e-14 … rad measured), so an
 # update below 1e-8 rad leaves an error far below it; 1e-13 cost one or two more
-# evaluations per pin for a change of 1e-9 m in a cycle's travel (BENCHMARKS.md).
+# evaluations per pin for a change of 1e-9 m in a cycle's travel (measured with scripts/benchmark.py).
 PIN_ITERATIONS = 30
 PIN_TOLERANCE_RAD = 1e-8
 # A pinned tip whose friction load is at most this (1 = the edge of its friction set) is the

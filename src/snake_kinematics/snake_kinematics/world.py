@@ -167,7 +167,7 @@ class WorldModel:
 
     def _step(self, st: WorldState, theta_new: np.ndarray) -> None:
         # Plain floats: for a body of a few links numpy's per-call overhead was about as
-        # much as the solve itself (BENCHMARKS.md).
+        # much as the solve itself (measured with scripts/benchmark.py).
         x0, y0, yaw = st.poses[0].tolist()
         cy, sy = math.cos(yaw), math.sin(yaw)
         cache = self._local_cache

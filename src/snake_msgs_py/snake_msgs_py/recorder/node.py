@@ -2,7 +2,7 @@
 
 Subscriptions are raw, so the bag holds exactly the bytes that were published; log_time is
 the receive time and publish_time the sender's source timestamp (with ``executor:=events``,
-cheaper per message, publish_time is the receive time too; see BENCHMARKS.md). Each topic's
+cheaper per message, publish_time is the receive time too; see docs/performance.md). Each topic's
 channel is registered once it has a publisher (or on its first message), with the QoS its
 publishers offer at that moment; discovered topics are subscribed with a QoS matched to
 their publishers (reliable or transient-local only when every publisher offers it, as

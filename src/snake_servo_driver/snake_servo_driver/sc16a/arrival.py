@@ -38,7 +38,7 @@ MIN_MOVE_DEG = 0.1
 MAX_OFFSET_S = 0.06
 MAX_OFFSET_BYTES = 48
 # Default: frames back to back (lowest latency); slow starts do the timing, which measured
-# as well as fillers on board_sim (src/snake_servo_driver/BENCHMARKS.md).
+# as well as fillers on board_sim (docs/performance.md).
 DEFAULT_FILLER_BYTES = 0
 # Weight of move time against spread in the plan's cost (spread matters more).
 STRETCH_WEIGHT = 0.05

@@ -37,6 +37,8 @@ class OneShot:
 
     def set(self, due_s: float | None, now_s: float | None = None) -> None:
         """Fire at ``due_s`` (monotonic s; replaces an earlier setting); None: do not fire."""
+        if due_s == self.due_s and due_s is not None:
+            return   # already set to that (the node recomputes it after every callback)
         self._timer.cancel()
         self.due_s = due_s
         if due_s is None:

@@ -111,9 +111,9 @@ def test_the_core_needs_no_timer_its_due_times_and_reply_bytes_drive_it(make_boa
             return samples[0] >= 20
         turns[0] = 0
         wait_until(lambda: step(sampled), 60.0, '20 poll rounds sampled', interval_s=0.0)
-        # A round is its write and a read per reply (4 joints): a handful of turns, not one
-        # per byte (12 a round) and not a busy loop (a turn per millisecond would be 33).
-        assert turns[0] / samples[0] <= 8, (turns[0], samples[0])
+        # A round is its write and one read of every reply: a few turns, not one per reply
+        # (4), per byte (12) or a busy loop (a turn per millisecond would be 33).
+        assert turns[0] / samples[0] <= 4, (turns[0], samples[0])
         print(f'turns per poll round: {turns[0] / samples[0]:.1f}')
     finally:
         core.close()

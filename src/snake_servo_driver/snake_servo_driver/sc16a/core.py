@@ -182,14 +182,15 @@ class SC16ACore(CoreBase):
         return min(dues) if dues else None
 
     def read_from_s(self, now: float) -> float:
-        """When (clock s) to wait on the port again: once the rest of a partial reply, or the
-        oldest awaited reply whole, can have arrived; ``now`` if no reply is awaited (stray
-        bytes are read at once). So a reply costs one wake-up, not one per byte."""
+        """When (clock s) to wait on the port again: once every awaited reply (a poll round's)
+        can have arrived whole; ``now`` if none is awaited (stray bytes are read at once). So a
+        round costs one read, not one per reply or byte; each reply's time bound still comes
+        from its place in what was read (_read). The first reply's deadline wakes the node too."""
+        if self._outstanding:   # a deadline is the expected arrival plus reply_timeout_s
+            return self._outstanding[-1][1] - self.config.reply_timeout_s
         partial = self.board.partial_bytes
         if partial:
             return now + max(0, self.board.reply_bytes - partial) * self.byte_s
-        if self._outstanding:   # its deadline is the expected arrival plus reply_timeout_s
-            return self._outstanding[0][1] - self.config.reply_timeout_s
         return now
 
     def _read(self, now: float) -> None:
@@ -197,14 +198,20 @@ class SC16ACore(CoreBase):
         if not data:
             return
         before = self.board.errors()
-        for reply in self.board.replies(data):
-            self._accept_reply(reply.channel, reply.value, reply.angle_deg, now)
+        replies = self.board.replies(data)
+        reply_s = self.board.reply_bytes * self.byte_s
+        for k, reply in enumerate(replies):
+            # Read together, the replies came back to back: the board read the servo of
+            # this one no later than its own and the later ones' wire time before ``now``.
+            t_latest = now - (len(replies) - k) * reply_s
+            self._accept_reply(reply.channel, reply.value, reply.angle_deg, now, t_latest)
         after = self.board.errors()
         self.counters.resyncs += after[0] - before[0]
         self.counters.garbage_bytes += after[1] - before[1]
         self.counters.invalid_replies += after[2] - before[2]
 
-    def _accept_reply(self, channel: int, value: int, angle_deg: float, now: float) -> None:
+    def _accept_reply(self, channel: int, value: int, angle_deg: float, now: float,
+                      t_latest: float) -> None:
         name = self._by_channel.get(channel)
         idx = next((k for k, item in enumerate(self._outstanding) if item[0] == channel), None)
         if name is None or idx is None:
@@ -214,9 +221,6 @@ class SC16ACore(CoreBase):
             self._outstanding.popleft()
             self.replies.lost(now)
         _, _, t_sample = self._outstanding.popleft()
-        # The reply's bytes took their wire time to come back: the board read the servo no
-        # later than that before ``now``.
-        t_latest = now - self.board.reply_bytes * self.byte_s
         self.replies.accept(name, Measurement(value, angle_deg, now, t_sample, t_latest), now)
 
     def _expire(self, now: float) -> None:

@@ -4,13 +4,13 @@
     scripts/bench_arrivals.py [--runs 3] [--cycles 3] [--baud 9600 --baud 115200] [--out FILE.json]
 
 Runs the default graph (``scripts/run.sh --cycles N --arrivals FILE --baud B --no-report``)
-``--runs`` times per baud rate. board_sim writes one line per servo move: its command time and
-its exact arrival, or that it was superseded (a newer frame for the servo came first). A
-Table 1 move is the frames of one row (their command times within MOVE_GAP_S of each other);
-its spread is the latest minus the earliest arrival of its servos, and it reached its target
-when none of them was superseded. Prints, per baud rate and run, the moves that reached their
+``--runs`` times per baud rate. board_sim writes one line per servo frame: its command time
+and its exact arrival, or that it was superseded (a newer frame for the servo came first). A
+row's move is each servo's last frame before the next row (figures()); its spread is the
+latest minus the earliest arrival of the servos it moves, and it reached its target when
+none of those frames was superseded (by the next row's). Prints, per baud rate and run, the moves that reached their
 targets, the worst and the median spread; the goal is every move reaching its target with a
-spread of at most 1 ms.
+spread of at most 1 ms. Rows come from the run's bag (joint_targets publish times).
 """
 
 from __future__ import annotations
@@ -28,41 +28,53 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / 'src' / 'snake_msgs_py'))
 sys.path.insert(0, str(REPO / 'src' / 'snake_servo_driver'))
 
+from snake_msgs_py.bag import BagReader  # noqa: E402
 from snake_msgs_py.testing import isolated_env  # noqa: E402
 from snake_servo_driver.sim.pty import read_arrivals  # noqa: E402
 
-# Frames of one row go out within one burst (tens of ms even at 9600 baud with fillers); rows
-# are a move time apart (hundreds of ms): a larger gap between command times starts a move.
-MOVE_GAP_S = 0.1
 GOAL_SPREAD_MS = 1.0
 
 
-def moves(rows: list[dict[str, int | None]]) -> list[list[dict[str, int | None]]]:
-    """The truth rows grouped into moves by their command times."""
-    out: list[list[dict[str, int | None]]] = []
-    last_ns: int | None = None
-    for row in sorted(rows, key=lambda r: int(r['command_time_ns'] or 0)):
-        t = int(row['command_time_ns'] or 0)
-        if last_ns is None or t - last_ns > MOVE_GAP_S * 1e9:
-            out.append([])
-        out[-1].append(row)
-        last_ns = t
-    return out
+def row_times_ns(bag: Path, namespace: str = '/snake') -> list[int]:
+    """When each gait row was published (the bag's joint_targets, publish time, ns)."""
+    reader = BagReader(bag)
+    return [m.publish_time_ns for m in reader.messages([f'{namespace}/joint_targets'])]
 
 
-def figures(rows: list[dict[str, int | None]]) -> dict[str, object]:
-    """Moves reaching their targets, and their spreads (ms), from one run's truth rows."""
+def figures(rows: list[dict[str, int | None]], row_ns: list[int]) -> dict[str, object]:
+    """Moves reaching their targets, and their spreads (ms), from one run's truth and rows.
+
+    A row's move, per servo, is the last frame commanded before the next row was published
+    (the sync plan may send a servo more than one frame in a move: each replaces the one
+    before, with the same target). The move reached its target when that frame arrived
+    (board_sim: not superseded); its spread is taken over the servos whose target changed.
+    """
+    by_channel: dict[int, list[dict[str, int | None]]] = {}
+    for r in sorted(rows, key=lambda r: int(r['command_time_ns'] or 0)):
+        by_channel.setdefault(int(r['channel'] or 0), []).append(r)
+    bounds = row_ns + [2**62]
+    previous: dict[int, int | None] = {}
     spreads, superseded = [], 0
-    for move in moves(rows):
-        if any(r['superseded'] for r in move):
+    for k in range(len(row_ns)):
+        lo, hi = bounds[k], bounds[k + 1]
+        finals = {}
+        for ch, frames in by_channel.items():
+            inside = [f for f in frames if lo <= int(f['command_time_ns'] or 0) < hi]
+            if inside:
+                finals[ch] = inside[-1]
+        moved = {ch: f for ch, f in finals.items() if f['position'] != previous.get(ch)}
+        previous.update({ch: f['position'] for ch, f in finals.items()})
+        if not moved:
+            continue
+        if any(f['superseded'] for f in moved.values()):
             superseded += 1
             continue
-        arrivals = [int(r['arrival_time_ns'] or 0) for r in move]
+        arrivals = [int(f['arrival_time_ns'] or 0) for f in moved.values()]
         spreads.append((max(arrivals) - min(arrivals)) / 1e6)
     return {'moves': len(spreads) + superseded, 'reached': len(spreads), 'superseded': superseded,
             'worst_spread_ms': max(spreads, default=float('nan')),
             'median_spread_ms': statistics.median(spreads) if spreads else float('nan'),
-            'spreads_ms': [round(s, 3) for s in spreads]}
+            'spreads_ms': [round(x, 3) for x in spreads]}
 
 
 def run_once(baud: int, cycles: int, workdir: Path, extra: list[str]) -> dict[str, object]:
@@ -77,7 +89,7 @@ def run_once(baud: int, cycles: int, workdir: Path, extra: list[str]) -> dict[st
     if done.returncode != 0:
         raise SystemExit(f'bench_arrivals: run.sh exited with {done.returncode}:\n'
                          f'{done.stdout[-2000:]}{done.stderr[-2000:]}')
-    return figures(read_arrivals(arrivals))
+    return figures(read_arrivals(arrivals), row_times_ns(bag))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -315,6 +315,10 @@ class KinematicsNode(Node):
         if self._latest is not None:
             self._superseded += 1
         self._latest = msg
+        gate_s = self._process_gate.next_s
+        if (self._wake.due_s is not None and self._wake.due_s <= gate_s
+                and time.monotonic() < gate_s):
+            return   # held back: the wake already set for the limit's slot takes the newest
         self._service()
 
     def _service(self) -> None:

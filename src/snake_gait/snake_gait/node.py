@@ -289,6 +289,8 @@ class GaitPlannerNode(Node):
         every message here, also while the gate is closed.
         """
         self._cmd_pending = msg
+        if not self._cmd_group.is_open:
+            return   # between slots (an executor that ignores the gate): the slot's wake takes it
         now = self._now_s()
         if self._cmd_slots.open(now):
             self._apply_cmd_vel()

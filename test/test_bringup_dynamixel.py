@@ -51,14 +51,21 @@ def test_joint_states_carry_position_velocity_and_effort(dxl_run):
 def test_every_move_starts_in_one_sync_write_and_arrives_together(dxl_run):
     _proc, _bag, arrivals = dxl_run
     with open(arrivals, newline='') as f:
-        rows = [r for r in csv.DictReader(f) if r['superseded'] == '0' and r['goal_position'] != r['start_position']]
+        rows = [r for r in csv.DictReader(f) if r['goal_position'] != r['start_position']]
     by_command: dict[str, list[dict]] = {}
     for r in rows:
         by_command.setdefault(r['command_time_ns'], []).append(r)
+    # Every move of a cycle is one Sync Write (one command time for all its servos), with one
+    # time-based profile velocity, whether or not the next row came before it arrived.
     moves = [m for m in by_command.values() if len(m) >= 2]
     assert len(moves) >= 5, f'{len(moves)} multi-joint moves in {arrivals}'
     for m in moves:
         assert {r['time_based'] for r in m} == {'1'}
         assert len({r['profile_velocity'] for r in m}) == 1
+    # Those whose servos all arrived (on a busy machine the next row can come a little early
+    # and redirect a servo: that move has no arrival to compare) arrived together.
+    arrived = [m for m in moves if all(r['superseded'] == '0' for r in m)]
+    assert arrived, f'no multi-joint move arrived in {arrivals}'
+    for m in arrived:
         spread_ns = max(int(r['arrival_time_ns']) for r in m) - min(int(r['arrival_time_ns']) for r in m)
         assert spread_ns <= 1_000_000, m

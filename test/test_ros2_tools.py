@@ -193,10 +193,13 @@ def _publisher_info(cli: Tools, topic: str) -> str:
     """ros2 topic info --verbose of ``topic`` once it lists a publisher."""
     def info():
         # The CLI's daemon may not have discovered the topic yet ('Unknown topic', exit 1),
-        # though a subscriber of this test already got its messages: ask again.
+        # or its publisher's node (an endpoint is discovered before its node's name, which
+        # reads _NODE_NAME_UNKNOWN_ meanwhile), though a subscriber of this test already got
+        # its messages: ask again.
         done = cli.run('topic', 'info', '--verbose', topic, check=False)
         out = done.stdout
-        return out if done.returncode == 0 and 'Publisher count: 0' not in out else None
+        known = 'Publisher count: 0' not in out and '_NODE_NAMESPACE_UNKNOWN_' not in out
+        return out if done.returncode == 0 and known else None
     return wait_until(info, CLI_TIMEOUT_S, f'a publisher of {topic}', interval_s=0.5)
 
 

@@ -57,9 +57,8 @@ def test_one_process_graph_runs_the_gait_and_stops_on_sigterm(executor, tmp_path
 def test_nodes_that_disagree_on_the_executor_are_bad_configuration(tmp_path):
     env = isolated_env()
     with Graph(env, '/one', tmp_path) as graph:
-        # kinematics defaults to events, the recorder to python: no common executor.
-        proc = graph.start('snake_container', f'output:={tmp_path / "bag"}',
-                           extra_args=[NODES[0], NODES[2]])
+        # kinematics defaults to events, the gait planner to python: no common executor.
+        proc = graph.start('snake_container', extra_args=[NODES[2], NODES[3]])
         wait_until(lambda: not proc.alive(), 60, 'snake_container to exit')
         assert proc.stop() == 2
         assert 'bad configuration: parameter executor differs' in proc.stderr()

@@ -255,11 +255,10 @@
     disk_warn_minutes: 10.0
     # regular expressions: never record discovered topics matching one [read-only]
     exclude: ['']
-    # python: rclpy's Python executor, publish_time = the sender's source timestamp (see
-    # docs/design.md#bag-layout); events: rclpy's C++ events executor, about a fifth of the CPU per message, but
-    # publish_time = receive time (it cannot pass message info to raw subscriptions in rclpy
-    # 7.1) [read-only]
-    executor: python
+    # events: rclpy's C++ events executor, the cheaper per message; python: rclpy's Python
+    # executor. Either way log_time is the receive time and publish_time the sender's source
+    # timestamp [read-only]
+    executor: events
     # longest time (s) data waits in memory; bounds the loss after SIGKILL
     flush_period_s: 1.0
     # regular expressions: also record discovered topics whose full name matches one (e.g.

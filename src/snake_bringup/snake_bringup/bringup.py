@@ -54,10 +54,9 @@ WAKE_S = 0.1                   # the supervising loop's longest sleep (signals s
 RECORDER_NODE = 'snake_msgs_py.recorder.node:Recorder'
 ROBOT_NODES = ('snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
                'snake_gait.node:GaitPlannerNode')
-# The one process's executor unless --executor says otherwise: events, cheaper per callback;
-# python when the recorder is in it, whose publish times need the message info that rclpy's
-# EventsExecutor cannot pass.
-CONTAINER_EXECUTOR = {'robot': 'events', 'one': 'python'}
+# The one process's executor unless --executor says otherwise: events, cheaper per callback
+# (the recorder's publish times are the senders' stamps on either executor).
+CONTAINER_EXECUTOR = 'events'
 
 
 class Interrupted(SnakeBringupError):
@@ -186,7 +185,7 @@ class Run:
                 sections['recorder'] = {'output': str(o.bag)}
                 nodes = (RECORDER_NODE, *ROBOT_NODES)
             path = params_file.write(o.log_dir / 'params.yaml', sections)
-            executor = o.executor or CONTAINER_EXECUTOR[o.processes]
+            executor = o.executor or CONTAINER_EXECUTOR
             graph.start('snake_container', f'executor:={executor}', extra_args=nodes, key='robot',
                         ros_extra=['--params-file', str(path)])
             self.out.say(f'  {"recorder, " if o.processes == "one" else ""}servo_driver,'

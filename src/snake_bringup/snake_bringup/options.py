@@ -98,8 +98,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--one-process', action='store_true', help='the recorder in that one'
                    ' process too (snake_container)')
     p.add_argument('--executor', default='', help='python or events: every node\'s executor'
-                   ' parameter (default: events in the robot process, python with'
-                   ' --one-process, each node\'s own when separate)')
+                   ' parameter (default: events in the robot process, each node\'s own when'
+                   ' separate)')
     p.add_argument('--sim-args', default='', help='options for the simulator, in one quoted'
                    ' string, e.g. --sim-args "--silent 2" (see board_sim --help, dxl_sim --help)')
     p.add_argument('--bag-root', default='bags', help='where the default bag goes (default ./bags)')

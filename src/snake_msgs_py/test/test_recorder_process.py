@@ -157,10 +157,8 @@ def test_records_and_finalises_on_signal(graph, tmp_path: Path, sig: int, execut
     assert states.offered_qos_profiles and states.offered_qos_profiles[0].reliability == 'reliable'
     assert states.type_hash.startswith('RIHS01_')
     stored = list(ours.messages([f'{NAMESPACE}/joint_states']))
-    if executor == 'python':  # the sender's source timestamp, before the receive time
-        assert all(0 < m.publish_time_ns < m.log_time_ns for m in stored)
-    else:  # the events executor gives no message info: publish_time = receive time
-        assert all(m.publish_time_ns == m.log_time_ns for m in stored)
+    # On either executor: the sender's source timestamp, before the receive time.
+    assert all(0 < m.publish_time_ns < m.log_time_ns for m in stored)
     assert [m.sequence for m in stored] == list(range(1, N_STATES + 1))
 
 
@@ -253,8 +251,11 @@ def test_unwritable_output_is_bad_configuration(graph, tmp_path: Path) -> None:
     assert 'bad configuration: parameter output: cannot create' in err and 'plain_file' in err
 
 
-def test_full_disk_while_recording_is_a_write_failure_exit(graph, tmp_path: Path) -> None:
+@pytest.mark.parametrize('executor', ['events', 'python'])
+def test_full_disk_while_recording_is_a_write_failure_exit(graph, tmp_path: Path, executor: str) -> None:
     # A file size limit makes write() fail (EFBIG; Python ignores SIGXFSZ) as a full disk would.
+    # The failure happens in a message's callback, which on the events executor must not raise
+    # (an exception out of a Waitable crashes it): exit 1 with the reason, on both.
     g, env = graph
     bag = tmp_path / 'full'
     limit = 12_000
@@ -262,7 +263,8 @@ def test_full_disk_while_recording_is_a_write_failure_exit(graph, tmp_path: Path
                f' ({limit}, {limit})); os.execv(sys.executable, [sys.executable] + sys.argv[1:])')
     proc = NodeProcess([sys.executable, '-c', wrapper, '-m', 'snake_msgs_py.recorder.node',
                         '--ros-args', '-r', f'__ns:={NAMESPACE}', '-p', f'output:={bag}',
-                        '-p', 'chunk_size_kib:=1', '-p', 'compression:=none'],
+                        '-p', 'chunk_size_kib:=1', '-p', 'compression:=none',
+                        '-p', f'executor:={executor}'],
                        env, name='recorder', workdir=tmp_path)
     try:
         burst = QoSProfile(depth=500, reliability=qos.STATES.reliability,

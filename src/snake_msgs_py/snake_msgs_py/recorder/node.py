@@ -1,8 +1,8 @@
 """The recorder node: every topic of the contract (and discovered ones) into a rosbag2 MCAP bag.
 
 Subscriptions are raw, so the bag holds exactly the bytes that were published; log_time is
-the receive time and publish_time the sender's source timestamp (with ``executor:=events``,
-cheaper per message, publish_time is the receive time too; see docs/performance.md). Each topic's
+the receive time and publish_time the sender's source timestamp, on either executor (rclpy's
+events executor by default, the cheaper per message; see docs/performance.md). Each topic's
 channel is registered once it has a publisher (or on its first message), with the QoS its
 publishers offer at that moment; discovered topics are subscribed with a QoS matched to
 their publishers (reliable or transient-local only when every publisher offers it, as
@@ -62,11 +62,9 @@ DISK_CHECK_S = 1.0   # period (s) of the look at the free space
 
 # Range (s) of the recorder's periods: flush, diagnostics, discovery.
 PERIOD_RANGE_S = (0.05, 60.0)
-EXECUTOR_DESCRIPTION = ('python: rclpy\'s Python executor, publish_time = the sender\'s source'
-                        ' timestamp (docs/design.md#bag-layout); events: rclpy\'s C++ events'
-                        ' executor, about a fifth of the CPU per message, but publish_time ='
-                        ' receive time (it cannot pass message info to raw subscriptions in'
-                        ' rclpy 7.1)')
+EXECUTOR_DESCRIPTION = ('events: rclpy\'s C++ events executor, the cheaper per message;'
+                        ' python: rclpy\'s Python executor. Either way log_time is the receive'
+                        ' time and publish_time the sender\'s source timestamp')
 
 
 class Recorder(Node):
@@ -114,7 +112,7 @@ class Recorder(Node):
         declare(self, 'queue_depth', 1000, descriptor(
             'subscription queue depth (messages) absorbing bursts', P.PARAMETER_INTEGER,
             read_only=True, int_range=(1, 100000)))
-        self.executor_kind = parameters.executor(self, 'python', description=EXECUTOR_DESCRIPTION)
+        self.executor_kind = parameters.executor(self, 'events', description=EXECUTOR_DESCRIPTION)
         # The only runtime-settable parameter's range is its descriptor's (rclpy checks it
         # before any callback), so a batch is applied here, after it was accepted whole.
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -136,17 +134,17 @@ class Recorder(Node):
                 compression=compression,
                 chunk_size=int(self.get_parameter('chunk_size_kib').value) * 1024,
                 flush_interval_s=float(self.get_parameter('flush_period_s').value),
-                custom_data={'publish_time': 'source timestamp' if self.executor_kind == 'python'
-                             else 'receive time'})
+                custom_data={'publish_time': 'source timestamp'})
         except BagError as err:
             raise ConfigurationError(f'parameter output: {err}') from err
         self._failure: BagError | None = None
+        self._failure_wake = OneShot(self, self._raise_failure)
         self._disk = DiskWatch(self._writer.path, float(self.get_parameter('disk_warn_minutes').value),
                                float(self.get_parameter('disk_reserve_mib').value))
         self._disk_warned = False
         self._recorded = RecordedTopics(
             self, self._writer, depth=depth, include=include, exclude=exclude,
-            executor_kind=self.executor_kind, fail=self._fail, written=self._arm_flush)
+            fail=self._fail, fail_soon=self._fail_soon, written=self._arm_flush)
         try:
             self._start()
         except BagError as err:
@@ -229,6 +227,17 @@ class Recorder(Node):
         self._failure = err
         self.get_logger().error(contract.cap_reason(f'recording stopped: {err}'))
         raise err
+
+    def _fail_soon(self, err: BagError) -> None:
+        """A message could not be written: stop as _fail does, from a timer callback."""
+        if self._failure is None:
+            self._failure = err
+            self.get_logger().error(contract.cap_reason(f'recording stopped: {err}'))
+            self._failure_wake.set(time.monotonic())
+
+    def _raise_failure(self) -> None:
+        if self._failure is not None:
+            raise self._failure
 
     # -- timers -------------------------------------------------------------------------
     def _arm_flush(self) -> None:

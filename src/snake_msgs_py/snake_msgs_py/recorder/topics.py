@@ -6,14 +6,15 @@ whose type is not known yet is subscribed once its publishers say which. Each su
 QoS is matched to the publishers (reliable or transient-local only when every publisher
 offers it, as rosbag2 does) and re-matched when they change. A topic's channel is added to
 the bag once it has a publisher, with the QoS its publishers offer then, or on its first
-message. A message is never deserialised: its bytes go to the writer as they came.
+message. A message is never deserialised: its bytes go to the writer as they came, with the sender's
+source timestamp as publish_time (``InfoSubscription``, on either executor).
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Any, Callable, NoReturn, Sequence
+from typing import Callable, NoReturn, Sequence
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -24,6 +25,7 @@ from snake_msgs_py.bag.decoding import message_class
 from snake_msgs_py.bag.writer import BagWriter
 from snake_msgs_py.errors import BagError, ConfigurationError
 from snake_msgs_py.recorder.qos import contract_profile, offered_profile, request_profile
+from snake_msgs_py.recorder.subscription import InfoSubscription, OnMessage
 
 
 @dataclass
@@ -32,7 +34,7 @@ class RecordedTopic:
 
     name: str
     type: str
-    subscription: Any = None
+    subscription: InfoSubscription | None = None
     channel: int | None = None
     profile: QoSProfile | None = None
     count: int = 0
@@ -45,7 +47,7 @@ class RecordedTopics:
 
     def __init__(self, node: Node, writer: BagWriter, *, depth: int,
                  include: Sequence[re.Pattern[str]], exclude: Sequence[re.Pattern[str]],
-                 executor_kind: str, fail: Callable[[BagError], NoReturn],
+                 fail: Callable[[BagError], NoReturn], fail_soon: Callable[[BagError], None],
                  written: Callable[[], None] = lambda: None) -> None:
         self._node = node
         self._written = written   # after each message written (the node sets its flush wake)
@@ -53,8 +55,9 @@ class RecordedTopics:
         self._depth = depth
         self._include = include
         self._exclude = exclude
-        self._executor_kind = executor_kind
-        self._fail = fail
+        self._fail = fail            # from a timer: raises
+        self._fail_soon = fail_soon  # from a message: the node raises it from a timer
+        self.stopped = False         # a message could not be written: take no more
         self.topics: dict[str, RecordedTopic] = {}
 
     def want(self, name: str, type_name: str | None) -> None:
@@ -121,55 +124,50 @@ class RecordedTopics:
 
     def _subscribe(self, entry: RecordedTopic, profile: QoSProfile) -> None:
         if entry.subscription is not None:
-            self._node.destroy_subscription(entry.subscription)
+            entry.subscription.destroy()
         if entry.schema is None:  # fails here, not at the first message, if a .msg is missing
             entry.schema = schema_mod.full_text(entry.type)
         first = entry.subscription is None and entry.profile is None
         entry.profile = profile
-        entry.subscription = self._node.create_subscription(
-            message_class(entry.type), entry.name, self._callback_for(entry), profile, raw=True)
+        entry.subscription = InfoSubscription(self._node, message_class(entry.type), entry.name,
+                                              profile, self._store_for(entry))
         if first:
             # One line per topic, when its publishers are first seen: scripts/run.sh waits
             # for these before it starts the gait, so the bag holds all of it.
             self._node.get_logger().info(contract.cap_reason(
                 f'subscribed to {entry.name} ({entry.type})'))
 
-    def _callback_for(self, entry: RecordedTopic):
+    def _store_for(self, entry: RecordedTopic) -> OnMessage:
         writer = self._writer
-        clock = self._node.get_clock()
         written = self._written
 
         def store(data: bytes, receive_ns: int, source_ns: int, sequence: int) -> None:
-            channel = entry.channel if entry.channel is not None else self._register(entry)
+            if self.stopped:
+                return
             try:
+                channel = entry.channel if entry.channel is not None else self._add_channel(entry)
                 writer.write(channel, data, receive_ns, source_ns, sequence)
             except BagError as err:
-                self._fail(err)
+                # Handed on, not raised: an exception out of a Waitable's execute crashes
+                # rclpy 7.1's events executor (a segfault), so the node raises it from a timer.
+                self.stopped = True
+                self._fail_soon(err)
+                return
             entry.count += 1
             written()
+        return store
 
-        if self._executor_kind == 'python':
-            def on_message_with_info(data: bytes, info: dict) -> None:
-                receive_ns = clock.now().nanoseconds
-                store(data, receive_ns, info.get('source_timestamp') or receive_ns,
-                      info.get('publication_sequence_number') or 0)
-            return on_message_with_info
+    def _register(self, entry: RecordedTopic, offered: Sequence[QoSProfile]) -> None:
+        """Add the topic's channel to the bag now (from a timer: a failure is raised)."""
+        try:
+            self._add_channel(entry, offered)
+        except BagError as err:
+            self._fail(err)
 
-        # The events executor cannot pass message info (rclpy 7.1 raises SystemError).
-        def on_message(data: bytes) -> None:
-            receive_ns = clock.now().nanoseconds
-            store(data, receive_ns, receive_ns, entry.count + 1)
-        return on_message
-
-    def _register(self, entry: RecordedTopic, offered: Sequence[QoSProfile] | None = None) -> int:
+    def _add_channel(self, entry: RecordedTopic, offered: Sequence[QoSProfile] | None = None) -> int:
         """Add the topic's channel to the bag, with the QoS its publishers offer now; its id."""
         if offered is None:
             offered = self._offered(entry.name)
-        try:
-            entry.channel = self._writer.add_topic(
-                entry.name, entry.type, [offered_profile(q) for q in offered],
-                schema=entry.schema)
-        except BagError as err:
-            self._fail(err)
+        entry.channel = self._writer.add_topic(
+            entry.name, entry.type, [offered_profile(q) for q in offered], schema=entry.schema)
         return entry.channel
-

@@ -57,8 +57,11 @@ def test_one_process_graph_runs_the_gait_and_stops_on_sigterm(executor, tmp_path
 def test_nodes_that_disagree_on_the_executor_are_bad_configuration(tmp_path):
     env = isolated_env()
     with Graph(env, '/one', tmp_path) as graph:
-        # kinematics defaults to events, the gait planner to python: no common executor.
-        proc = graph.start('snake_container', extra_args=[NODES[2], NODES[3]])
+        # kinematics told python, the gait planner left at events: no common executor.
+        params = tmp_path / 'params.yaml'
+        params.write_text('/**/kinematics:\n  ros__parameters:\n    executor: python\n')
+        proc = graph.start('snake_container', extra_args=[NODES[2], NODES[3]],
+                           ros_extra=['--params-file', str(params)])
         wait_until(lambda: not proc.alive(), 60, 'snake_container to exit')
         assert proc.stop() == 2
         assert 'bad configuration: parameter executor differs' in proc.stderr()

@@ -22,6 +22,9 @@
     cycles: 0
     # period (s) of /diagnostics reports [read-only]
     diagnostics_period_s: 1.0
+    # python: rclpy's SingleThreadedExecutor; events: rclpy's C++ EventsExecutor
+    # (rclpy.experimental), cheaper per callback [read-only]
+    executor: events
     # after the last cycle log "gait done: <C> cycles, <R> rows" and exit 0
     exit_when_done: false
     # joint_states older than this (s) do not count as the current pose

@@ -62,6 +62,9 @@ class GaitPlannerNode(Node):
     def __init__(self) -> None:
         super().__init__('gait_planner')
         declare_parameters(self)   # a bad override: GaitConfigurationError naming it
+        # events by default, as in the robot process (its cmd_vel handling on either:
+        # wake.Gate).
+        self.executor_kind = parameters.executor(self, 'events', GaitConfigurationError)
         p = self.get_parameter
         self._limit_deg = float(p('joint_limit_deg').value)
         self._gait_spec = str(p('gait').value)

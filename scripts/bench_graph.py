@@ -61,7 +61,7 @@ FLOORS: dict[str, dict[str, object]] = {
                      'executor': 'events', 'raw': False},
     'kinematics': {'subscriptions': [_STATE], 'timers_s': [1.0],
                    'executor': 'events', 'raw': False},
-    'recorder': {'subscriptions': _EVERY_TOPIC, 'timers_s': [0.5, 1.0, 1.0], 'executor': 'python',
+    'recorder': {'subscriptions': _EVERY_TOPIC, 'timers_s': [0.5, 1.0, 1.0], 'executor': 'events',
                  'raw': True},
 }
 
@@ -69,6 +69,7 @@ FLOOR_NODE = r'''
 import importlib, json, sys
 import rclpy
 from snake_msgs_py import qos
+from snake_msgs_py.recorder.subscription import InfoSubscription
 from snake_msgs_py.runtime import spin
 
 spec = json.loads(sys.argv[1])
@@ -79,8 +80,10 @@ def make():
     for type_name, topic in spec['subscriptions']:
         package, _, name = type_name.split('/')
         cls = getattr(importlib.import_module(package + '.msg'), name)
-        node.create_subscription(cls, topic, lambda msg: None, qos.for_topic(topic),
-                                 raw=spec['raw'])
+        if spec['raw']:   # the recorder's kind: the bytes with their message info
+            InfoSubscription(node, cls, topic, qos.for_topic(topic), lambda *taken: None)
+        else:
+            node.create_subscription(cls, topic, lambda msg: None, qos.for_topic(topic))
     for period in spec['timers_s']:
         node.create_timer(period, lambda: None)
     return node
@@ -188,7 +191,9 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
             for pid in children(run.pid):
                 if pid not in procs:
                     name = process_name(pid)
-                    if name and name not in ('bash', 'sleep', 'snake_bag'):
+                    # A child forked but not yet exec'd still shows its parent's command
+                    # line (bash, snake_bringup): look again at the next sample.
+                    if name and name not in ('bash', 'sleep', 'snake_bag', 'snake_bringup'):
                         procs[pid] = Proc(name, pid, 'node')
                         if name in ('gait_planner', 'snake_container'):   # the planner's process
                             planner = pid

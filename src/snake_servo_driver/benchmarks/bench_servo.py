@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Servo driver benchmarks on board_sim (a script, not a test): latency and arrival spread.
 
-The Table 1 gait is run closed-loop (next row as soon as every joint is within 2° of its
-target, like the gait planner, so joints may still be finishing), per baud rate and sync
-configuration, and measured at board_sim:
+The Table 1 gait is run row by row, per baud rate and sync configuration: the next row goes
+out once joint_states report every joint within --tolerance-deg of its target (0.2° by
+default: the joints have arrived, so no servo is redirected before it arrives and every move
+is measured; 2° steps as early as the gait planner's tolerance, where a joint still finishing
+is superseded and its move left out). Measured at board_sim:
 1. Latency: time from each joint_targets publish to the last byte of its frames (the first
    frame per joint) arriving at board_sim, as a ratio to the wire-time floor of the four
    frames (16 bytes x 10 / baud), median and p99.
@@ -168,9 +170,11 @@ def bench_trace(rig: Rig, pubs: list[tuple[float, tuple]], last: dict[float, flo
     return out
 
 
-def bench_spread(rig: Rig, cycles: int, settle_s: float) -> tuple[list[dict], list[tuple[float, tuple]]]:
-    """Run the gait closed-loop (next row once joint_states are within 2°, then settle_s);
-    per move the measured arrival spread and move time at the board, and the publishes."""
+def bench_spread(rig: Rig, cycles: int, settle_s: float,
+                 tolerance_deg: float) -> tuple[list[dict], list[tuple[float, tuple]]]:
+    """Run the gait row by row (next row once joint_states are within tolerance_deg of the
+    target, then settle_s); per move the measured arrival spread and move time at the board,
+    and the publishes."""
     tau = 10 / rig.baud
     rig.publish(TABLE_1[0], [MAX_SPEED] * 4)
     wait_until(lambda: rig.at(TABLE_1[0], 0.2), 60, 'row 1')
@@ -181,7 +185,7 @@ def bench_spread(rig: Rig, cycles: int, settle_s: float) -> tuple[list[dict], li
             a, b = TABLE_1[k], TABLE_1[k + 1]
             t = rig.publish(b, speeds_for(a, b))
             marks.append((t, k, a, b))
-            wait_until(lambda: rig.at(b), 60, f'row {k + 2}')
+            wait_until(lambda: rig.at(b, tolerance_deg), 60, f'row {k + 2}')
             time.sleep(settle_s)
     time.sleep(0.6)
     moves = [e for e in read_events(rig.events) if e['kind'] == 'move']
@@ -209,8 +213,11 @@ def bench_spread(rig: Rig, cycles: int, settle_s: float) -> tuple[list[dict], li
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--cycles', type=int, default=10, help='gait cycles per configuration')
+    p.add_argument('--tolerance-deg', type=float, default=0.2,
+                   help='next row once every joint is within this of its target (default 0.2: '
+                        'arrived, every move measured; 2 = the gait planner\'s tolerance)')
     p.add_argument('--settle-s', type=float, default=0.0,
-                   help='wait after joint_states are within 2° before the next row (0 = as the gait planner)')
+                   help='wait after that before the next row (default 0)')
     p.add_argument('--markdown', help='write the results as markdown here')
     p.add_argument('--baud', type=int, action='append', choices=(9600, 115200),
                    help='only this baud rate (repeatable; default both)')
@@ -221,6 +228,8 @@ def main(argv=None) -> None:
     p.add_argument('--trace', action='store_true',
                    help='run servo_driver under trace_driver.py and print where the latency goes')
     opts = p.parse_args(argv)
+    if not 0.05 <= opts.tolerance_deg <= 10:
+        p.error(f'--tolerance-deg {opts.tolerance_deg} is outside [0.05, 10] degrees')
     if not shutil.which('board_sim') or not shutil.which('servo_driver'):
         sys.exit('board_sim/servo_driver not on PATH: source scripts/env.sh first')
     work = Path(tempfile.mkdtemp(prefix='bench-servo-'))
@@ -232,7 +241,7 @@ def main(argv=None) -> None:
         for mode in configs:
             rig = Rig(baud, mode.split()[0], int(mode.split()[1]), work, opts.pythonpath, opts.trace)
             try:
-                spread[baud, mode], pubs = bench_spread(rig, opts.cycles, opts.settle_s)
+                spread[baud, mode], pubs = bench_spread(rig, opts.cycles, opts.settle_s, opts.tolerance_deg)
                 lat[baud, mode] = bench_latency(rig, pubs)
             finally:
                 rig.close()

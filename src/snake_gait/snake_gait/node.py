@@ -32,6 +32,7 @@ from snake_msgs_py.runtime import spin
 from snake_msgs_py.wake import Gate, OneShot, RateGate
 
 from snake_gait import control, report
+from snake_gait.arrival import lead_s
 from snake_gait.drive import Drive
 from snake_gait.errors import GaitConfigurationError, SnakeGaitError
 from snake_gait.feedback import (COMMAND_WIRE_KEY, DRIVER_REJECT_KEY, DRIVER_STATUS_NAME,
@@ -252,7 +253,7 @@ class GaitPlannerNode(Node):
         except SnakeGaitError as err:
             self._report_error(contract.cap_reason(f'servo_config not used: {err}'))
             return
-        lead = self._planner.config.target_latency_s + self._planner.config.command_wire_s
+        lead = lead_s(self._planner.config)
         said = (f'its first command takes {wire_s * 1e3:.2f} ms on the line' if wire_s is not None
                 else f'it does not give {COMMAND_WIRE_KEY}')
         self.get_logger().info(f'servo_config: {said}; a predicted row goes out {lead * 1e3:.2f} ms'

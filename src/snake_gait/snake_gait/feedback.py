@@ -3,11 +3,11 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
-from snake_msgs_py.contract import cap_reason
+from snake_msgs_py.contract import cap_reason, json_object
+from snake_msgs_py.errors import ContractError
 
 from snake_gait.errors import PlannerError
 from snake_gait.planner_types import MAX_COMMAND_WIRE_S
@@ -45,15 +45,10 @@ COMMAND_WIRE_KEY = 'first_command_wire_s'
 def command_wire_s(text: str) -> float | None:
     """The wire time (s) of a move's first servo command from servo_config's JSON text, None
     if the driver does not say; PlannerError naming what is wrong with the text."""
-    if len(text) > MAX_SERVO_CONFIG_CHARS:
-        raise PlannerError(f'servo_config of {len(text)} characters; expected at most'
-                           f' {MAX_SERVO_CONFIG_CHARS}')
     try:
-        config = json.loads(text)
-    except ValueError as err:
-        raise PlannerError(f'servo_config is not JSON: {err}') from err
-    if not isinstance(config, dict):
-        raise PlannerError(f'servo_config is a JSON {type(config).__name__}; expected an object')
+        config = json_object(text, 'servo_config', MAX_SERVO_CONFIG_CHARS)
+    except ContractError as err:
+        raise PlannerError(str(err)) from err
     value = config.get(COMMAND_WIRE_KEY)
     if value is None:
         return None

@@ -93,7 +93,8 @@ def test_the_wire_time_of_the_first_command_comes_from_servo_config():
                       ('{"first_command_wire_s": -1}', 'expected 0..0.05 s'),
                       ('{"first_command_wire_s": true}', 'expected 0..0.05 s'),
                       ('{"first_command_wire_s": "4 ms"}', 'expected 0..0.05 s'),
-                      (' ' * (MAX_SERVO_CONFIG_CHARS + 1), 'expected at most')):
+                      (' ' * (MAX_SERVO_CONFIG_CHARS + 1), 'expected at most'),
+                      ('[' * 10_000, 'nested too deep')):
         with pytest.raises(PlannerError, match=why):
             command_wire_s(text)
 

@@ -1,4 +1,4 @@
-"""gait_planner fed hostile joint_states and cmd_vel: rejected, reported, still driving, exits on SIGTERM."""
+"""gait_planner fed hostile joint_states, servo_config and cmd_vel: rejected, reported, still driving, exits on SIGTERM."""
 
 import math
 import signal
@@ -7,6 +7,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import NodeProcess, wait_until
@@ -30,6 +31,14 @@ def _hostile_states():
         ('a 1 MB name', JointState(name=['x' * 1_000_000] + NAMES[1:], position=[0.0] * 4)),
         ('a NaN position', JointState(name=NAMES, position=[math.nan, 0.0, 0.0, 0.0])),
     ]
+
+
+# servo_config texts another publisher might send, and what the planner's reason says.
+_HOSTILE_SERVO_CONFIGS = [
+    ('[' * 60_000, 'nested too deep'),            # within the size cap, past json's recursion
+    ('x' * 1_000_000, 'expected at most'),
+    ('{"first_command_wire_s": 1e308}', 'expected 0..'),
+]
 
 
 def _twist(x=0.0, z=0.0, frame='') -> TwistStamped:
@@ -58,6 +67,7 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
     states = node.create_publisher(JointState, contract.JOINT_STATES,
                                    qos.for_topic(contract.JOINT_STATES))
     cmd = node.create_publisher(TwistStamped, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+    config = node.create_publisher(String, contract.SERVO_CONFIG, qos.for_topic(contract.SERVO_CONFIG))
     proc = NodeProcess([gait_graph.executable('gait_planner'), '--ros-args',
                         '-p', 'control:=cmd_vel', '-p', 'cmd_vel_stamped:=true',
                         '-p', 'diagnostics_period_s:=0.1'], graph.env, name='gait_planner')
@@ -81,6 +91,12 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
                            and v, 60, f'the planner to reject {what}')
             assert 0 < len(s['last_error']) <= 300, (what, len(s['last_error']))
             wait_until(lambda: len(diags.items()) > n + 3, 30, f'/diagnostics after {what}')
+        for text, why in _HOSTILE_SERVO_CONFIGS:
+            config.publish(String(data=text))
+            s = wait_until(lambda: (v := status()) and why in v['last_error'] and v, 60,
+                           f'the planner to refuse a servo_config ({why})')
+            assert s['last_error'].startswith('servo_config not used'), s['last_error']
+            assert len(s['last_error']) <= 300, len(s['last_error'])
         for what, msg in _hostile_twists():
             before = int(status()['cmd_vel_rejected'])
             # Best effort: send again until it is counted.

@@ -7,9 +7,10 @@ renamed or pushed into a namespace in one place. Names are relative (docs/design
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 from snake_msgs_py.errors import ContractError
 
@@ -221,6 +222,25 @@ def cap_reason(text: str, limit: int = MAX_REASON_CHARS) -> str:
     if len(text) <= limit:
         return text
     return f'{text[:limit]}… (reason cut, {len(text)} characters)'
+
+
+def json_object(text: str, what: str, max_chars: int) -> dict[str, Any]:
+    """The JSON object in ``text`` (servo_config and the like); ContractError naming ``what``
+    was wrong: too long (checked first), not JSON, nested too deep, or not an object."""
+    if len(text) > max_chars:
+        raise ContractError(f'{what} of {len(text)} characters; expected at most {max_chars}')
+    try:
+        value = json.loads(text)
+    except ValueError as err:
+        raise ContractError(f'{what} is not JSON: {cap_reason(str(err))}') from err
+    except RecursionError as err:
+        # json gives up past the interpreter's recursion limit (about 1000 levels): a few
+        # kilobytes of brackets would otherwise escape a callback as a RecursionError.
+        raise ContractError(f'{what} of {len(text)} characters is nested too deep;'
+                            ' expected a flat JSON object') from err
+    if not isinstance(value, dict):
+        raise ContractError(f'{what} is a JSON {type(value).__name__}; expected an object')
+    return value
 
 
 # A serialized JointState longer than this for ``count`` joints is refused unread (before it

@@ -142,3 +142,15 @@ def test_tf_and_robot_description_follow_the_ros_conventions():
         assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         assert profile.reliability == ReliabilityPolicy.RELIABLE
     assert not any(t.startswith('/') for t in contract.CONVENTION_TOPIC_TYPES)
+
+
+def test_json_object_checks_size_first_then_syntax_depth_and_kind():
+    assert contract.json_object('{"a": [1, 2]}', 'servo_config', 100) == {'a': [1, 2]}
+    for text, why in (('{' * 101, 'of 101 characters; expected at most 100'),
+                      ('{"a": ', 'servo_config is not JSON'),
+                      ('[' * 99, 'not JSON'),              # shallow enough: a syntax error
+                      ('[1]', 'a JSON list; expected an object')):
+        with pytest.raises(ContractError, match=why):
+            contract.json_object(text, 'servo_config', 100)
+    with pytest.raises(ContractError, match='of 20000 characters is nested too deep'):
+        contract.json_object('[' * 20_000, 'servo_config', 100_000)

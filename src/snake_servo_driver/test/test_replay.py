@@ -124,6 +124,10 @@ def test_a_bad_recorded_configuration_is_refused_with_the_reason() -> None:
         replay.parse_configuration('x' * (replay.MAX_CONFIGURATION_CHARS + 1))
     with pytest.raises(ServoConfigurationError, match='no board'):
         replay.parse_configuration('{"board": "pca9685"}')
+    with pytest.raises(ServoConfigurationError, match='nested too deep'):
+        replay.parse_configuration('{"board": ' * 5_000)
+    with pytest.raises(ServoConfigurationError, match='expected an object'):
+        replay.parse_configuration('["sc16a"]')
     with pytest.raises(ServoConfigurationError, match='baudrate'):
         replay.parse_configuration('{"board": "sc16a", "joints": [{"name": "joint_1"}]}')
     with pytest.raises(ServoConfigurationError, match='KeyError'):

@@ -23,10 +23,12 @@ used only as the start of its first ramp (the board's state before the record is
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
+
+from snake_msgs_py.contract import json_object
+from snake_msgs_py.errors import ContractError
 
 from snake_servo_driver.common import wire
 from snake_servo_driver.dynamixel import packet as dxl_packet
@@ -66,14 +68,11 @@ class Ramp:
 
 def parse_configuration(text: str) -> dict[str, Any]:
     """A recorded configuration's JSON; ServoConfigurationError naming what is wrong."""
-    if len(text) > MAX_CONFIGURATION_CHARS:
-        raise ServoConfigurationError(f'recorded configuration of {len(text)} characters;'
-                                      f' expected at most {MAX_CONFIGURATION_CHARS}')
     try:
-        data = json.loads(text)
-    except ValueError as err:
-        raise ServoConfigurationError(f'recorded configuration is not JSON ({err})') from err
-    if not isinstance(data, dict) or data.get('board') not in ('sc16a', 'dynamixel'):
+        data = json_object(text, 'recorded configuration', MAX_CONFIGURATION_CHARS)
+    except ContractError as err:
+        raise ServoConfigurationError(str(err)) from err
+    if data.get('board') not in ('sc16a', 'dynamixel'):
         raise ServoConfigurationError('recorded configuration names no board (sc16a or dynamixel)')
     joints = data.get('joints')
     if not isinstance(joints, list) or not 0 < len(joints) <= MAX_JOINTS or not all(

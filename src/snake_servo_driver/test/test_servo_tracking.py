@@ -38,8 +38,9 @@ def _moved():
     return plan, m, tracker
 
 
-def _report(angle_deg, t_sample):
-    return Measurement(0, angle_deg, t_sample + 0.003, t_sample)
+def _report(angle_deg, t_sample, late_s=0.0):
+    """A report read at t_sample; the board may have read it up to late_s later (t_latest)."""
+    return Measurement(0, angle_deg, t_sample + 0.003 + late_s, t_sample, t_sample + late_s)
 
 
 @pytest.mark.parametrize('joint', [1, 2, 3, 4])
@@ -52,6 +53,27 @@ def test_a_report_read_mid_move_is_moved_on_to_where_the_servo_is_later(joint):
         assert got == pytest.approx(m.servos[joint].angle_at(t), abs=1e-6)
     # The raw report lags a moving servo by speed × age: the estimate is what removes it.
     assert abs(m.servos[joint].angle_at(t_sample + 0.036) - m.servos[joint].angle_at(t_sample)) > 0.5
+
+
+@pytest.mark.parametrize('joint', [1, 2, 3, 4])
+def test_a_report_the_board_read_late_is_never_estimated_ahead_of_the_servo(joint):
+    plan, m, tracker = _moved()
+    name = f'joint_{joint}'
+    servo = m.servos[joint]
+    direction = 1 if TABLE_1[1][joint - 1] > TABLE_1[0][joint - 1] else -1
+    t_sample, late = 0.5 * plan.move_s, 0.005
+    t = t_sample + 0.02
+    # The board read the servo 5 ms after the request's last byte (and answered as late):
+    # counted from t_latest, the estimate is exact.
+    read_late = _report(servo.angle_at(t_sample + late), t_sample, late)
+    assert tracker.estimate_deg(name, read_late, t) == pytest.approx(servo.angle_at(t), abs=1e-6)
+    # Read on time but answered late: the estimate lags by the plan's run over the 5 ms,
+    # never leads.
+    read_on_time = _report(servo.angle_at(t_sample), t_sample, late)
+    lag = (servo.angle_at(t) - tracker.estimate_deg(name, read_on_time, t)) * direction
+    assert lag == pytest.approx((servo.angle_at(t_sample + late) - servo.angle_at(t_sample)) * direction,
+                                abs=1e-6)
+    assert lag > 0.0
 
 
 def test_a_servo_off_its_plan_is_shown_where_it_was_read():

@@ -100,10 +100,17 @@ class MoveTracker:
         TRUST_PLAN_DEG) and only while the plan still moves the joint: a servo that is
         blocked or stops short drifts off the plan and is shown where it was read, so a
         consumer waiting for arrival still sees it not arrive.
+
+        The run counts from the latest time the board can have read the servo (t_latest),
+        not the earliest (t_sample): a board that answered late read it late, and counting
+        from t_sample would put the joint ahead of where it is by speed × lateness, so a
+        planner timing the next row by these estimates would send it before the joints
+        arrive and redirect them short of the target. From t_latest an estimate is at most
+        that much behind: the next row then comes that much late, never early.
         """
-        then = self.predicted_deg(name, m.t_sample)
+        then = self.predicted_deg(name, m.t_latest)
         later = self.predicted_deg(name, t)
-        if then is None or later is None or t <= m.t_sample or abs(m.angle_deg - then) > TRUST_PLAN_DEG:
+        if then is None or later is None or t <= m.t_latest or abs(m.angle_deg - then) > TRUST_PLAN_DEG:
             return m.angle_deg
         return m.angle_deg + (later - then)
 

@@ -210,8 +210,8 @@ def main() -> None:
     parser.add_argument('--poses-hz', type=float, default=50.0)
     parser.add_argument('--markers-hz', type=float, default=10.0)
     parser.add_argument('--compression', default='zstd', choices=['none', 'zstd', 'lz4'])
-    parser.add_argument('--executor', default='python', choices=['events', 'python'],
-                        help="the recorder's executor parameter")
+    parser.add_argument('--executor', default='events', choices=['events', 'python'],
+                        help="the recorder's executor parameter (default events, the recorder's own)")
     parser.add_argument('--json', help='also write the numbers to this file')
     parser.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -7,9 +7,13 @@ each, in this order: quiet, flood, quiet. During the flood, --floods processes e
 the same Twist on cmd_vel as fast as they can. The planner's CPU is its utime + stime from
 /proc/<pid>/stat over each window, as a share of one core; the result is the flood window's
 share over the mean of the two quiet ones, with the flood's message rate (each flooder
-counts what it published) and the load average. Run from the repository root with the venv:
+counts what it published) and the load average. Per window also the gait rows the planner
+published (does it keep driving?), and after the flood how long its CPU took to fall back
+under twice its first quiet share (``drain_s``: an executor that queues one event per message
+works off the flood after it ended). Run from the repository root with the venv:
 
     python src/snake_gait/benchmarks/cmd_vel_flood.py [--window-s 20] [--floods 3] [--out FILE.json]
+    python src/snake_gait/benchmarks/cmd_vel_flood.py --param executor:=python
 
 ``--gait-src DIR`` puts a snake_gait source tree first on the planner's PYTHONPATH (another
 commit exported with ``git archive``, to compare before and after in one session).
@@ -109,6 +113,15 @@ def window(pid: int, seconds: float) -> float:
     return (cpu_s(pid) - c0) / (time.monotonic() - t0)
 
 
+def drain_s(pid: int, below: float, limit_s: float = 60.0, step_s: float = 0.5) -> float:
+    """Seconds until the process's CPU over a step is under ``below`` (a share), at most limit_s."""
+    start = time.monotonic()
+    while time.monotonic() - start < limit_s:
+        if window(pid, step_s) < below:
+            break
+    return time.monotonic() - start
+
+
 def run(args: argparse.Namespace) -> dict[str, object]:
     env = isolated_env()
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
@@ -125,19 +138,24 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         if args.gait_src:
             planner_env['PYTHONPATH'] = os.pathsep.join(
                 [str(Path(args.gait_src).resolve())] + [p for p in [env.get('PYTHONPATH', '')] if p])
+        params = [a for kv in args.param for a in ('-p', kv)]
         planner = NodeProcess(_python_cmd('snake_gait.node') + [
-            '--ros-args', '-p', 'control:=cmd_vel'], planner_env, name='gait_planner')
+            '--ros-args', '-p', 'control:=cmd_vel', *params], planner_env, name='gait_planner')
         procs.append(planner)
         teleop = Teleop(env)
         wait_until(lambda: teleop.targets >= 3, 120.0, 'the planner driving')
         time.sleep(args.warmup_s)   # warm-up before the first window
         load0 = os.getloadavg()[0]
+        rows = [teleop.targets]
         quiet_a = window(planner.proc.pid, args.window_s)
+        rows.append(teleop.targets)
         floods = [NodeProcess(_python_cmd_c(FLOODER, str(SPEED_M_S)), env, name=f'flooder_{i}')
                   for i in range(args.floods)]
         procs.extend(floods)
         time.sleep(2.0)   # the flooders discover the planner and start
+        rows.append(teleop.targets)
         flood = window(planner.proc.pid, args.window_s)
+        rows.append(teleop.targets)
         load_flood = os.getloadavg()[0]
         sent, seconds = 0, 0.0
         for f in floods:
@@ -146,8 +164,10 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             if len(out) >= 2:
                 sent += int(out[0])
                 seconds = max(seconds, float(out[1]))
-        time.sleep(2.0)   # let the planner drain what was queued
+        drained = drain_s(planner.proc.pid, 2.0 * quiet_a)
+        rows.append(teleop.targets)
         quiet_b = window(planner.proc.pid, args.window_s)
+        rows.append(teleop.targets)
         alive = planner.alive()
     finally:
         if teleop is not None:
@@ -157,7 +177,10 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     quiet = (quiet_a + quiet_b) / 2.0
     return {
         'window_s': args.window_s, 'floods': args.floods, 'gait_src': args.gait_src or 'installed',
+        'params': args.param,
         'planner_cpu_quiet_a': quiet_a, 'planner_cpu_flood': flood, 'planner_cpu_quiet_b': quiet_b,
+        'drain_s': drained,
+        'rows_quiet_a': rows[1] - rows[0], 'rows_flood': rows[3] - rows[2], 'rows_quiet_b': rows[5] - rows[4],
         'ratio_flood_to_quiet': flood / quiet if quiet > 0 else None,
         'flood_msgs_per_s': sent / seconds if seconds > 0 else None,
         'planner_alive': alive, 'loadavg_before': load0, 'loadavg_flood': load_flood,
@@ -177,6 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--warmup-s', type=float, default=3.0, help='driving before the first window (s)')
     p.add_argument('--out', help='write the result as JSON here')
     p.add_argument('--gait-src', help='a snake_gait source tree to run the planner from')
+    p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
+                   help='a gait_planner parameter (repeatable), e.g. executor:=python')
     args = p.parse_args(argv)
     result = run(args)
     text = json.dumps(result, indent=2)

@@ -29,12 +29,13 @@ from std_srvs.srv import Trigger
 from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ContractError
 from snake_msgs_py.runtime import spin
-from snake_msgs_py.wake import Gate, OneShot, RateGate
+from snake_msgs_py.wake import OneShot
 
 from snake_gait import control, report
 from snake_gait.arrival import lead_s
 from snake_gait.drive import Drive
 from snake_gait.errors import GaitConfigurationError, SnakeGaitError
+from snake_gait.intake import CmdVelIntake
 from snake_gait.feedback import (COMMAND_WIRE_KEY, DRIVER_REJECT_KEY, DRIVER_STATUS_NAME,
                                  command_wire_s, driver_note)
 from snake_gait.parameters import declare_parameters
@@ -48,9 +49,8 @@ SUBSCRIBER_POLL_S = 0.5
 # rate (teleop sends 10-20 Hz, nav2's controller 20 Hz); one that comes sooner waits for
 # the next slot, and a newer one supersedes it.
 CMD_VEL_MIN_PERIOD_S = 0.02
-# Most cmd_vel messages taken at a slot (its QoS keeps the newest only: one, and one that
-# arrives meanwhile).
-MAX_CMD_VEL_TAKES = 4
+# The intake's wake of this executor (s): a stopped timer reset from its thread fires at once.
+CMD_READY_DELAY_S = 0.0001
 # How often (s) the cmd_vel topic's publishers are looked at (count, types).
 PUBLISHER_CHECK_S = 1.0
 # Most statuses of one /diagnostics message looked at (each node sends one or two).
@@ -63,8 +63,8 @@ class GaitPlannerNode(Node):
     def __init__(self) -> None:
         super().__init__('gait_planner')
         declare_parameters(self)   # a bad override: GaitConfigurationError naming it
-        # events by default, as in the robot process (its cmd_vel handling on either:
-        # wake.Gate).
+        # events by default, as in the robot process (cmd_vel comes through intake.py on
+        # either executor).
         self.executor_kind = parameters.executor(self, 'events', GaitConfigurationError)
         p = self.get_parameter
         self._limit_deg = float(p('joint_limit_deg').value)
@@ -103,19 +103,19 @@ class GaitPlannerNode(Node):
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
                                  qos.for_topic(contract.JOINT_STATES))
         self._cmd_pending: bytes | None = None
+        self._cmd_intake: CmdVelIntake | None = None
         self._cmd_type: Any = Twist
         if self._drive is not None:
             stamped = bool(p('cmd_vel_stamped').value)
             self._cmd_type = TwistStamped if stamped else Twist
             self._cmd_type_name = 'geometry_msgs/msg/' + self._cmd_type.__name__
-            # Raw (deserialised only when applied), in a gate closed between the rate
-            # limit's slots (wake.Gate): a flood costs one callback per slot, not per message.
-            self._cmd_group = Gate()
-            self._cmd_slots = RateGate(CMD_VEL_MIN_PERIOD_S)
-            self._cmd_sub = self.create_subscription(
-                self._cmd_type, contract.CMD_VEL, self._on_cmd_vel, qos.for_topic(contract.CMD_VEL),
-                raw=True, callback_group=self._cmd_group)
-            self._cmd_wake = OneShot(self, self._on_cmd_slot)
+            # Raw (deserialised only when applied), taken at most once per rate-limit slot on
+            # the intake's own thread and executor (intake.py: on this node's executor a
+            # flood would cost a callback per message); the intake wakes this executor by
+            # resetting a stopped timer.
+            self._cmd_ready = self.create_timer(CMD_READY_DELAY_S, self._on_cmd_ready, autostart=False)
+            self._cmd_intake = CmdVelIntake(self, self._cmd_type, CMD_VEL_MIN_PERIOD_S,
+                                            self._cmd_ready.reset)
             self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
         # The servo driver's report, so a fault names the cause it sees (a rejected target,
         # a silent servo) and not only the joint that is off.
@@ -286,33 +286,18 @@ class GaitPlannerNode(Node):
         self.get_logger().warning(f'{phase.value} at row {status.row} (cycle {status.cycle});'
                                   f' servo_driver reports: {note}')
 
-    def _on_cmd_vel(self, msg: bytes) -> None:
-        """Keep the newest cmd_vel (serialised); apply it now if the rate limit's slot is open.
+    def _on_cmd_ready(self) -> None:
+        """The intake has a command for this slot: apply it."""
+        self._cmd_ready.cancel()
+        if self._cmd_intake is not None:
+            self._cmd_pending = self._cmd_intake.take()
+        self._apply_cmd_vel()
 
-        An executor that does not ask the callback group (rclpy's EventsExecutor) delivers
-        every message here, also while the gate is closed.
-        """
-        self._cmd_pending = msg
-        if not self._cmd_group.is_open:
-            return   # between slots (an executor that ignores the gate): the slot's wake takes it
-        now = self._now_s()
-        if self._cmd_slots.open(now):
-            self._apply_cmd_vel()
-        # Closed until the next slot; the queue (depth 1) keeps the newest meanwhile.
-        self._cmd_group.is_open = False
-        self._cmd_wake.at_latest(self._cmd_slots.next_s, now)
-
-    def _on_cmd_slot(self) -> None:
-        """The next slot: take the newest cmd_vel that waited, if any, and apply it; else reopen."""
-        for _ in range(MAX_CMD_VEL_TAKES):
-            with self._cmd_sub.handle:
-                taken = self._cmd_sub.handle.take_message(self._cmd_type, True)
-            if taken is None:
-                break
-            self._cmd_pending = taken[0]
-        self._cmd_group.is_open = True
-        if self._cmd_pending is not None:
-            self._on_cmd_vel(self._cmd_pending)
+    def destroy_node(self) -> None:
+        """Stop the cmd_vel intake (its thread and node), then the node."""
+        if self._cmd_intake is not None:
+            self._cmd_intake.close()
+        super().destroy_node()
 
     def _check_cmd_vel_publishers(self) -> None:
         """Report a second cmd_vel publisher or one of another type (on /diagnostics, logged once)."""

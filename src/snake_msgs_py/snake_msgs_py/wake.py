@@ -8,8 +8,9 @@ period, message or not).
 ``Gate`` is a callback group that closes a subscription while a rate limit holds: rclpy's
 SingleThreadedExecutor then leaves its messages in the queue (depth 1 keeps the newest), and
 takes the newest one when the gate reopens, so a flood costs one callback per slot, not one
-per message. rclpy's EventsExecutor does not consult callback groups: there every message
-reaches the callback, which keeps the newest and leaves the rest to the gate's slot.
+per message. rclpy's EventsExecutor does not consult callback groups (every message reaches
+the callback, and a flood queues an event per message), so a gated subscription belongs on a
+node that a SingleThreadedExecutor spins (snake_gait's cmd_vel intake runs one in a thread).
 """
 
 from __future__ import annotations

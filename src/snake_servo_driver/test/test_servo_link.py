@@ -304,3 +304,24 @@ def test_two_rejected_targets_in_a_row_are_an_error_until_one_is_accepted():
     assert '(1.00°)' in reject_values(core.targets, 200.0)['last_reject']
     assert core.submit_target(NAMES, [0.0] * 4, [], 200.1) == ''
     assert reject_status(core.targets, 200.2) is None and not core.targets.rejecting
+
+
+def test_replies_read_later_than_the_line_allows_move_the_read_time_by_as_much():
+    # No port needed: the outstanding requests as _register_request leaves them
+    # (channel, expected arrival + reply_timeout_s, request's last byte on the wire).
+    core = make_core('/nonexistent')
+    timeout = core.config.reply_timeout_s
+    core._outstanding.extend([(1, 0.010 + timeout, 0.002), (2, 0.020 + timeout, 0.004)])
+    # A round is read once, at the last awaited reply's expected arrival: on time, no lateness,
+    # however early the first reply came (the reads of both stay at their requests' times).
+    assert core._lateness_s(2, 0.020) == 0.0
+    assert core._lateness_s(2, 0.015) == 0.0
+    # Read 5 ms after the line allows: the board took the requests 5 ms late.
+    assert core._lateness_s(2, 0.025) == pytest.approx(0.005)
+    assert core._lateness_s(9, 0.025) == 0.0     # not awaited: no evidence either way
+    taken = []
+    core.replies.accept = lambda name, m, now: taken.append((name, m))   # what the checks get
+    core._accept_reply(1, 811, 0.0, 0.025, 0.020, 0.005)
+    name, m = taken[0]
+    assert name == 'joint_1'
+    assert (m.t_sample, m.t_read, m.t_latest) == pytest.approx((0.002, 0.007, 0.020))

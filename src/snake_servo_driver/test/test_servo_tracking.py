@@ -38,9 +38,11 @@ def _moved():
     return plan, m, tracker
 
 
-def _report(angle_deg, t_sample, late_s=0.0):
-    """A report read at t_sample; the board may have read it up to late_s later (t_latest)."""
-    return Measurement(0, angle_deg, t_sample + 0.003 + late_s, t_sample, t_sample + late_s)
+def _report(angle_deg, t_sample, late_s=0.0, read_late_s=0.0):
+    """A report of a request done at t_sample, answered up to late_s later (t_latest); the
+    core's best estimate has the board read it read_late_s after t_sample (t_read)."""
+    return Measurement(0, angle_deg, t_sample + 0.003 + late_s, t_sample, t_sample + late_s,
+                       t_sample + read_late_s)
 
 
 @pytest.mark.parametrize('joint', [1, 2, 3, 4])
@@ -56,7 +58,7 @@ def test_a_report_read_mid_move_is_moved_on_to_where_the_servo_is_later(joint):
 
 
 @pytest.mark.parametrize('joint', [1, 2, 3, 4])
-def test_a_report_the_board_read_late_is_never_estimated_ahead_of_the_servo(joint):
+def test_a_report_the_board_read_late_is_moved_on_from_when_it_read_it(joint):
     plan, m, tracker = _moved()
     name = f'joint_{joint}'
     servo = m.servos[joint]
@@ -64,16 +66,22 @@ def test_a_report_the_board_read_late_is_never_estimated_ahead_of_the_servo(join
     t_sample, late = 0.5 * plan.move_s, 0.005
     t = t_sample + 0.02
     # The board read the servo 5 ms after the request's last byte (and answered as late):
-    # counted from t_latest, the estimate is exact.
-    read_late = _report(servo.angle_at(t_sample + late), t_sample, late)
+    # counted from t_read, the estimate is exact.
+    read_late = _report(servo.angle_at(t_sample + late), t_sample, late, late)
     assert tracker.estimate_deg(name, read_late, t) == pytest.approx(servo.angle_at(t), abs=1e-6)
-    # Read on time but answered late: the estimate lags by the plan's run over the 5 ms,
-    # never leads.
-    read_on_time = _report(servo.angle_at(t_sample), t_sample, late)
-    lag = (servo.angle_at(t) - tracker.estimate_deg(name, read_on_time, t)) * direction
-    assert lag == pytest.approx((servo.angle_at(t_sample + late) - servo.angle_at(t_sample)) * direction,
-                                abs=1e-6)
-    assert lag > 0.0
+    # Counted from the request's time instead, it would lead the servo by the plan's run
+    # over those 5 ms (the planner would then send the next row early).
+    lead = (tracker.estimate_deg(name, _report(servo.angle_at(t_sample + late), t_sample, late), t)
+            - servo.angle_at(t)) * direction
+    assert lead == pytest.approx((servo.angle_at(t_sample + late) - servo.angle_at(t_sample)) * direction,
+                                 abs=1e-6)
+    assert lead > 0.0
+
+
+def test_t_read_stays_inside_the_interval_the_board_can_have_read_in():
+    assert Measurement(0, 1.0, 2.0, 1.0, 1.5, 9.0).t_read == 1.5
+    assert Measurement(0, 1.0, 2.0, 1.0, 1.5, 0.0).t_read == 1.0
+    assert Measurement(0, 1.0, 2.0, 1.0, 1.5).t_read == 1.0
 
 
 def test_a_servo_off_its_plan_is_shown_where_it_was_read():

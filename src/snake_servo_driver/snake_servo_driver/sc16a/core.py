@@ -200,18 +200,32 @@ class SC16ACore(CoreBase):
         before = self.board.errors()
         replies = self.board.replies(data)
         reply_s = self.board.reply_bytes * self.byte_s
+        late_s = self._lateness_s(replies[-1].channel, now) if replies else 0.0
         for k, reply in enumerate(replies):
             # Read together, the replies came back to back: the board read the servo of
             # this one no later than its own and the later ones' wire time before ``now``.
             t_latest = now - (len(replies) - k) * reply_s
-            self._accept_reply(reply.channel, reply.value, reply.angle_deg, now, t_latest)
+            self._accept_reply(reply.channel, reply.value, reply.angle_deg, now, t_latest, late_s)
         after = self.board.errors()
         self.counters.resyncs += after[0] - before[0]
         self.counters.garbage_bytes += after[1] - before[1]
         self.counters.invalid_replies += after[2] - before[2]
 
+    def _lateness_s(self, channel: int, now: float) -> float:
+        """How much later than the line allows the replies read at ``now`` came (s, ≥ 0).
+
+        A round's replies are read once, when the last awaited one can have arrived even
+        with every reply queued behind the others (the expected arrival in its deadline,
+        which errs late), so on time ``now`` is about that expected arrival; a board (or a
+        simulator on a busy machine) that read the requests late answers late by as much,
+        and ``now`` then comes that much after it."""
+        expected = next((deadline for ch, deadline, _ in self._outstanding if ch == channel), None)
+        if expected is None:
+            return 0.0
+        return max(0.0, now - (expected - self.config.reply_timeout_s))
+
     def _accept_reply(self, channel: int, value: int, angle_deg: float, now: float,
-                      t_latest: float) -> None:
+                      t_latest: float, late_s: float = 0.0) -> None:
         name = self._by_channel.get(channel)
         idx = next((k for k, item in enumerate(self._outstanding) if item[0] == channel), None)
         if name is None or idx is None:
@@ -221,7 +235,10 @@ class SC16ACore(CoreBase):
             self._outstanding.popleft()
             self.replies.lost(now)
         _, _, t_sample = self._outstanding.popleft()
-        self.replies.accept(name, Measurement(value, angle_deg, now, t_sample, t_latest), now)
+        # The board read the servo when the request was in, later by as much as the replies
+        # came late (_lateness_s): the estimates of joint_states count from then.
+        t_read = min(t_latest, t_sample + late_s)
+        self.replies.accept(name, Measurement(value, angle_deg, now, t_sample, t_latest, t_read), now)
 
     def _expire(self, now: float) -> None:
         while self._outstanding and self._outstanding[0][1] < now:

@@ -20,10 +20,11 @@ TRUST_PLAN_DEG = 2.0
 class Measurement:
     """A position report of one joint: t when it arrived, t_sample when the board read it (s).
 
-    t_sample is the estimate (the request's last byte on the wire); the board read the servo
-    at some time in [t_sample, t_latest], where t_latest is the arrival less the reply's own
-    wire time. The two differ when the board (or a simulator on a busy machine) answers late:
-    the checks then allow for the whole interval instead of taking the estimate as exact.
+    The board read the servo at some time in [t_sample, t_latest]: t_sample is the request's
+    last byte on the wire, t_latest the arrival less the reply's own wire time. The checks
+    allow for the whole interval. t_read is the best estimate in it (the estimates count
+    from it): t_sample, moved on by how much later the reply came than the line allows (a
+    board or a simulator on a busy machine that read the request late).
     """
 
     value: int
@@ -31,12 +32,16 @@ class Measurement:
     t: float
     t_sample: float = math.nan
     t_latest: float = math.nan
+    t_read: float = math.nan
 
     def __post_init__(self) -> None:
         if math.isnan(self.t_sample):
             self.t_sample = self.t
         if math.isnan(self.t_latest) or self.t_latest < self.t_sample:
             self.t_latest = self.t_sample
+        if math.isnan(self.t_read):
+            self.t_read = self.t_sample
+        self.t_read = min(max(self.t_read, self.t_sample), self.t_latest)
 
 
 class MoveTracker:
@@ -101,16 +106,14 @@ class MoveTracker:
         blocked or stops short drifts off the plan and is shown where it was read, so a
         consumer waiting for arrival still sees it not arrive.
 
-        The run counts from the latest time the board can have read the servo (t_latest),
-        not the earliest (t_sample): a board that answered late read it late, and counting
-        from t_sample would put the joint ahead of where it is by speed × lateness, so a
-        planner timing the next row by these estimates would send it before the joints
-        arrive and redirect them short of the target. From t_latest an estimate is at most
-        that much behind: the next row then comes that much late, never early.
+        The run counts from when the board read the servo (t_read): a board that answered
+        late read it late, and counting from the request's time would put the joint ahead of
+        where it is by speed × lateness, so a planner timing the next row by these estimates
+        would send it before the joints arrive and redirect them short of the target.
         """
-        then = self.predicted_deg(name, m.t_latest)
+        then = self.predicted_deg(name, m.t_read)
         later = self.predicted_deg(name, t)
-        if then is None or later is None or t <= m.t_latest or abs(m.angle_deg - then) > TRUST_PLAN_DEG:
+        if then is None or later is None or t <= m.t_read or abs(m.angle_deg - then) > TRUST_PLAN_DEG:
             return m.angle_deg
         return m.angle_deg + (later - then)
 

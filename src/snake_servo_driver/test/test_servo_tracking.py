@@ -114,3 +114,18 @@ def test_without_a_plan_or_for_an_earlier_time_the_report_is_unchanged():
     assert tracker.estimate_deg('joint_2', r, 0.19) == r.angle_deg
     tracker.forget('joint_2')     # a confirmed jump: the plan no longer says where it is
     assert tracker.estimate_deg('joint_2', r, 0.25) == r.angle_deg
+
+
+def test_a_report_that_arrives_a_round_after_the_board_read_it_still_trusts_the_plan():
+    # Joint 1 runs at 95 °/s; read mid-move, the report arrives 25 ms later (a poll round at
+    # 9600 baud is read once, after its last reply): 2.4° behind the plan at its arrival,
+    # on the plan at its read. The next move starts from the plan, not from the old report.
+    plan, m, tracker = _moved()
+    servo = m.servos[1]
+    t_read = 0.5 * plan.move_s
+    arrived = t_read + 0.025
+    report = Measurement(0, servo.angle_at(t_read), arrived, t_read, arrived - 0.003)
+    assert abs(servo.angle_at(arrived) - report.angle_deg) > TRUST_PLAN_DEG
+    start, later = tracker.start_angle_deg('joint_1', arrived, report, stale_after_s=0.5)
+    assert start == pytest.approx(servo.angle_at(arrived), abs=1e-6)
+    assert later is not None

@@ -130,7 +130,9 @@ class MoveTracker:
         fresh = m if m is not None and now - m.t <= stale_after_s else None
         if frame is not None and frame.start_deg is not None:
             t = now - self._t0
-            at_report = None if fresh is None else frame.angle_at(fresh.t - self._t0)
+            # Where the plan had the joint when the board read it (a report is up to a
+            # round old when it arrives: at 9600 baud that alone can be 2° at full speed).
+            at_report = None if fresh is None else frame.angle_at(fresh.t_read - self._t0)
             now_deg = frame.angle_at(t)
             trusted = fresh is None or (at_report is not None and abs(fresh.angle_deg - at_report) <= TRUST_PLAN_DEG)
             if trusted and now_deg is not None:

@@ -235,8 +235,12 @@ def test_killed_kinematics_and_recorder_do_not_disturb_the_gait(tmp_path):
 
         assert graph.stop('recorder', signal.SIGKILL) == -signal.SIGKILL
         n = rec.count('target')
-        wait_until(lambda: rec.count('target') >= n + 2, DEADLINE_S,
-                   'rows while the recorder is down', 0.05)
+        try:
+            wait_until(lambda: rec.count('target') >= n + 2, DEADLINE_S,
+                       'rows while the recorder is down', 0.05)
+        except TimeoutError as err:
+            raise AssertionError(f'{err}; the planner says {rec.last_planner()}\n'
+                                 f'{graph.logs()}') from err
         bag2 = tmp_path / 'bag2'
         recorder = graph.start('recorder', f'output:={bag2}')
         wait_until(lambda: 'recording' in recorder.stderr(), DEADLINE_S,

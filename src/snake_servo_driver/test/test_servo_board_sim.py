@@ -33,8 +33,9 @@ def test_arrivals_file_gives_exact_arrival_in_epoch_ns(processes, tmp_path):
     for r in rows:
         assert before_ns < r['command_time_ns'] < seen_ns
     assert one['arrival_time_ns'] < seen_ns and back['arrival_time_ns'] < seen_ns
-    # Arrival = command + distance / speed, to the nanosecond of rounding.
-    assert abs(one['arrival_time_ns'] - (one['command_time_ns'] + 45 / 95 * 1e9)) <= 2
+    # Arrival = command + distance / speed, to the nanosecond of rounding (the difference of
+    # the two epoch times first: a float near 1.8e18 ns holds only every 256th nanosecond).
+    assert abs((one['arrival_time_ns'] - one['command_time_ns']) - 45 / 95 * 1e9) <= 2
     assert one['superseded'] == 0
     assert slow['superseded'] == 1 and slow['arrival_time_ns'] is None
     # Frames follow each other by at least their 4 bytes of wire time (more if the board read

@@ -38,7 +38,7 @@ from snake_msgs_py.runtime import spin
 from snake_msgs_py.wake import OneShot
 
 from snake_servo_driver import boards
-from snake_servo_driver.common import report
+from snake_servo_driver.common import clocks, report
 from snake_servo_driver.common.interface import ServoCore, Written
 from snake_servo_driver.common.port_watch import PortWatch
 from snake_servo_driver.common.params import MIN_POLL_RATE_HZ, BoardParams
@@ -262,8 +262,8 @@ class ServoDriverNode(LifecycleNode):
         if chunks:
             # One message per write burst (see the class docstring for the byte timing), each
             # write's time (the core's clock) moved onto the ROS clock.
-            mono, now_ns = time.monotonic(), self.get_clock().now().nanoseconds
-            times = [(now_ns - round((mono - c.before) * 1e9), now_ns - round((mono - c.after) * 1e9))
+            offset = clocks.offset_ns(time.monotonic, lambda: self.get_clock().now().nanoseconds)
+            times = [(round(c.before * 1e9) + offset, round(c.after * 1e9) + offset)
                      if isinstance(c, Written) else None for c in chunks]
             self._commands.publish(messages.servo_commands(chunks, times))
 

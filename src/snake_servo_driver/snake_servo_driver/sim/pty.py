@@ -22,6 +22,7 @@ import tty
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence, TextIO
 
+from snake_servo_driver.common import clocks
 from snake_servo_driver.sim.line import Listener
 
 # Longest the loop sleeps without checking for a stop request or a scheduled fault (s).
@@ -32,10 +33,7 @@ _MAX_RX_BACKLOG_S = 1.0
 
 def epoch_offset_ns(clock: Callable[[], float]) -> int:
     """CLOCK_REALTIME ns minus ``clock()`` in ns, now (add it to a clock reading to get epoch ns)."""
-    before = clock()
-    now_ns = time.time_ns()
-    after = clock()
-    return now_ns - round((before + after) / 2 * 1e9)
+    return clocks.offset_ns(clock, time.time_ns)
 
 
 class ArrivalsWriter:

@@ -116,11 +116,14 @@ def synchronised_from_a_measured_pose(events: list, index: int, min_move_deg: fl
     around it, every joint that moves ≥ min_move_deg arrives at one common time (±4 %); None
     if it is no real move (fewer than two such joints)."""
     target = events[index][1]
-    # The planner answers a joint_states message with the target; this probe may receive
-    # the two in either order, so the pose it used is among the last three before the
-    # target or the first two after it.
-    before = [deg(m.position) for k, m in events[:index] if k == 'state'][-3:]
-    after = [deg(m.position) for k, m in events[index:] if k == 'state'][:2]
+    # The planner answers a joint_states message with the target, so the pose it used is
+    # among the last three stamped before the target or the first two after it. By their
+    # stamps, not by the order this probe received them in: on a busy machine one topic's
+    # messages can reach it several joint_states later than the other's.
+    at = stamp_s(target)
+    states = sorted((m for k, m in events if k == 'state'), key=stamp_s)
+    before = [deg(m.position) for m in states if stamp_s(m) <= at][-3:]
+    after = [deg(m.position) for m in states if stamp_s(m) > at][:2]
     poses = before[::-1] + after
     assert before, 'no joint_states before the target'
     if len(move_times_s(target, before[-1], min_move_deg)) < 2:

@@ -39,6 +39,9 @@ def driver_note(ok: bool, message: str, last_reject: str) -> str:
 # The servo driver's latched configuration (servo_config): longest text read, and the key of
 # a move's wire time until its first servo command has arrived.
 MAX_SERVO_CONFIG_CHARS = 1 << 16
+# The same bound on the serialised message (bytes): CDR header and length, up to 4 UTF-8
+# bytes a character, the terminating NUL; a longer message is refused unread.
+MAX_SERVO_CONFIG_BYTES = 4 + 4 + 4 * MAX_SERVO_CONFIG_CHARS + 1
 COMMAND_WIRE_KEY = 'first_command_wire_s'
 
 

@@ -28,16 +28,16 @@ from std_srvs.srv import Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ContractError
+from snake_msgs_py.intake import Batch, Intake
 from snake_msgs_py.runtime import spin
 from snake_msgs_py.wake import OneShot
 
 from snake_gait import control, report
 from snake_gait.arrival import lead_s
 from snake_gait.drive import Drive
-from snake_gait.errors import GaitConfigurationError, SnakeGaitError
-from snake_gait.intake import CmdVelIntake
+from snake_gait.errors import GaitConfigurationError, PlannerError, SnakeGaitError
 from snake_gait.feedback import (COMMAND_WIRE_KEY, DRIVER_REJECT_KEY, DRIVER_STATUS_NAME,
-                                 command_wire_s, driver_note)
+                                 MAX_SERVO_CONFIG_BYTES, command_wire_s, driver_note)
 from snake_gait.parameters import declare_parameters
 from snake_gait.planner import GaitPlanner, Level, Phase, Target, report_time_s
 from snake_gait.settings import Current, Staged, apply, stage, startup
@@ -49,8 +49,18 @@ SUBSCRIBER_POLL_S = 0.5
 # rate (teleop sends 10-20 Hz, nav2's controller 20 Hz); one that comes sooner waits for
 # the next slot, and a newer one supersedes it.
 CMD_VEL_MIN_PERIOD_S = 0.02
-# The intake's wake of this executor (s): a stopped timer reset from its thread fires at once.
-CMD_READY_DELAY_S = 0.0001
+# servo_config and /diagnostics are taken at most once per these periods (s): the driver
+# latches its configuration once and every node reports about once a second, so the limits
+# only bound what a flood from another node costs. A slot hands over up to the topic's
+# QoS depth of /diagnostics messages (another node's report does not hide the driver's).
+SERVO_CONFIG_MIN_PERIOD_S = 0.1
+# joint_states are taken at most once per this period (s), the newest: the driver polls at
+# most 100 Hz.
+JOINT_STATES_MIN_PERIOD_S = 0.005
+DIAGNOSTICS_MIN_PERIOD_S = 0.05
+# A serialised /diagnostics message longer than this (bytes) is dropped unread: the driver's
+# report is a few hundred bytes, and deserialising is linear in the message's size.
+MAX_DIAGNOSTICS_BYTES = 256 * 1024
 # How often (s) the cmd_vel topic's publishers are looked at (count, types).
 PUBLISHER_CHECK_S = 1.0
 # Most statuses of one /diagnostics message looked at (each node sends one or two).
@@ -63,8 +73,8 @@ class GaitPlannerNode(Node):
     def __init__(self) -> None:
         super().__init__('gait_planner')
         declare_parameters(self)   # a bad override: GaitConfigurationError naming it
-        # events by default, as in the robot process (cmd_vel comes through intake.py on
-        # either executor).
+        # events by default, as in the robot process (every subscription comes through an
+        # intake, so a flood costs the same on either executor).
         self.executor_kind = parameters.executor(self, 'events', GaitConfigurationError)
         p = self.get_parameter
         self._limit_deg = float(p('joint_limit_deg').value)
@@ -100,33 +110,32 @@ class GaitPlannerNode(Node):
         self._diag = diagnostics.Updater(self, float(p('diagnostics_period_s').value),
                                          hardware_id='snake_gait')
         self._diag.add('gait planner', self._diagnose)
-        self.create_subscription(JointState, contract.JOINT_STATES, self._on_joint_states,
-                                 qos.for_topic(contract.JOINT_STATES))
+        # Every topic comes through an intake (snake_msgs_py.intake: on this node's executor a
+        # flood from another node would cost a callback per message), serialised, at most
+        # once per slot each.
+        self._intake = Intake(self)
+        self._intake.subscribe(JointState, contract.JOINT_STATES, JOINT_STATES_MIN_PERIOD_S,
+                               self._on_joint_states)
         self._cmd_pending: bytes | None = None
-        self._cmd_intake: CmdVelIntake | None = None
         self._cmd_type: Any = Twist
         if self._drive is not None:
             stamped = bool(p('cmd_vel_stamped').value)
             self._cmd_type = TwistStamped if stamped else Twist
             self._cmd_type_name = 'geometry_msgs/msg/' + self._cmd_type.__name__
-            # Raw (deserialised only when applied), taken at most once per rate-limit slot on
-            # the intake's own thread and executor (intake.py: on this node's executor a
-            # flood would cost a callback per message); the intake wakes this executor by
-            # resetting a stopped timer.
-            self._cmd_ready = self.create_timer(CMD_READY_DELAY_S, self._on_cmd_ready, autostart=False)
-            self._cmd_intake = CmdVelIntake(self, self._cmd_type, CMD_VEL_MIN_PERIOD_S,
-                                            self._cmd_ready.reset)
+            # Deserialised only when applied: the newest of each slot.
+            self._intake.subscribe(self._cmd_type, contract.CMD_VEL, CMD_VEL_MIN_PERIOD_S,
+                                   self._on_cmd_vel)
             self.create_timer(PUBLISHER_CHECK_S, self._check_cmd_vel_publishers)
         # The servo driver's report, so a fault names the cause it sees (a rejected target,
         # a silent servo) and not only the joint that is off.
         self._driver_status = self.get_namespace().rstrip('/') + DRIVER_STATUS_NAME
         self._named_note = ''   # the driver's cause last logged for a hold or fault
-        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diagnostics,
-                                 qos.for_topic(contract.DIAGNOSTICS))
+        self._intake.subscribe(DiagnosticArray, contract.DIAGNOSTICS, DIAGNOSTICS_MIN_PERIOD_S,
+                               self._on_diagnostics, keep=contract.QOS_DIAGNOSTICS.depth)
         # The driver's line (latched): a predicted row goes out its first command's wire
         # time earlier, so its frames land as the joints arrive at any baud rate.
-        self.create_subscription(String, contract.SERVO_CONFIG, self._on_servo_config,
-                                 qos.for_topic(contract.SERVO_CONFIG))
+        self._intake.subscribe(String, contract.SERVO_CONFIG, SERVO_CONFIG_MIN_PERIOD_S,
+                               self._on_servo_config)
         self.create_service(Trigger, contract.GAIT_START, self._on_start)
         self.create_service(Trigger, contract.GAIT_STOP, self._on_stop)
         self.create_service(Trigger, contract.GAIT_STEP, self._on_step)
@@ -228,11 +237,15 @@ class GaitPlannerNode(Node):
 
     # -- feedback -----------------------------------------------------------------------
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_joint_states(self, batch: Batch) -> None:
+        """The intake's newest joint_states (serialised): a measurement, then the next step."""
         now = self._now_s()
-        stamp = msg.header.stamp
-        delivery_s = (self.get_clock().now().nanoseconds - (stamp.sec * 10**9 + stamp.nanosec)) * 1e-9
+        raw = batch[-1]
         try:
+            contract.check_message_size(len(raw), 'joint_states', len(self._names))
+            msg = deserialize_message(raw, JointState)
+            stamp = msg.header.stamp
+            delivery_s = (self.get_clock().now().nanoseconds - (stamp.sec * 10**9 + stamp.nanosec)) * 1e-9
             state = messages.read_joint_state(msg, self._names)
             # servo_driver's positions hold at the stamp: date them so, not by receipt.
             self._planner.measure(report_time_s(now, delivery_s), contract.rad_to_deg(state.positions))
@@ -244,10 +257,14 @@ class GaitPlannerNode(Node):
         if self._started:
             self._step()
 
-    def _on_servo_config(self, msg: String) -> None:
+    def _on_servo_config(self, batch: Batch) -> None:
         """Take the wire time of a move's first servo command from the driver's configuration."""
+        raw = batch[-1]
         try:
-            wire_s = command_wire_s(msg.data)
+            if len(raw) > MAX_SERVO_CONFIG_BYTES:
+                raise PlannerError(f'servo_config of {len(raw)} bytes; expected at most'
+                                   f' {MAX_SERVO_CONFIG_BYTES}')
+            wire_s = command_wire_s(deserialize_message(raw, String).data)
             if wire_s is not None:
                 self._planner.configure(self._now_s(), command_wire_s=wire_s)
         except SnakeGaitError as err:
@@ -259,8 +276,13 @@ class GaitPlannerNode(Node):
         self.get_logger().info(f'servo_config: {said}; a predicted row goes out {lead * 1e3:.2f} ms'
                                ' before the end of the move')
 
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+    def _on_diagnostics(self, batch: Batch) -> None:
         """Keep what the servo driver of this namespace reports as wrong (bounded: a few statuses)."""
+        for raw in batch:
+            if len(raw) <= MAX_DIAGNOSTICS_BYTES:
+                self._read_diagnostics(deserialize_message(raw, DiagnosticArray))
+
+    def _read_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status[:MAX_DIAGNOSTIC_STATUSES]:
             if status.name.startswith(self._driver_status):
                 reject = next((kv.value for kv in status.values[:diagnostics.MAX_VALUES]
@@ -286,17 +308,14 @@ class GaitPlannerNode(Node):
         self.get_logger().warning(f'{phase.value} at row {status.row} (cycle {status.cycle});'
                                   f' servo_driver reports: {note}')
 
-    def _on_cmd_ready(self) -> None:
-        """The intake has a command for this slot: apply it."""
-        self._cmd_ready.cancel()
-        if self._cmd_intake is not None:
-            self._cmd_pending = self._cmd_intake.take()
+    def _on_cmd_vel(self, batch: Batch) -> None:
+        """The intake's command for this slot (the newest): apply it."""
+        self._cmd_pending = batch[-1]
         self._apply_cmd_vel()
 
     def destroy_node(self) -> None:
-        """Stop the cmd_vel intake (its thread and node), then the node."""
-        if self._cmd_intake is not None:
-            self._cmd_intake.close()
+        """Stop the intake (its thread and node), then the node."""
+        self._intake.close()
         super().destroy_node()
 
     def _check_cmd_vel_publishers(self) -> None:
@@ -436,6 +455,7 @@ class GaitPlannerNode(Node):
         stat.update(report.planner_values(s, self._planner.config.cycles))
         stat.update({'rejected_joint_states': self._bad_states, 'last_error': self._last_error,
                      'control': self._control})
+        stat.update(self._intake.values())
         if drive is not None and self._drive is not None:
             stat.update(report.drive_values(drive, self._drive.steering.gait_name))
 

@@ -86,9 +86,11 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
         for what, msg in _hostile_states():
             before = int(status()['rejected_joint_states'])
             n = len(diags.items())
-            states.publish(msg)
-            s = wait_until(lambda: (v := status()) and int(v['rejected_joint_states']) > before
-                           and v, 60, f'the planner to reject {what}')
+            # Sent again until counted: the planner takes the newest joint_states (the fake
+            # servo's next one can supersede it).
+            s = wait_until(lambda: (states.publish(msg), (v := status()) and int(
+                v['rejected_joint_states']) > before and v)[1], 60, f'the planner to reject {what}',
+                interval_s=0.1)
             assert 0 < len(s['last_error']) <= 300, (what, len(s['last_error']))
             wait_until(lambda: len(diags.items()) > n + 3, 30, f'/diagnostics after {what}')
         for text, why in _HOSTILE_SERVO_CONFIGS:
@@ -117,7 +119,8 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
             cmd.publish(bad_twist)
         code = proc.stop(signal.SIGTERM, timeout_s=2.0)
         assert code == 0, proc.stderr()[-2000:]
-        assert 'Traceback' not in proc.stderr()
+        err = proc.stderr()
+        assert 'Traceback' not in err, err[err.find('Traceback') - 200:][:3000]
     finally:
         proc.stop()
 
@@ -197,4 +200,72 @@ def test_cmd_vel_flood_is_coalesced_and_a_second_publisher_or_a_type_clash_is_a_
     finally:
         if stamped is not None:
             stamped.stop()
+        proc.stop()
+
+
+def test_floods_of_its_inputs_are_taken_once_per_slot_and_the_planner_keeps_driving(graph):
+    import time
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from snake_gait.node import (DIAGNOSTICS_MIN_PERIOD_S, JOINT_STATES_MIN_PERIOD_S,
+                                 SERVO_CONFIG_MIN_PERIOD_S)
+    servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
+    diags = gait_graph.Collector(graph, DiagnosticArray, contract.DIAGNOSTICS, qos.DIAGNOSTICS)
+    node = graph.node
+    cmd = node.create_publisher(TwistStamped, contract.CMD_VEL, qos.for_topic(contract.CMD_VEL))
+    pubs = {topic: node.create_publisher(kind, topic, qos.for_topic(topic)) for topic, kind in (
+        (contract.SERVO_CONFIG, String), (contract.DIAGNOSTICS, DiagnosticArray),
+        (contract.JOINT_STATES, JointState))}
+    proc = NodeProcess([gait_graph.executable('gait_planner'), '--ros-args',
+                        '-p', 'control:=cmd_vel', '-p', 'cmd_vel_stamped:=true',
+                        '-p', 'diagnostics_period_s:=0.1'], graph.env, name='gait_planner')
+
+    def status():
+        for msg in reversed(diags.items()):
+            s = gait_graph.gait_status(msg)
+            if s is not None:
+                return s
+        return None
+
+    def drives(what):
+        n = len(servo.targets)
+        wait_until(lambda: (cmd.publish(_twist(0.02)), len(servo.targets) > n + 2)[1], 60,
+                   f'rows driven {what}', interval_s=0.05)
+
+    # What another node might send, as fast as it can: (topic, message, the planner's slot
+    # period for it, messages a slot hands over).
+    floods = [
+        (contract.SERVO_CONFIG, String(data='[' * 60_000), SERVO_CONFIG_MIN_PERIOD_S, 1),
+        (contract.DIAGNOSTICS, DiagnosticArray(status=[DiagnosticStatus(name='other: node')]),
+         DIAGNOSTICS_MIN_PERIOD_S, contract.QOS_DIAGNOSTICS.depth),
+        (contract.JOINT_STATES, JointState(name=['a', 'b', 'c', 'd'], position=[0.0] * 4),
+         JOINT_STATES_MIN_PERIOD_S, 1),
+    ]
+    try:
+        wait_until(lambda: status() is not None and cmd.get_subscription_count() > 0, 60, 'the planner up')
+        drives('before the floods')
+        for topic, msg, period_s, keep in floods:
+            key = f'{topic.rsplit("/", 1)[-1]}_taken'
+            before = int(status()[key])
+            t0 = time.monotonic()
+            for _ in range(3000):
+                pubs[topic].publish(msg)
+            n = len(diags.items())
+            wait_until(lambda: len(diags.items()) > n + 3, 60, f'/diagnostics after a {topic} flood')
+            taken = int(status()[key]) - before
+            # Each slot takes the newest ``keep`` (and one more that came in between): the
+            # count is bounded by the time the flood took, not by the 3000 messages.
+            slots = (time.monotonic() - t0) / period_s + 2
+            assert 0 < taken <= (keep + 1) * slots < 3000, (topic, taken, slots)
+            assert proc.alive(), proc.stderr()[-2000:]
+        assert 'nested too deep' in proc.stderr()
+        assert int(status()['rejected_joint_states']) > 0
+        # The valid feedback comes back and the planner drives again (after gait/start if
+        # the joint_states flood outlasted the feedback timeout: the planner holds then).
+        if wait_until(lambda: status(), 30, 'a status')['state'] == 'held':
+            assert gait_graph.call_trigger(graph, contract.GAIT_START).success
+        drives('after the floods')
+        code = proc.stop(signal.SIGTERM, timeout_s=2.0)
+        assert code == 0, proc.stderr()[-2000:]
+        assert 'Traceback' not in proc.stderr()
+    finally:
         proc.stop()

@@ -4,8 +4,10 @@ odom reports base_link, the virtual chassis of chassis.py, in odom, with its bod
 and covariances that grow with the distance travelled.
 
 A thin adapter over body.py (shape) and world.py (world motion), of the ordinary shape: one
-joint_states subscription of depth 1 (newest wins), whose callback only keeps the newest
-message and processes it at once unless ``process_rate_hz`` holds it back: it validates it,
+joint_states subscription of depth 1 (newest wins; through an intake, snake_msgs_py.intake, so
+a flood from another node costs one take per ``process_rate_hz`` slot on either executor),
+whose callback only keeps the newest message and processes it at once unless
+``process_rate_hz`` holds it back: it validates it,
 advances the world motion (world.WorldModel.track: a solve whenever the joints have moved
 ``world_step_rad``, a big jump walked in steps of that size) and publishes body_poses, odom
 and markers, each rate-limited. What a limit held back goes out from a one-shot timer set
@@ -32,6 +34,7 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -39,6 +42,7 @@ from visualization_msgs.msg import MarkerArray
 from snake_msgs_py import contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ConfigurationError, ContractError
 from snake_msgs_py.parameters import declare, descriptor
+from snake_msgs_py.intake import Batch, Intake
 from snake_msgs_py.runtime import spin
 from snake_msgs_py.wake import OneShot, RateGate
 from snake_kinematics import body, chassis, friction, robot_model, ros_output, world
@@ -225,7 +229,9 @@ class KinematicsNode(Node):
             self._description_pub = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
                                                           qos.ROBOT_DESCRIPTION)
             self._publish_description()
-        self.create_subscription(JointState, contract.JOINT_STATES, self._keep_newest, qos.STATES_NEWEST)
+        self._intake = Intake(self)
+        self._intake.subscribe(JointState, contract.JOINT_STATES, 1.0 / self._value('process_rate_hz'),
+                               self._on_joint_states)
         self._wake = OneShot(self, self._service)
         self._updater = diagnostics.Updater(self, self._value('diagnostics_period_s'), 'snake_kinematics')
         self._updater.add('kinematics', self._diagnose)
@@ -304,9 +310,25 @@ class KinematicsNode(Node):
         self._model.max_steps_per_update = new.max_steps
 
     # -- data -------------------------------------------------------------------------------
-    def _keep_newest(self, msg: JointState) -> None:
+    def destroy_node(self) -> None:
+        """Stop the intake (its thread and node), then the node."""
+        self._intake.close()
+        super().destroy_node()
+
+    def _on_joint_states(self, batch: Batch) -> None:
+        """The intake's newest joint_states (serialised): sizes first, so a huge one is not read."""
+        raw = batch[-1]
         self._received += 1
-        # rclpy has deserialised it already; sizes first, so a huge one is not held or read.
+        try:
+            contract.check_message_size(len(raw), 'joint_states', len(self._joint_names))
+        except ContractError as err:
+            self._reject(str(err))
+            return
+        self._keep_newest(deserialize_message(raw, JointState))
+
+    def _keep_newest(self, msg: JointState) -> None:
+        # Then the deserialised sizes (a message within the byte bound can still hold too
+        # many short names or values).
         try:
             self._check_sizes(msg)
         except ContractError as err:
@@ -440,6 +462,7 @@ class KinematicsNode(Node):
         if state is not None:
             grips = ' '.join(f'link_{i + 1}:{body.SIDE_NAMES[s]}'
                              for i, s in zip(*state.gripping.nonzero()))
+        stat.update(self._intake.values())
         stat.update({'received': self._received, 'superseded': self._superseded,
                      'published': self._published,
                      'rejected': self._rejected, 'last_error': self._last_error,

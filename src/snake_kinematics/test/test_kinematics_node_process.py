@@ -443,8 +443,8 @@ def test_hostile_joint_states_are_refused_and_the_node_keeps_flowing(graph, kind
             values = kinematics_values(reports)
             return values[-1] if values else {}
 
-        # Each kind on its own: counted as a reject, with a short reason (rclpy has
-        # deserialised it; the node checks its sizes first thing).
+        # Each kind on its own: counted as a reject, with a short reason (the node checks
+        # the serialised size first thing, before deserialising).
         for what, msg in hostile.items():
             before = int(last_values().get('rejected', '0'))
 
@@ -455,7 +455,8 @@ def test_hostile_joint_states_are_refused_and_the_node_keeps_flowing(graph, kind
                 values = last_values()
                 return int(values.get('rejected', '0')) > before and values
             values = testing.wait_until(counted, 30.0, f'the reject of {what} counted')
-            assert values['last_error'].startswith('joint_states too big'), what
+            assert values['last_error'].startswith('joint_states of '), what
+            assert 'bytes; expected at most' in values['last_error'], what
             assert len(values['last_error']) <= contract.MAX_REASON_CHARS, what
 
         # A burst of all of them: /diagnostics keeps coming and keeps counting.

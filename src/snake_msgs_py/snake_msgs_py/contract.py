@@ -105,10 +105,6 @@ class QosSpec:
 QOS_COMMANDS = QosSpec(depth=10)
 # Measured states: reliable keep-last; the newest sample is what matters.
 QOS_STATES = QosSpec(depth=10)
-# A reader that only ever wants the newest measured state (the kinematics' polled input):
-# the middleware overwrites older samples on arrival instead of queueing them for a take.
-# Depth does not take part in QoS matching, so it pairs with any QOS_STATES writer.
-QOS_STATES_NEWEST = QosSpec(depth=1)
 # Visualisation and pose outputs: a subscriber that falls behind skips frames.
 QOS_OUTPUTS = QosSpec(depth=10)
 # Velocity commands: best effort, newest only. A best-effort reader matches reliable and

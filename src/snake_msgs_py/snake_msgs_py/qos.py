@@ -20,7 +20,6 @@ def profile(spec: contract.QosSpec) -> QoSProfile:
 
 COMMANDS = profile(contract.QOS_COMMANDS)
 STATES = profile(contract.QOS_STATES)
-STATES_NEWEST = profile(contract.QOS_STATES_NEWEST)
 OUTPUTS = profile(contract.QOS_OUTPUTS)
 CMD_VEL = profile(contract.QOS_CMD_VEL)
 DIAGNOSTICS = profile(contract.QOS_DIAGNOSTICS)

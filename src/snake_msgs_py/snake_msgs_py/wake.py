@@ -10,7 +10,7 @@ SingleThreadedExecutor then leaves its messages in the queue (depth 1 keeps the 
 takes the newest one when the gate reopens, so a flood costs one callback per slot, not one
 per message. rclpy's EventsExecutor does not consult callback groups (every message reaches
 the callback, and a flood queues an event per message), so a gated subscription belongs on a
-node that a SingleThreadedExecutor spins (snake_gait's cmd_vel intake runs one in a thread).
+node that a SingleThreadedExecutor spins (intake.py runs one in a thread).
 """
 
 from __future__ import annotations

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterator
-
 import pytest
-import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 from rclpy.node import Node
@@ -13,15 +10,6 @@ from rclpy.parameter import Parameter
 
 from snake_msgs_py import parameters
 from snake_msgs_py.errors import ConfigurationError
-from snake_msgs_py.testing import isolated_env
-
-
-@pytest.fixture
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(isolated_env()['ROS_DOMAIN_ID']))
-    yield ctx
-    ctx.try_shutdown()
 
 
 def make_node(context: Context, *overrides: str) -> Node:

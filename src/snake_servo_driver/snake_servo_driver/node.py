@@ -28,11 +28,14 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from snake_msgs_py import contract, diagnostics, messages, parameters, qos
+from snake_msgs_py.errors import ContractError
+from snake_msgs_py.intake import Batch, Intake
 from snake_msgs_py.parameters import descriptor
 from snake_msgs_py.runtime import spin
 from snake_msgs_py.wake import OneShot
@@ -49,6 +52,10 @@ from snake_servo_driver.errors import ServoConfigurationError, ServoDriverError
 MAX_PORT_CHARS = 4096
 # The port-ready timer fires this soon (s) after the reader thread resets it: at once.
 PORT_READY_DELAY_S = 0.0001
+# joint_targets are handed over at most once per this period (s), all that waited in order:
+# the planner sends a row at a time (tens of ms apart at least), so the limit only bounds
+# what a flood from another node costs (at most the QoS depth a slot).
+TARGETS_MIN_PERIOD_S = 0.005
 
 
 def _poll_rate_reason(rate_hz: float) -> str:
@@ -147,7 +154,12 @@ class ServoDriverNode(LifecycleNode):
         self._config = self.create_publisher(String, contract.SERVO_CONFIG, qos.LATCHED)
         self._config.publish(String(data=json.dumps(self._board.configuration(self.core),
                                                     separators=(',', ':'))))
-        self.create_subscription(JointState, contract.JOINT_TARGETS, self._on_target, qos.COMMANDS)
+        # Through an intake (snake_msgs_py.intake): on the EventsExecutor a flood from another
+        # node would queue a callback per message ahead of the serial port's. A slot hands
+        # over what waited, in order (up to the QoS depth); newest wins in the core.
+        self._intake = Intake(self)
+        self._intake.subscribe(JointState, contract.JOINT_TARGETS, TARGETS_MIN_PERIOD_S,
+                               self._on_targets, keep=contract.QOS_COMMANDS.depth)
         self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
         self.create_service(Trigger, contract.SERVO_REBOOT, self._on_reboot)
         # Event-driven serial work: when reply bytes arrive (the reader thread resets a
@@ -221,19 +233,30 @@ class ServoDriverNode(LifecycleNode):
             self.trigger_activate()
 
     # ---- callbacks -----------------------------------------------------------------------
-    def _on_target(self, msg: JointState) -> None:
+    def _on_targets(self, batch: Batch) -> None:
+        """The intake's joint_targets (serialised, oldest first): each to the core, then the line."""
         # Before autostart's first activation targets queue as they always did (the core
         # holds them until the check passes); after a deactivate or cleanup they are refused.
         if not (self._active or self._autostarting):
             self.get_logger().warning(f'servo_driver is {self._state()}: target not taken',
                                       throttle_duration_sec=1.0)
             return
-        # submit_target checks sizes first and caps its reason: bounded work per message.
-        reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
-        if reason:
-            self.get_logger().error(contract.cap_reason(reason), throttle_duration_sec=1.0)
-            return
-        self._service()   # a free line takes the target now
+        taken = False
+        for raw in batch:
+            # Sizes first, unread; then submit_target checks the rest and caps its reason.
+            try:
+                contract.check_message_size(len(raw), 'joint_targets', len(self._names))
+            except ContractError as err:
+                reason = self.core.refuse_target(str(err), time.monotonic())
+            else:
+                msg = deserialize_message(raw, JointState)
+                reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
+            if reason:
+                self.get_logger().error(contract.cap_reason(reason), throttle_duration_sec=1.0)
+            else:
+                taken = True
+        if taken:
+            self._service()   # a free line takes the target now
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.core.set_enabled(request.data)
@@ -333,6 +356,7 @@ class ServoDriverNode(LifecycleNode):
         self._log_episode(level, message)
         stat.summary(diagnostics.level_of(level), message)
         stat.update(self.core.values(now))
+        stat.update(self._intake.values())
         stat.add('lifecycle', self._state())
 
     def _log_episode(self, level: int, message: str) -> None:
@@ -392,7 +416,8 @@ class ServoDriverNode(LifecycleNode):
         self._arm()   # a new poll rate or port: the next work moves
 
     def destroy_node(self) -> None:
-        """Stop the reader thread, close the port, then the node."""
+        """Stop the intake's and the reader's threads, close the port, then the node."""
+        self._intake.close()
         self._port_watch.close()
         self.core.close()
         super().destroy_node()

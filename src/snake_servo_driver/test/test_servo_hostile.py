@@ -178,6 +178,24 @@ def test_oversized_targets_rejected_while_states_and_diagnostics_flow_and_sigter
         wait_until(lambda: len(t.states) > n_states + 10 and len(t.diags) > n_diags + 3, 30,
                    f'joint_states and /diagnostics after {what}')
     assert max(len(line) for line in drv.stderr().splitlines()) <= 400
+    # A flood of small wrong ones: taken a slot at a time (bounded by the time it took, not
+    # by the messages), while joint_states and /diagnostics keep flowing.
+    from sensor_msgs.msg import JointState
+    from snake_msgs_py import contract
+    from snake_servo_driver.node import TARGETS_MIN_PERIOD_S
+    depth = contract.QOS_COMMANDS.depth
+    before = int(t.diag_values()[2]['joint_targets_taken'])
+    wrong = JointState(name=['a', 'b', 'c', 'd'], position=[0.0] * 4)
+    t0 = time.monotonic()
+    for _ in range(3000):
+        t.pub.publish(wrong)
+    with t.lock:
+        n_states, n_diags = len(t.states), len(t.diags)
+    wait_until(lambda: len(t.states) > n_states + 10 and len(t.diags) > n_diags + 3, 60,
+               'joint_states and /diagnostics after the flood')
+    taken = int(t.diag_values()[2]['joint_targets_taken']) - before
+    slots = (time.monotonic() - t0) / TARGETS_MIN_PERIOD_S + 2
+    assert 0 < taken <= (depth + 1) * slots and taken < 3000, (taken, slots)
     # A burst of them, and SIGTERM in the middle of it: the driver exits within 2 s.
     for _, msg in _oversized_targets() * 3:
         t.pub.publish(msg)

@@ -113,6 +113,18 @@ def test_bad_targets_rejected_whole_nothing_written(make_board, names, positions
         assert board.model.rx == bytearray()
 
 
+def test_a_target_refused_unread_is_counted_and_keeps_the_pending_one(make_board):
+    board = make_board()
+    core = make_core(board.path, poll_rate_hz=0.0, check_replies=0)
+    now = time.monotonic()
+    assert core.submit_target(NAMES, [0.1] * 4, [], now) == ''
+    reason = core.refuse_target('joint_targets of 9000000 bytes; expected at most 688', now)
+    assert reason.startswith('target rejected: joint_targets of 9000000 bytes')
+    c = core.counters
+    assert (c.targets_received, c.targets_rejected, c.targets_accepted) == (2, 1, 1)
+    assert core.targets.pending is not None and core.targets.last_reject == reason
+
+
 def test_port_missing_at_start_then_appears_and_drops(make_board, tmp_path):
     link = str(tmp_path / 'board')
     core = make_core(link, reconnect_min_s=0.05, reconnect_max_s=0.2)

@@ -77,6 +77,9 @@ class ServoCore(Protocol):
                       velocities_rad_s: Sequence[float], now: float) -> str:
         """Queue a target (newest wins); '' if accepted, else the rejection reason."""
 
+    def refuse_target(self, reason: str, now: float) -> str:
+        """Count a target refused unread (too big to be valid); the rejection reason."""
+
     def set_enabled(self, enabled: bool) -> None:
         """Enable output; False is the emergency stop."""
 
@@ -142,6 +145,10 @@ class CoreBase:
                       velocities_rad_s: Sequence[float], now: float) -> str:
         """Queue a target (newest wins); '' if accepted, else the rejection reason."""
         return self.targets.submit(names, positions_rad, velocities_rad_s, now)
+
+    def refuse_target(self, reason: str, now: float) -> str:
+        """Count a target refused unread (too big to be valid); the rejection reason."""
+        return self.targets.refuse(reason, now)
 
     def check_limit_change(self, limit_deg: float) -> None:
         """SafetyError if ``limit_deg`` is out of range or would loosen the current limit."""

@@ -59,6 +59,11 @@ class TargetQueue:
         self.rejects_in_a_row += 1
         return self.last_reject
 
+    def refuse(self, reason: str, now: float) -> str:
+        """A target refused before it was read (its serialised size): received and rejected."""
+        self._c.targets_received += 1
+        return self._reject(f'target rejected: {reason}', now)
+
     def submit(self, names: Sequence[str], positions_rad: Sequence[float],
                velocities_rad_s: Sequence[float], now: float) -> str:
         """Queue a target (newest wins); returns '' if accepted, else the rejection reason."""

@@ -206,6 +206,7 @@ def test_cmd_vel_flood_is_coalesced_and_a_second_publisher_or_a_type_clash_is_a_
 def test_floods_of_its_inputs_are_taken_once_per_slot_and_the_planner_keeps_driving(graph):
     import time
     from diagnostic_msgs.msg import DiagnosticStatus
+    from snake_msgs_py.intake import max_takes_per_slot
     from snake_gait.node import (DIAGNOSTICS_MIN_PERIOD_S, JOINT_STATES_MIN_PERIOD_S,
                                  SERVO_CONFIG_MIN_PERIOD_S)
     servo = gait_graph.FakeServo(graph, KHAN_TABLE_1_DEG[0])
@@ -252,10 +253,10 @@ def test_floods_of_its_inputs_are_taken_once_per_slot_and_the_planner_keeps_driv
             n = len(diags.items())
             wait_until(lambda: len(diags.items()) > n + 3, 60, f'/diagnostics after a {topic} flood')
             taken = int(status()[key]) - before
-            # Each slot takes the newest ``keep`` (and one more that came in between): the
-            # count is bounded by the time the flood took, not by the 3000 messages.
+            # A slot takes a few batches of at most ``keep``: the count is bounded by the
+            # time the flood took, not by the 3000 messages.
             slots = (time.monotonic() - t0) / period_s + 2
-            assert 0 < taken <= (keep + 1) * slots < 3000, (topic, taken, slots)
+            assert 0 < taken <= max_takes_per_slot(keep) * slots and taken < 3000, (topic, taken, slots)
             assert proc.alive(), proc.stderr()[-2000:]
         assert 'nested too deep' in proc.stderr()
         assert int(status()['rejected_joint_states']) > 0

@@ -1,23 +1,18 @@
-"""Event-driven waking for nodes: a one-shot timer set to a time, and a gate for a subscription.
+"""Event-driven waking for nodes: a one-shot timer set to a time, and a rate limit.
 
 A node that acts when a message arrives still needs a timer for what a rate limit held back:
 ``OneShot`` fires once at the time it was set to (steady clock, s) and then waits to be set
 again, so a node with nothing due is not woken at all (a fixed-rate timer wakes it every
-period, message or not).
-
-``Gate`` is a callback group that closes a subscription while a rate limit holds: rclpy's
-SingleThreadedExecutor then leaves its messages in the queue (depth 1 keeps the newest), and
-takes the newest one when the gate reopens, so a flood costs one callback per slot, not one
-per message. rclpy's EventsExecutor does not consult callback groups (every message reaches
-the callback, and a flood queues an event per message), so a gated subscription belongs on a
-node that a SingleThreadedExecutor spins (intake.py runs one in a thread).
+period, message or not). ``RateGate`` is the rate limit: at most one event per period.
+A subscription that other nodes could flood goes through intake.py instead, which keeps the
+flood out of the executor.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from typing import Any, Callable
+from typing import Callable
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
@@ -57,25 +52,6 @@ class OneShot:
         self._timer.cancel()
         self.due_s = None
         self._callback()
-
-
-class Gate(CallbackGroup):
-    """A callback group that lets its subscriptions be taken only while it is open."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.is_open = True
-
-    def can_execute(self, entity: Any) -> bool:
-        """While open; closed, the executor does not wait on the entity."""
-        return self.is_open
-
-    def beginning_execution(self, entity: Any) -> bool:
-        """Runs while open (callbacks of one group never overlap here: one executor thread)."""
-        return self.is_open
-
-    def ending_execution(self, entity: Any) -> None:
-        """Nothing to release."""
 
 
 class RateGate:

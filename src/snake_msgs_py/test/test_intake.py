@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from snake_msgs_py import contract, qos
-from snake_msgs_py.intake import EXTRA_TAKES, Batch, Intake
+from snake_msgs_py.intake import Batch, Intake, max_takes_per_slot
 from snake_msgs_py.testing import wait_until
 
 PERIOD_S = 0.05
@@ -77,8 +77,8 @@ def test_a_flood_reaches_python_once_per_slot_and_the_owner_gets_the_newest(cont
         wait_until(lambda: got and got[-1] == last, 30, 'the newest command handed over')
         slots = (time.monotonic() - t0) / PERIOD_S + 2
         assert sent > 10 * slots, (sent, slots)   # a flood, well over the slots' rate
-        # About one message a slot reached Python (at most 1 + EXTRA_TAKES when taken at a slot).
-        assert inlet.messages_seen <= (1 + EXTRA_TAKES) * slots, (inlet.messages_seen, sent, slots)
+        # A few messages a slot reached Python, whatever the rate.
+        assert inlet.messages_seen <= max_takes_per_slot(1) * slots, (inlet.messages_seen, sent, slots)
         assert len(got) <= slots and set(batches) == {1}, (len(got), slots, set(batches))
     finally:
         intake.close()
@@ -120,7 +120,7 @@ def test_keep_hands_over_a_slots_messages_oldest_first_so_a_flood_does_not_hide_
         slots = (time.monotonic() - t0) / PERIOD_S + 2
         assert sent > 10 * keep * slots, (sent, slots)
         assert max(sizes) <= keep
-        assert inlet.messages_seen <= (keep + EXTRA_TAKES) * slots + keep, (inlet.messages_seen, slots)
+        assert inlet.messages_seen <= max_takes_per_slot(keep) * slots + keep, (inlet.messages_seen, slots)
         flood = [i for name, i in seen if name == 'flood']
         assert flood == sorted(flood)   # oldest first within and across slots
     finally:

@@ -31,7 +31,7 @@ def test_zero_period_always_opens_and_a_new_period_applies_from_the_next_slot():
     assert gate.open(2.0)
 
 
-# -- OneShot and Gate on a real rclpy executor (no graph: one node, its own domain) --------
+# -- OneShot on a real rclpy executor (no graph: one node, its own domain) --------
 
 import time  # noqa: E402
 from typing import Iterator  # noqa: E402
@@ -44,7 +44,7 @@ from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
 from snake_msgs_py.testing import isolated_env, wait_until  # noqa: E402
-from snake_msgs_py.wake import Gate, OneShot  # noqa: E402
+from snake_msgs_py.wake import OneShot  # noqa: E402
 
 
 @pytest.fixture
@@ -97,25 +97,3 @@ def test_a_one_shot_set_to_none_does_not_fire_and_at_latest_keeps_the_sooner(nod
     spin_until(executor, lambda: 'marker' in fired, 'the marker')
     assert fired == ['sooner', 'marker']
 
-
-def test_a_closed_gate_leaves_messages_queued_and_reopened_takes_them(node):
-    n, executor = node
-    got: list[int] = []
-    gate = Gate()
-    n.create_subscription(Int32, 'gated', lambda m: got.append(m.data), 1, callback_group=gate)
-    pub = n.create_publisher(Int32, 'gated', 1)
-    spin_until(executor, lambda: pub.get_subscription_count() == 1, 'the subscription matched')
-    pub.publish(Int32(data=0))
-    spin_until(executor, lambda: got == [0], 'the first message')
-    gate.is_open = False
-    for k in range(1, 6):
-        pub.publish(Int32(data=k))
-    # Closed: a marker timer fires while the messages wait untaken.
-    marker = OneShot(n, lambda: got.append(-1))
-    marker.set(time.monotonic() + 0.2)
-    spin_until(executor, lambda: -1 in got, 'the marker')
-    assert got == [0, -1]
-    gate.is_open = True
-    spin_until(executor, lambda: 5 in got, 'the newest message once reopened')
-    # Depth 1: what waited is the newest that had arrived (all of them, unless delivery lagged).
-    assert got[2:] == sorted(got[2:]) and len(got[2:]) < 5, got

@@ -182,6 +182,7 @@ def test_oversized_targets_rejected_while_states_and_diagnostics_flow_and_sigter
     # by the messages), while joint_states and /diagnostics keep flowing.
     from sensor_msgs.msg import JointState
     from snake_msgs_py import contract
+    from snake_msgs_py.intake import max_takes_per_slot
     from snake_servo_driver.node import TARGETS_MIN_PERIOD_S
     depth = contract.QOS_COMMANDS.depth
     before = int(t.diag_values()[2]['joint_targets_taken'])
@@ -195,7 +196,7 @@ def test_oversized_targets_rejected_while_states_and_diagnostics_flow_and_sigter
                'joint_states and /diagnostics after the flood')
     taken = int(t.diag_values()[2]['joint_targets_taken']) - before
     slots = (time.monotonic() - t0) / TARGETS_MIN_PERIOD_S + 2
-    assert 0 < taken <= (depth + 1) * slots and taken < 3000, (taken, slots)
+    assert 0 < taken <= max_takes_per_slot(depth) * slots and taken < 3000, (taken, slots)
     # A burst of them, and SIGTERM in the middle of it: the driver exits within 2 s.
     for _, msg in _oversized_targets() * 3:
         t.pub.publish(msg)

@@ -16,8 +16,9 @@ can; each message is one another node might send by mistake:
 - joint_states: a JointState of other joint names (the planner and kinematics refuse it);
 - joint_targets: a JointState of other joint names (the servo driver refuses it).
 
-Per window: the gait rows the planner published (does it keep driving? its own count, from
-its /diagnostics), the longest gap between the planner's /diagnostics (does it stay
+Per window: the moves board_sim was commanded (one per joint and row: does the gait go
+on?), the gait rows the planner published (its own count, from its /diagnostics, so none
+are counted while its reports do not arrive), the longest gap between the planner's /diagnostics (does it stay
 responsive? under a /diagnostics flood this process's reader is flooded too, so there the
 gap is an upper bound) and the robot side's CPU (utime
 + stime from /proc, a share of one core). After the flood, ``drain_s``: how long the robot
@@ -45,6 +46,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+from snake_servo_driver.sim.pty import read_events
 
 TELEOP_HZ = 10.0
 SPEED_M_S = 0.02
@@ -194,7 +196,9 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     flooder = FLOODER.format(import_line=import_line, constant=args.topic.upper(), construct=construct)
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            board = NodeProcess(_module_cmd('snake_servo_driver.sim.sc16a_sim'), env, name='board_sim')
+            events = Path(tmp) / 'board_events.jsonl'
+            board = NodeProcess(_module_cmd('snake_servo_driver.sim.sc16a_sim') + ['--events', str(events)],
+                                env, name='board_sim')
             procs.append(board)
             port = wait_until(lambda: board.stdout().split('\n')[0].strip()
                               if '\n' in board.stdout() else None, 30.0, 'the board_sim pty path')
@@ -243,6 +247,9 @@ def run(args: argparse.Namespace) -> dict[str, object]:
                 if args.logs:
                     Path(args.logs).mkdir(parents=True, exist_ok=True)
                     (Path(args.logs) / f'{proc.name}.log').write_text(proc.stderr())
+        # The moves the board was commanded (one per joint and row), on the same steady clock.
+        moves = [e['t_command'] for e in read_events(events) if e.get('kind') == 'move']
+        board_moves = [sum(1 for t in moves if marks[i] <= t < marks[i + 1]) for i in (0, 2, 4)]
     quiet = (quiet_a + quiet_b) / 2.0
     return {
         'topic': args.topic, 'window_s': args.window_s, 'floods': args.floods,
@@ -250,6 +257,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         'robot_cpu_quiet_a': quiet_a, 'robot_cpu_flood': flood, 'robot_cpu_quiet_b': quiet_b,
         'drain_s': drained,
         'rows_quiet_a': rows[1] - rows[0], 'rows_flood': rows[3] - rows[2], 'rows_quiet_b': rows[5] - rows[4],
+        'board_moves_quiet_a': board_moves[0], 'board_moves_flood': board_moves[1],
+        'board_moves_quiet_b': board_moves[2],
         'status_gap_s_quiet_a': gaps[0], 'status_gap_s_flood': gaps[1], 'status_gap_s_quiet_b': gaps[2],
         'status_gap_s_after_flood': gap_after,
         'ratio_flood_to_quiet': flood / quiet if quiet > 0 else None,

@@ -76,6 +76,10 @@ class Inlet:
         # thread takes the messages itself.
         self.subscription = intake.node.create_subscription(
             msg_type, intake.owner.resolve_topic_name(topic), _never_called, profile, raw=True)
+        self._owner = intake.owner
+        self._failure: Exception | None = None   # raised from the hand-over timer
+        # Before the owner is on an executor, and as the fallback, a stopped timer of the
+        # owner's that the thread resets (it wakes either executor, one timer hop later).
         self._hand_over = intake.owner.create_timer(HAND_OVER_DELAY_S, self._deliver, autostart=False)
 
     @property
@@ -93,9 +97,39 @@ class Inlet:
     def _deliver(self) -> None:
         """On the owner's executor: hand the waiting messages over."""
         self._hand_over.cancel()
+        if self._failure is not None:
+            raise self._failure
         batch = self.take()
         if batch:
             self._on_batch(batch)
+
+    def _hand_over_now(self) -> None:
+        """From the intake's thread: run _deliver on the owner's executor as soon as it can."""
+        # A task queued on the owner's executor wakes it at once (both executors queue tasks
+        # from any thread); a timer reset goes through the EventsExecutor's timer thread and
+        # the timer's period first.
+        executor = self._owner.executor
+        if executor is None:
+            self._hand_over.reset()
+            return
+        try:
+            executor.create_task(self._deliver_task)
+        except InvalidHandle:
+            return   # the executor is shut down: the owner is ending
+        # Let go of the GIL now, so the owner's thread runs the hand-over without waiting
+        # for this thread's next wait (which would add its set-up to the latency).
+        time.sleep(0)
+
+    def _deliver_task(self) -> None:
+        """_deliver as a task of the owner's executor; what it raises comes out of the hand-over timer."""
+        try:
+            self._deliver()
+        except Exception as err:   # noqa: BLE001 (not swallowed: raised again just below)
+            # An exception out of a task makes rclpy 7.1's EventsExecutor crash the process
+            # (SIGSEGV); out of a timer it reaches the spinner like any callback's, which
+            # names the node and stops the process.
+            self._failure = err
+            self._hand_over.reset()
 
     # -- on the intake's thread ---------------------------------------------------------------
 
@@ -127,7 +161,7 @@ class Inlet:
             if not self._waiting:
                 return
         if self._slots.open(now_s):
-            self._hand_over.reset()
+            self._hand_over_now()
         else:
             self.held_until_s = self._slots.next_s
 

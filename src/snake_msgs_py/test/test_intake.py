@@ -136,3 +136,29 @@ def test_keep_must_be_at_least_one(context, owner):
             intake.subscribe(Twist, contract.CMD_VEL, PERIOD_S, lambda batch: None, keep=0)
     finally:
         intake.close()
+
+
+@pytest.mark.parametrize('kind', ['events', 'python'])
+def test_an_exception_in_on_batch_reaches_the_owners_spin_on_either_executor(context, kind):
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+    node = Node('planner', context=context, start_parameter_services=False)
+    executor = EventsExecutor(context=context) if kind == 'events' else SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def boom(batch: Batch) -> None:
+        raise RuntimeError(f'on_batch failed on {len(batch)} message(s)')
+
+    intake = Intake(node)
+    intake.subscribe(String, contract.SERVO_CONFIG, PERIOD_S, boom)
+    pub = node.create_publisher(String, contract.SERVO_CONFIG, qos.for_topic(contract.SERVO_CONFIG))
+    pub.publish(String(data='{}'))   # latched: the intake gets it once matched
+    try:
+        # Not a crash of the process (a task's exception would make rclpy 7.1's
+        # EventsExecutor segfault): the spinner sees it, as a callback's.
+        with pytest.raises(RuntimeError, match=r'on_batch failed on 1 message\(s\)'):
+            wait_until(lambda: executor.spin_once(timeout_sec=0.05), 30, 'the exception')
+    finally:
+        intake.close()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()

@@ -105,7 +105,8 @@ def bench_latency(rig: Rig, pubs: list[tuple[float, tuple]]) -> dict:
 
 # Segments of the target path, in order (bench_trace); they add up to the latency.
 TRACE_SEGMENTS = (
-    ('publish -> callback', 'pub', 'cb'),
+    ('publish -> intake take (its thread)', 'pub', 'intake'),
+    ('intake take -> callback (owner executor)', 'intake', 'cb'),
     ('validation (submit_target)', 'cb', 'submitted'),
     ('service up to the plan (read replies, line check)', 'submitted', 'plan0'),
     ('plan (start angles, sync.py, encoding)', 'plan0', 'plan1'),
@@ -136,6 +137,8 @@ def bench_trace(rig: Rig, pubs: list[tuple[float, tuple]], last: dict[float, flo
         send = first('send_move', t_pub, t_next)
         if cb is None or send is None:
             continue
+        # The intake's take starts before the callback (it hands over before it returns).
+        taken = next((e for e in by_kind.get('intake', ()) if t_pub <= e['t0'] <= cb['t0']), None)
         if not (cb['t0'] <= send['t0'] and send['t1'] <= cb['t1']):
             from_timer += 1   # the line was busy: the timer sent it later
             continue
@@ -151,7 +154,7 @@ def bench_trace(rig: Rig, pubs: list[tuple[float, tuple]], last: dict[float, flo
                     break
         if t_rx is None:
             continue
-        rows.append({'pub': t_pub, 'cb': cb['t0'], 'submitted': sub['t1'], 'plan0': plan['t0'],
+        rows.append({'pub': t_pub, 'intake': taken['t0'] if taken else t_pub, 'cb': cb['t0'], 'submitted': sub['t1'], 'plan0': plan['t0'],
                      'plan1': plan['t1'], 'write0': write['t0'], 'write1': write['t1'], 'rx': t_rx,
                      'last': last[t_pub], 'cb_end': cb['t1'],
                      'bplan0': bplan['t0'] if bplan else plan['t0'], 'bplan1': bplan['t1'] if bplan else plan['t1']})

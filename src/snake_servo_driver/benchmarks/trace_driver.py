@@ -2,7 +2,8 @@
 """servo_driver with timestamps along the target path (a benchmark tool, not for the robot).
 
 Runs the servo_driver node unchanged, its methods wrapped to record CLOCK_MONOTONIC times
-(the clock board_sim and bench_servo.py use): the subscription callback's entry and exit,
+(the clock board_sim and bench_servo.py use): the intake's take (its thread), the targets
+callback's entry and exit,
 target validation, the serial service, the reply read, the move plan, the burst's write()
 call. On exit it writes one JSON line per event to the file named by the first argument;
 bench_servo.py --trace joins them with the publish times and board_sim's event log.
@@ -18,8 +19,10 @@ import sys
 import time
 from typing import Any, Callable
 
+from snake_msgs_py.intake import Inlet
+
 from snake_servo_driver import node
-from snake_servo_driver.common import reconnect as link
+from snake_servo_driver.sc16a import link
 from snake_servo_driver.sc16a import board as sc16a
 from snake_servo_driver.sc16a import core as driver
 EVENTS: list[dict[str, Any]] = []
@@ -45,18 +48,20 @@ def _wrap(cls: type, name: str, kind: str, extra: Callable[..., dict[str, Any]] 
 
 
 def _wrap_callback() -> None:
-    inner = node.ServoDriverNode._on_target
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    inner = node.ServoDriverNode._on_targets
 
-    def on_target(self: Any, msg: Any) -> None:
+    def on_targets(self: Any, batch: Any) -> None:
         t0 = time.monotonic()
         _state['in_callback'] = True
         try:
-            inner(self, msg)
+            inner(self, batch)
         finally:
             _state['in_callback'] = False
             EVENTS.append({'kind': 'callback', 't0': t0, 't1': time.monotonic(),
-                           'position': list(msg.position)})
-    node.ServoDriverNode._on_target = on_target
+                           'position': list(deserialize_message(batch[-1], JointState).position)})
+    node.ServoDriverNode._on_targets = on_targets
 
 
 def _dump(path: str) -> None:
@@ -74,6 +79,7 @@ def main() -> None:
     out = sys.argv.pop(1)
     atexit.register(_dump, out)
     _wrap_callback()
+    _wrap(Inlet, 'on_ready', 'intake')
     _wrap(driver.SC16ACore, 'submit_target', 'submit')
     _wrap(driver.SC16ACore, 'service', 'service')
     _wrap(driver.SC16ACore, '_read', 'read')

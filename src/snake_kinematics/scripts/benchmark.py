@@ -320,7 +320,7 @@ def main() -> None:
     print(lines[-1], flush=True)
     if not args.no_node:
         configs = [
-            ('node defaults: events executor, one depth-1 subscription, newest processed at '
+            ('node defaults: events executor, joint_states through the intake (the newest a slot), processed at '
              '100 Hz, world_step_rad 2°, body_poses/odom ≤ 100 Hz, markers ≤ 10 Hz', ()),
             ('defaults on the Python executor', ('executor:=python',)),
             ('defaults but processed at 200 Hz, outputs ≤ 200 / 50 Hz',

@@ -250,9 +250,10 @@ def test_floods_of_its_inputs_are_taken_once_per_slot_and_the_planner_keeps_driv
             t0 = time.monotonic()
             for _ in range(3000):
                 pubs[topic].publish(msg)
-            n = len(diags.items())
-            wait_until(lambda: len(diags.items()) > n + 3, 60, f'/diagnostics after a {topic} flood')
-            taken = int(status()[key]) - before
+            # The planner's own report (the collector also gets a /diagnostics flood).
+            s = wait_until(lambda: (v := status()) and int(v[key]) > before and v, 60,
+                           f'the planner taking the {topic} flood')
+            taken = int(s[key]) - before
             # A slot takes a few batches of at most ``keep``: the count is bounded by the
             # time the flood took, not by the 3000 messages.
             slots = (time.monotonic() - t0) / period_s + 2

@@ -41,6 +41,15 @@ _HOSTILE_SERVO_CONFIGS = [
 ]
 
 
+def _latest_status(diags):
+    """The planner's newest status values the collector has (None before the first)."""
+    for msg in reversed(diags.items()):
+        s = gait_graph.gait_status(msg)
+        if s is not None:
+            return s
+    return None
+
+
 def _twist(x=0.0, z=0.0, frame='') -> TwistStamped:
     msg = TwistStamped()
     msg.header.frame_id = frame
@@ -73,12 +82,7 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
                         '-p', 'diagnostics_period_s:=0.1'], graph.env, name='gait_planner')
 
     def status():
-        items = diags.items()
-        for msg in reversed(items):
-            s = gait_graph.gait_status(msg)
-            if s is not None:
-                return s
-        return None
+        return _latest_status(diags)
 
     try:
         wait_until(lambda: status() is not None and cmd.get_subscription_count() > 0
@@ -156,11 +160,7 @@ def test_cmd_vel_flood_is_coalesced_and_a_second_publisher_or_a_type_clash_is_a_
                        graph.env, name='gait_planner')
 
     def status():
-        for msg in reversed(diags.items()):
-            s = gait_graph.gait_status(msg)
-            if s is not None:
-                return s
-        return None
+        return _latest_status(diags)
 
     twist = Twist()
     twist.linear.x = 0.02
@@ -221,11 +221,7 @@ def test_floods_of_its_inputs_are_taken_once_per_slot_and_the_planner_keeps_driv
                         '-p', 'diagnostics_period_s:=0.1'], graph.env, name='gait_planner')
 
     def status():
-        for msg in reversed(diags.items()):
-            s = gait_graph.gait_status(msg)
-            if s is not None:
-                return s
-        return None
+        return _latest_status(diags)
 
     def drives(what):
         n = len(servo.targets)

@@ -48,6 +48,10 @@ from snake_msgs_py import contract, qos
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
 from snake_servo_driver.sim.pty import read_events
 
+# The gait benchmarks' process helpers (one way to read a process's CPU and start a module).
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'src' / 'snake_gait' / 'benchmarks'))
+from cycle_time import _python_cmd, cpu_s  # noqa: E402
+
 TELEOP_HZ = 10.0
 SPEED_M_S = 0.02
 PLANNER_STATUS = 'gait planner'   # the planner's /diagnostics status name ends so
@@ -88,12 +92,6 @@ while not stop:
     n += 1
 print(n, time.monotonic() - t0, flush=True)
 '''
-
-
-def cpu_s(pid: int) -> float:
-    """CPU time (s, user + system) a process has used so far, from /proc/<pid>/stat."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 class Teleop:
@@ -163,25 +161,21 @@ def drain_s(pids: list[int], below: float, limit_s: float = 60.0, step_s: float 
     return time.monotonic() - start
 
 
-def _module_cmd(module: str) -> list[str]:
-    return [sys.executable, '-c', f'import sys; from {module} import main; sys.exit(main())']
-
-
 def start_robot(env: dict[str, str], port: str, separate: bool, tmp: Path) -> list[NodeProcess]:
     """The robot side on ``port``: one container process, or one process per node."""
     if separate:
         return [
-            NodeProcess(_module_cmd('snake_servo_driver.node') + ['--ros-args', '-p', f'port:={port}'],
+            NodeProcess(_python_cmd('snake_servo_driver.node') + ['--ros-args', '-p', f'port:={port}'],
                         env, name='servo_driver'),
-            NodeProcess(_module_cmd('snake_kinematics.node'), env, name='kinematics'),
-            NodeProcess(_module_cmd('snake_gait.node') + [
+            NodeProcess(_python_cmd('snake_kinematics.node'), env, name='kinematics'),
+            NodeProcess(_python_cmd('snake_gait.node') + [
                 '--ros-args', '-p', 'control:=cmd_vel', '-p', 'diagnostics_period_s:=0.2'],
                 env, name='gait_planner')]
     params = tmp / 'params.yaml'
     params.write_text(f'servo_driver:\n  ros__parameters:\n    port: {port}\n'
                       'gait_planner:\n  ros__parameters:\n    control: cmd_vel\n'
                       '    diagnostics_period_s: 0.2\n')
-    return [NodeProcess(_module_cmd('snake_msgs_py.runtime.container') + [
+    return [NodeProcess(_python_cmd('snake_msgs_py.runtime.container') + [
         'snake_servo_driver.node:ServoDriverNode', 'snake_kinematics.node:KinematicsNode',
         'snake_gait.node:GaitPlannerNode', '--ros-args', '-p', 'executor:=events',
         '--params-file', str(params)], env, name='robot')]
@@ -197,7 +191,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     with tempfile.TemporaryDirectory() as tmp:
         try:
             events = Path(tmp) / 'board_events.jsonl'
-            board = NodeProcess(_module_cmd('snake_servo_driver.sim.sc16a_sim') + ['--events', str(events)],
+            board = NodeProcess(_python_cmd('snake_servo_driver.sim.sc16a_sim') + ['--events', str(events)],
                                 env, name='board_sim')
             procs.append(board)
             port = wait_until(lambda: board.stdout().split('\n')[0].strip()

@@ -242,8 +242,7 @@ class GaitPlannerNode(Node):
         now = self._now_s()
         raw = batch[-1]
         try:
-            contract.check_message_size(len(raw), 'joint_states', len(self._names))
-            msg = deserialize_message(raw, JointState)
+            msg = messages.read_serialised_joint_state(raw, 'joint_states', len(self._names))
             stamp = msg.header.stamp
             delivery_s = (self.get_clock().now().nanoseconds - (stamp.sec * 10**9 + stamp.nanosec)) * 1e-9
             state = messages.read_joint_state(msg, self._names)

@@ -27,6 +27,7 @@ import importlib
 import math
 import sys
 import time
+from types import SimpleNamespace
 from typing import Any, Sequence
 
 from builtin_interfaces.msg import Time
@@ -34,7 +35,6 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -194,7 +194,7 @@ class KinematicsNode(Node):
         self._solves = 0
         self._last_error = ''
         self._superseded = 0
-        self._latest: JointState | None = None
+        self._latest: SimpleNamespace | None = None   # a read joint_states (messages.read_serialised_joint_state)
         self._chassis = chassis.ChassisTracker()
         self._twist = chassis.TwistEstimator(self._settings.twist_window_s)
         self._drift = chassis.DriftModel(self._settings.drift)
@@ -320,13 +320,13 @@ class KinematicsNode(Node):
         raw = batch[-1]
         self._received += 1
         try:
-            contract.check_message_size(len(raw), 'joint_states', len(self._joint_names))
+            msg = messages.read_serialised_joint_state(raw, 'joint_states', len(self._joint_names))
         except ContractError as err:
             self._reject(str(err))
             return
-        self._keep_newest(deserialize_message(raw, JointState))
+        self._keep_newest(msg)
 
-    def _keep_newest(self, msg: JointState) -> None:
+    def _keep_newest(self, msg: SimpleNamespace) -> None:
         # Then the deserialised sizes (a message within the byte bound can still hold too
         # many short names or values).
         try:
@@ -359,7 +359,7 @@ class KinematicsNode(Node):
             slots = []   # markers wait for a state (never pending without one: no spinning)
         self._wake.set(min(slots) if slots else None, now)
 
-    def _check_sizes(self, msg: JointState) -> None:
+    def _check_sizes(self, msg: SimpleNamespace) -> None:
         """Refuse a joint_states too big to be valid before reading any of it (work bounded by the joint count).
 
         The bounds of contract.max_joint_state_bytes: names of at most MAX_JOINT_NAME_CHARS,
@@ -377,16 +377,15 @@ class KinematicsNode(Node):
                 f'{frame} characters; expected at most {count} each, names ≤ '
                 f'{contract.MAX_JOINT_NAME_CHARS}, frame_id ≤ {contract.MAX_FRAME_ID_CHARS}')
 
-    def _process(self, msg: JointState) -> None:
+    def _process(self, msg: SimpleNamespace) -> None:
         """Validate one joint_states, advance the world motion and queue the outputs."""
         try:
             joints = messages.read_joint_state(msg, self._joint_names, limit_rad=self._settings.limit_rad)
         except ContractError as err:
             self._reject(str(err))
             return
-        stamp = msg.header.stamp
-        if not (stamp.sec or stamp.nanosec):
-            stamp = self.get_clock().now().to_msg()
+        sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        stamp = Time(sec=sec, nanosec=nanosec) if sec or nanosec else self.get_clock().now().to_msg()
         model = self._model
         try:
             steps = -1 if model.state is None else model.state.steps

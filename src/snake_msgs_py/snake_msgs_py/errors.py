@@ -19,3 +19,7 @@ class ConfigurationError(SnakeMsgsError, ValueError):
     Every package's own configuration errors derive from it as well, so that ``spin.run``
     treats bad configuration the same way in every node: one log line, exit code 2.
     """
+
+
+class CdrError(ContractError, BagError):
+    """Serialised bytes that do not decode as their type: a broken message, on a topic or in a bag."""

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8MultiArray
 
-from snake_msgs_py import contract
+from snake_msgs_py import cdr, contract
 
 
 def joint_state(
@@ -29,7 +30,7 @@ def joint_state(
 
 
 def read_joint_state(
-    msg: JointState,
+    msg: JointState | SimpleNamespace,
     expected_names: Sequence[str] = contract.JOINT_NAMES,
     *,
     require_velocities: bool = False,
@@ -40,6 +41,14 @@ def read_joint_state(
     return contract.validate_joint_vector(
         msg.name, msg.position, msg.velocity, expected_names,
         require_velocities=require_velocities, limit_rad=limit_rad, signed_velocities=True)
+
+
+def read_serialised_joint_state(raw: bytes, what: str, count: int = contract.NUM_JOINTS) -> SimpleNamespace:
+    """A serialised JointState (an intake's) with rclpy's field names: its size checked first,
+    unread (contract.check_message_size), then read with snake_msgs_py.cdr; ContractError
+    (CdrError for broken bytes) naming ``what`` and the problem."""
+    contract.check_message_size(len(raw), what, count)
+    return cdr.joint_state(raw)
 
 
 def servo_commands(chunks: Sequence[bytes],

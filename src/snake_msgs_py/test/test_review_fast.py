@@ -23,18 +23,6 @@ def _header(msg, frame: str = 'odom') -> None:
     msg.header.frame_id = frame
 
 
-def test_joint_state() -> None:
-    msg = JointState(name=['joint_1', 'j2', 'a_longer_name'], position=[0.1, -0.2, 0.3],
-                     velocity=[1.0, 2.0], effort=[])
-    _header(msg, 'base')
-    got = fast.joint_state(serialize_message(msg))
-    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (
-        1_765_000_123, 456_789, 'base')
-    assert got.name == list(msg.name)
-    assert list(got.position) == list(msg.position) and list(got.velocity) == [1.0, 2.0]
-    assert list(got.effort) == []
-
-
 def test_pose_array_and_odometry() -> None:
     msg = PoseArray()
     _header(msg)
@@ -110,11 +98,10 @@ def test_used_only_for_the_installed_definition(tmp_path: Path) -> None:
     assert list(msg.position) == [1.0]
 
 
-@pytest.mark.parametrize('cut', [3, 20])
+@pytest.mark.parametrize('cut', [3, 20, 60])
 def test_truncated_bytes_raise_bag_errors(cut: int) -> None:
-    import struct
-
+    # The review reports a broken message as a bag problem (snake_bag exits 2).
     from snake_msgs_py.errors import BagError
-    data = serialize_message(JointState(name=['joint_1'] * 4, position=[1.0] * 4))
-    with pytest.raises((BagError, struct.error)):
-        fast.joint_state(data[:cut])
+    msg = Odometry(child_frame_id='base_link')
+    with pytest.raises(BagError):
+        fast.odometry(serialize_message(msg)[:cut])

@@ -28,7 +28,6 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -245,11 +244,10 @@ class ServoDriverNode(LifecycleNode):
         for raw in batch:
             # Sizes first, unread; then submit_target checks the rest and caps its reason.
             try:
-                contract.check_message_size(len(raw), 'joint_targets', len(self._names))
+                msg = messages.read_serialised_joint_state(raw, 'joint_targets', len(self._names))
             except ContractError as err:
                 reason = self.core.refuse_target(str(err), time.monotonic())
             else:
-                msg = deserialize_message(raw, JointState)
                 reason = self.core.submit_target(msg.name, msg.position, msg.velocity, time.monotonic())
             if reason:
                 self.get_logger().error(contract.cap_reason(reason), throttle_duration_sec=1.0)

@@ -2,7 +2,7 @@
 
 rclpy builds a Python object per nested field (a PoseArray of 5 poses is 16 objects, a
 MarkerArray hundreds), which made decoding most of the review's time. These readers walk
-the CDR bytes (XCDR1, little endian) with ``struct`` and return light objects holding only
+the CDR bytes with snake_msgs_py.cdr and return light objects holding only
 what analysis and export read (``header_stamp_ns`` reads the stamp of either kind). They
 are used only for a topic whose schema in the bag is the installed definition
 (BagReader.decoder_for chose rclpy) and whose installed type hash is the one they were
@@ -18,65 +18,11 @@ from typing import Any, Callable
 
 from snake_msgs_py.bag.reader import BagReader
 from snake_msgs_py.bag.schema import type_hash
+from snake_msgs_py.cdr import Cursor, joint_state
 from snake_msgs_py.errors import BagError
 
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
 _I3 = struct.Struct('<iii')
-_POSE = struct.Struct('<7d')
 _ODOM = struct.Struct('<7d36d6d')
-_HEADER_ALIGN = 4
-
-
-class _Cursor:
-    """A read position in one CDR message (offsets from the end of the 4-byte header)."""
-
-    __slots__ = ('data', 'pos')
-
-    def __init__(self, data: bytes) -> None:
-        if len(data) < 4:
-            raise BagError(f'CDR message of {len(data)} bytes; expected at least 4')
-        self.data = data
-        self.pos = 4
-
-    def align(self, size: int) -> None:
-        self.pos += -(self.pos - 4) % size
-
-    def u32(self) -> int:
-        self.align(4)
-        value: int = _U32.unpack_from(self.data, self.pos)[0]
-        self.pos += 4
-        return value
-
-    def string(self) -> str:
-        size = self.u32()
-        if size > len(self.data) - self.pos:
-            raise BagError(f'CDR string of {size} bytes runs past the message end')
-        text = self.data[self.pos:self.pos + max(0, size - 1)].decode('utf-8')
-        self.pos += size
-        return text
-
-    def skip(self, count: int, size: int, align: int) -> None:
-        if count:
-            self.align(align)
-            self.pos += count * size
-            if self.pos > len(self.data):
-                raise BagError('CDR sequence runs past the message end')
-
-    def doubles(self, count: int) -> tuple[float, ...]:
-        if not count:
-            return ()
-        self.align(8)
-        values = struct.unpack_from(f'<{count}d', self.data, self.pos)
-        self.pos += 8 * count
-        return values
-
-    def header(self) -> SimpleNamespace:
-        self.align(4)
-        sec, nanosec = _STAMP.unpack_from(self.data, self.pos)
-        self.pos += 8
-        return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec),
-                               frame_id=self.string())
 
 
 class _Point:
@@ -94,21 +40,9 @@ class _Pose:
         self.orientation = _Point(values[3], values[4], values[5], values[6])
 
 
-def joint_state(data: bytes) -> SimpleNamespace:
-    """sensor_msgs/msg/JointState: header, name, position, velocity, effort."""
-    c = _Cursor(data)
-    header = c.header()
-    names = [c.string() for _ in range(c.u32())]
-    position = c.doubles(c.u32())
-    velocity = c.doubles(c.u32())
-    effort = c.doubles(c.u32())
-    return SimpleNamespace(header=header, name=names, position=position, velocity=velocity,
-                           effort=effort)
-
-
 def pose_array(data: bytes) -> SimpleNamespace:
     """geometry_msgs/msg/PoseArray: header and poses (position, orientation)."""
-    c = _Cursor(data)
+    c = Cursor(data)
     header = c.header()
     count = c.u32()
     values = c.doubles(7 * count)
@@ -118,11 +52,11 @@ def pose_array(data: bytes) -> SimpleNamespace:
 
 def odometry(data: bytes) -> SimpleNamespace:
     """nav_msgs/msg/Odometry: header, child_frame_id, pose.pose and twist.twist."""
-    c = _Cursor(data)
+    c = Cursor(data)
     header = c.header()
     child = c.string()
     c.align(8)
-    values = _ODOM.unpack_from(c.data, c.pos)  # pose, its covariance, twist
+    values = _ODOM.unpack_from(c.data, c.need(_ODOM.size, 'pose and twist'))  # pose, its covariance, twist
     twist = values[43:49]
     pose = _Pose(values[:7])
     linear, angular = _Point(*twist[:3]), _Point(*twist[3:])
@@ -134,7 +68,7 @@ def odometry(data: bytes) -> SimpleNamespace:
 
 def uint8_multi_array(data: bytes) -> SimpleNamespace:
     """std_msgs/msg/UInt8MultiArray: layout (dim: label, size, stride; data_offset) and data."""
-    c = _Cursor(data)
+    c = Cursor(data)
     dims = []
     for _ in range(c.u32()):  # layout.dim: label, size, stride
         label = c.string()
@@ -142,22 +76,20 @@ def uint8_multi_array(data: bytes) -> SimpleNamespace:
         dims.append(SimpleNamespace(label=label, size=size, stride=c.u32()))
     offset = c.u32()  # data_offset
     size = c.u32()
-    if size > len(data) - c.pos:
-        raise BagError('UInt8MultiArray data runs past the message end')
-    return SimpleNamespace(data=data[c.pos:c.pos + size],
+    start = c.need(size, 'UInt8MultiArray data')
+    return SimpleNamespace(data=data[start:start + size],
                            layout=SimpleNamespace(dim=dims, data_offset=offset))
 
 
 def marker_array(data: bytes) -> SimpleNamespace:
     """visualization_msgs/msg/MarkerArray: per marker ns, id, type, action, points (count), text."""
-    c = _Cursor(data)
+    c = Cursor(data)
     markers = []
     for _ in range(c.u32()):
         c.header()
         ns = c.string()
         c.align(4)
-        ident, kind, action = _I3.unpack_from(c.data, c.pos)
-        c.pos += 12
+        ident, kind, action = _I3.unpack_from(c.data, c.need(_I3.size, 'id, type, action'))
         c.skip(10, 8, 8)            # pose (7), scale (3)
         c.skip(4, 4, 4)             # color
         c.skip(2, 4, 4)             # lifetime

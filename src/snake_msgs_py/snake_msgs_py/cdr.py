@@ -1,0 +1,130 @@
+"""A reader of serialised ROS 2 messages (XCDR1, little endian) for the few types read on a hot path.
+
+rclpy's deserialize_message builds the full message through its generated classes, whose
+setters check every field: 16 µs for a four-joint JointState in a loop here, but 270 µs on
+its first call after the process slept (a node woken at 30 Hz always is), against 100 µs for
+this reader (``python -m snake_msgs_py.cdr`` measures both). The bag review uses it for its
+high-rate types, and the nodes for the joint vectors that come through an intake (``Batch``
+of serialised messages). Every read checks that its bytes are there, so a message of n bytes
+costs O(n) whatever its lengths say, and a bad one raises CdrError naming what and where.
+The tests compare it with rclpy on the same bytes.
+"""
+
+from __future__ import annotations
+
+import struct
+from types import SimpleNamespace
+
+from snake_msgs_py.errors import CdrError
+
+# The encapsulation header rclpy and Fast DDS write on this platform: CDR, little endian.
+CDR_LE = b'\x00\x01'
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+
+
+class Cursor:
+    """A read position in one serialised message (alignment counts from the end of its 4-byte header)."""
+
+    __slots__ = ('data', 'pos')
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 4:
+            raise CdrError(f'serialised message of {len(data)} bytes; expected at least 4')
+        if data[:2] != CDR_LE:
+            raise CdrError(f'serialised message with encapsulation 0x{data[:2].hex()};'
+                           f' expected 0x{CDR_LE.hex()} (CDR, little endian)')
+        self.data = data
+        self.pos = 4
+
+    def align(self, size: int) -> None:
+        """Move past the padding before a value of ``size`` bytes."""
+        self.pos += -(self.pos - 4) % size
+
+    def need(self, size: int, what: str) -> int:
+        """The position of ``size`` bytes of ``what`` (advanced past them); CdrError if the message ends first."""
+        start = self.pos
+        if size > len(self.data) - start:
+            raise CdrError(f'{what} of {size} bytes at byte {start} runs past the end of the'
+                           f' {len(self.data)}-byte message')
+        self.pos = start + size
+        return start
+
+    def u32(self) -> int:
+        """An unsigned 32-bit value (a length or a field)."""
+        self.align(4)
+        value: int = _U32.unpack_from(self.data, self.need(4, 'uint32'))[0]
+        return value
+
+    def string(self) -> str:
+        """A string (its length with the terminating NUL, then UTF-8)."""
+        size = self.u32()
+        start = self.need(size, 'string')
+        try:
+            return self.data[start:start + max(0, size - 1)].decode('utf-8')
+        except UnicodeDecodeError as err:
+            raise CdrError(f'string of {size} bytes at byte {start} is not UTF-8: {err.reason}') from err
+
+    def skip(self, count: int, size: int, align: int) -> None:
+        """Pass over ``count`` values of ``size`` bytes aligned to ``align``."""
+        if count:
+            self.align(align)
+            self.need(count * size, 'sequence')
+
+    def doubles(self, count: int) -> tuple[float, ...]:
+        """``count`` float64 values."""
+        if not count:
+            return ()
+        self.align(8)
+        return struct.unpack_from(f'<{count}d', self.data, self.need(8 * count, 'float64 sequence'))
+
+    def header(self) -> SimpleNamespace:
+        """std_msgs/Header: stamp (sec, nanosec) and frame_id."""
+        self.align(4)
+        sec, nanosec = _STAMP.unpack_from(self.data, self.need(8, 'stamp'))
+        return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec),
+                               frame_id=self.string())
+
+
+def joint_state(data: bytes) -> SimpleNamespace:
+    """sensor_msgs/msg/JointState (header, name, position, velocity, effort) with rclpy's field names."""
+    c = Cursor(data)
+    header = c.header()
+    # Each name takes at least 4 bytes, so a count past the message ends the loop within them.
+    names = [c.string() for _ in range(c.u32())]
+    position = c.doubles(c.u32())
+    velocity = c.doubles(c.u32())
+    effort = c.doubles(c.u32())
+    return SimpleNamespace(header=header, name=names, position=position, velocity=velocity,
+                           effort=effort)
+
+
+def _measure() -> None:
+    """Print both readers' time for one JointState, hot (in a loop) and after a sleep (µs)."""
+    import statistics
+    import time
+
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    raw = serialize_message(JointState(name=[f'joint_{i}' for i in range(1, 5)],
+                                       position=[0.1, 0.2, -0.3, 0.4], velocity=[1.0] * 4))
+    readers = {'snake_msgs_py.cdr': joint_state,
+               'rclpy deserialize_message': lambda data: deserialize_message(data, JointState)}
+    for name, read in readers.items():
+        hot_start = time.perf_counter()
+        for _ in range(2000):
+            read(raw)
+        hot_us = (time.perf_counter() - hot_start) / 2000 * 1e6
+        after_sleep = []
+        for _ in range(40):
+            time.sleep(0.03)
+            start = time.perf_counter()
+            read(raw)
+            after_sleep.append((time.perf_counter() - start) * 1e6)
+        print(f'{name}: {hot_us:.1f} µs in a loop, {statistics.median(after_sleep):.1f} µs'
+              ' (median of 40) as the first call after a 30 ms sleep')
+
+
+if __name__ == '__main__':
+    _measure()

@@ -1,0 +1,99 @@
+"""snake_msgs_py.cdr reads what rclpy serialises, and refuses broken bytes with a CdrError."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from snake_msgs_py import cdr, contract, messages
+from snake_msgs_py.errors import BagError, CdrError, ContractError
+
+
+def _message() -> JointState:
+    msg = JointState(name=['joint_1', 'j2', 'a_longer_name', 'ünï'], position=[0.1, -0.2, 0.3, 4.5],
+                     velocity=[1.0, 2.0], effort=[])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = -5, 999_999_999
+    msg.header.frame_id = 'base'
+    return msg
+
+
+def test_joint_state_reads_the_fields_rclpy_wrote() -> None:
+    got = cdr.joint_state(serialize_message(_message()))
+    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (-5, 999_999_999, 'base')
+    assert got.name == ['joint_1', 'j2', 'a_longer_name', 'ünï']
+    assert list(got.position) == [0.1, -0.2, 0.3, 4.5]
+    assert list(got.velocity) == [1.0, 2.0] and list(got.effort) == []
+
+
+def test_empty_joint_state() -> None:
+    got = cdr.joint_state(serialize_message(JointState()))
+    assert got.name == [] and got.position == () and got.header.frame_id == ''
+
+
+def test_every_truncation_into_the_fields_is_a_cdr_error() -> None:
+    data = serialize_message(_message())
+    full = cdr.joint_state(data)
+    whole = [cut for cut in range(len(data) + 1) if _reads(data[:cut])]
+    # rclpy's buffer runs on past the last field (the effort count, 0) with bytes of no
+    # meaning; every cut before that field's end raises, every cut after it reads the same.
+    end = whole[0]
+    assert whole == list(range(end, len(data) + 1)) and data[end - 4:end] == bytes(4)
+    assert all(cdr.joint_state(data[:cut]) == full for cut in whole)
+
+
+def _reads(data: bytes) -> bool:
+    try:
+        cdr.joint_state(data)
+    except CdrError:
+        return False
+    return True
+
+
+def test_a_cdr_error_is_a_contract_error_and_a_bag_error() -> None:
+    # Nodes refuse a broken message as they refuse an invalid one; the review reports it as
+    # a bag problem.
+    with pytest.raises(ContractError):
+        cdr.joint_state(b'\x00\x01\x00\x00')
+    with pytest.raises(BagError):
+        cdr.joint_state(b'\x00\x01\x00\x00')
+
+
+def test_a_length_past_the_end_is_refused_at_once() -> None:
+    data = bytearray(serialize_message(JointState(name=['joint_1'])))
+    # The name count (after stamp and the empty frame_id) claims 2**32 - 1 names.
+    struct.pack_into('<I', data, 4 + 8 + 4 + 4, 0xFFFF_FFFF)
+    with pytest.raises(CdrError, match='runs past the end'):
+        cdr.joint_state(bytes(data))
+    data = bytearray(serialize_message(JointState(position=[1.0])))
+    struct.pack_into('<I', data, 4 + 8 + 4 + 4 + 4, 0x1000_0000)   # position count
+    with pytest.raises(CdrError, match='float64 sequence of 2147483648 bytes'):
+        cdr.joint_state(bytes(data))
+
+
+def test_text_that_is_not_utf8() -> None:
+    data = bytearray(serialize_message(JointState(name=['joint_1'])))
+    name_at = data.index(b'joint_1')
+    data[name_at] = 0xFF
+    with pytest.raises(CdrError, match='not UTF-8'):
+        cdr.joint_state(bytes(data))
+
+
+def test_big_endian_and_other_encodings_are_refused() -> None:
+    data = serialize_message(JointState())
+    with pytest.raises(CdrError, match='encapsulation 0x0000'):
+        cdr.joint_state(b'\x00\x00' + data[2:])
+    with pytest.raises(CdrError, match='encapsulation 0x0007'):
+        cdr.joint_state(b'\x00\x07' + data[2:])
+
+
+def test_read_serialised_joint_state_checks_the_size_unread() -> None:
+    big = serialize_message(JointState(name=['x' * 5000]))
+    with pytest.raises(ContractError, match=f'joint_targets of {len(big)} bytes'):
+        messages.read_serialised_joint_state(big, 'joint_targets', 4)
+    names = list(contract.JOINT_NAMES)
+    msg = messages.read_serialised_joint_state(
+        serialize_message(JointState(name=names, position=[0.0] * len(names))), 'joint_states')
+    assert messages.read_joint_state(msg).names == tuple(names)

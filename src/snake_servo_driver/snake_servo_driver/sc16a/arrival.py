@@ -19,7 +19,7 @@ import bisect
 import math
 from collections import OrderedDict
 from dataclasses import replace
-from typing import Callable, Iterator, Sequence
+from typing import Iterator, Sequence
 
 from snake_msgs_py import contract
 

@@ -13,8 +13,9 @@ is taken and handed over as it comes; one that comes sooner is kept, and the sub
 leaves the wait set until the next slot, while DDS keeps only the newest messages (a QoS
 depth of ``keep``), so a flood costs at most ``max_takes_per_slot(keep)`` takes per slot
 (one batch handed over at the slot, one kept that closes it). A slot's messages go
-to the owner on the owner's executor: the inlet resets a stopped timer of the owner's
-(which wakes either executor) and the timer's callback gets them, oldest first.
+to the owner on the owner's executor, oldest first: a task queued there as the thread's
+last step before its next wait, so the owner's thread it wakes does not wait for the GIL
+(a stopped timer of the owner's, reset, before the owner is on an executor).
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ class Inlet:
         self.messages_seen = 0   # messages taken (a flood: about ``keep`` a slot)
         self._slots = RateGate(min_period_s)
         self.held_until_s: float | None = None   # out of the wait set until this slot (monotonic s)
+        self.due = False   # messages wait for the hand-over, which goes just before the next wait
         # The contract's QoS with a depth of ``keep`` (depth takes no part in matching): what
         # waits in DDS while the inlet is out of the wait set is the newest ``keep``.
         profile = copy.copy(qos.for_topic(topic))
@@ -103,8 +105,9 @@ class Inlet:
         if batch:
             self._on_batch(batch)
 
-    def _hand_over_now(self) -> None:
+    def hand_over(self) -> None:
         """From the intake's thread: run _deliver on the owner's executor as soon as it can."""
+        self.due = False
         # A task queued on the owner's executor wakes it at once (both executors queue tasks
         # from any thread); a timer reset goes through the EventsExecutor's timer thread and
         # the timer's period first.
@@ -112,13 +115,8 @@ class Inlet:
         if executor is None:
             self._hand_over.reset()
             return
-        try:
+        with contextlib.suppress(InvalidHandle):   # shut down: the owner is ending
             executor.create_task(self._deliver_task)
-        except InvalidHandle:
-            return   # the executor is shut down: the owner is ending
-        # Let go of the GIL now, so the owner's thread runs the hand-over without waiting
-        # for this thread's next wait (which would add its set-up to the latency).
-        time.sleep(0)
 
     def _deliver_task(self) -> None:
         """_deliver as a task of the owner's executor; what it raises comes out of the hand-over timer."""
@@ -161,7 +159,7 @@ class Inlet:
             if not self._waiting:
                 return
         if self._slots.open(now_s):
-            self._hand_over_now()
+            self.due = True
         else:
             self.held_until_s = self._slots.next_s
 
@@ -233,8 +231,9 @@ class Intake:
             listening = [inlet for inlet in inlets if inlet.listening(now)]
             held = [inlet.held_until_s for inlet in inlets if inlet.held_until_s is not None]
             timeout_ns = -1 if not held else max(0, math.ceil((min(held) - now) * 1e9))
+            due = [inlet for inlet in inlets if inlet.due]
             try:
-                ready = self._wait(listening, timeout_ns)
+                ready = self._wait(listening, timeout_ns, due)
             except (InvalidHandle, _rclpy.RCLError):
                 if self._closing.is_set() or not self._context.ok():
                     return   # shut down under the wait (SIGTERM, Ctrl-C): the owner is ending too
@@ -244,8 +243,9 @@ class Intake:
                 if inlet.subscription.handle.pointer in ready:
                     inlet.on_ready(now)
 
-    def _wait(self, inlets: list[Inlet], timeout_ns: int) -> set[int]:
-        """One rcl wait on the inlets' subscriptions and the wake; the ready subscriptions' pointers."""
+    def _wait(self, inlets: list[Inlet], timeout_ns: int, inlets_due: list[Inlet]) -> set[int]:
+        """Hand over what is due, then one rcl wait on the inlets' subscriptions and the wake;
+        the ready subscriptions' pointers."""
         context = self._context.handle
         if context is None:
             raise InvalidHandle('the context is shut down')
@@ -264,5 +264,9 @@ class Intake:
             for handle in handles:
                 wait_set.add_subscription(handle)
             wait_set.add_guard_condition(self._wake.handle)
+            # The hand-overs last, so that the owner's thread, which the first one wakes,
+            # finds this thread in the wait (without the GIL) rather than setting it up.
+            for inlet in inlets_due:
+                inlet.hand_over()
             wait_set.wait(timeout_ns)
             return set(wait_set.get_ready_entities('subscription'))

@@ -8,6 +8,9 @@ process (as servo_driver runs by default), (2) the same with an 8 ms timer like 
 driver's serial service, (3) in this process (one context, the subscriber spun by another
 thread, as in scripts/run.sh --one-process). And (4) the pseudo-terminal: a 16-byte write
 (pyserial, as the driver writes) to a bare reader process in select(), as board_sim reads.
+(5) The whole chain at once, the floor of bench_servo's latency: a forwarder process that
+writes a move's 16 bytes to a pseudo-terminal for each target, straight from a subscription
+or through the driver's intake and CDR read, to a bare reader, with the wire time added.
 Times are CLOCK_MONOTONIC, shared by the processes. Prints median, p90 and p99 in ms.
 
   source scripts/env.sh && python src/snake_servo_driver/benchmarks/dds_hop.py [--n 200]
@@ -23,6 +26,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -30,6 +34,10 @@ from sensor_msgs.msg import JointState
 
 from snake_msgs_py import contract, messages, qos
 from snake_msgs_py.testing import NodeProcess, isolated_env, wait_until
+
+
+# What a forwarder writes per target: four 4-byte SC16A frames, as the driver's move.
+FRAMES = bytes((0x41, 0x0c, 0x2b, 0x3f)) * 4
 
 
 def _subscriber(context: rclpy.Context, times: list[float], timer_s: float) -> rclpy.node.Node:
@@ -41,19 +49,51 @@ def _subscriber(context: rclpy.Context, times: list[float], timer_s: float) -> r
     return node
 
 
-def sub_main(out: str, timer_s: float) -> None:
-    """Child: subscribe until SIGINT, then write the callback times to ``out``."""
+def _forwarder(context: rclpy.Context, times: list[float], port_path: str, through_intake: bool) -> Any:
+    """A node that writes FRAMES to the port for each target: straight from a subscription
+    (rclpy's deserialisation), or as the driver takes them (its intake, size check and CDR read)."""
+    import serial
+
+    from snake_msgs_py.intake import Intake
+    port = serial.Serial(port_path, 115200, timeout=0, write_timeout=0)
+    node = rclpy.create_node('hop_sub', context=context)
+
+    def forward() -> None:
+        port.write(FRAMES)
+        times.append(time.monotonic())
+
+    def on_batch(batch: list[bytes]) -> None:
+        for raw in batch:
+            messages.read_serialised_joint_state(raw, 'joint_targets')
+        forward()
+    if through_intake:
+        intake = Intake(node)
+        intake.subscribe(JointState, contract.JOINT_TARGETS, 0.005, on_batch, keep=10)
+        node.intake = intake   # kept alive with the node
+    else:
+        node.create_subscription(JointState, contract.JOINT_TARGETS, lambda _m: forward(), qos.COMMANDS)
+    node.create_timer(0.008, lambda: None)
+    return node
+
+
+def sub_main(out: str, timer_s: float, forward: str | None, through_intake: bool) -> None:
+    """Child: subscribe (and forward to the port ``forward``) until SIGINT, then write the callback times to ``out``."""
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     context = rclpy.Context()
     rclpy.init(context=context)
     times: list[float] = []
-    node = _subscriber(context, times, timer_s)
+    if forward:
+        node = _forwarder(context, times, forward, through_intake)
+    else:
+        node = _subscriber(context, times, timer_s)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     print('ready', flush=True)
     while not stop.is_set():
         executor.spin_once(0.1)
+    if hasattr(node, 'intake'):
+        node.intake.close()
     Path(out).write_text('\n'.join(repr(t) for t in times))
 
 
@@ -98,6 +138,37 @@ def pty_case(n: int, period_s: float) -> str:
     return _stats(_pair(sent, got))
 
 
+def forward_case(node: rclpy.node.Node, pub: Any, work: Path, env: dict[str, str], n: int,
+                 period_s: float, through_intake: bool) -> str:
+    """Publish -> a forwarder process writes FRAMES -> a bare reader's timestamp; with the
+    wire time added, as a ratio to it at 115200 and 9600 baud (bench_servo's latency floor)."""
+    import os
+    import subprocess
+    import tty
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    reader = subprocess.Popen([sys.executable, __file__, '--pty-reader', str(master)], pass_fds=[master],
+                              stdout=subprocess.PIPE, text=True)
+    out = work / f'forward-{through_intake}.txt'
+    command = [sys.executable, __file__, '--sub', str(out), '0', '--forward', os.ttyname(slave)]
+    child = NodeProcess(command + (['--intake'] if through_intake else []), env, 'hop_sub', work)
+    wait_until(lambda: 'ready' in child.stdout(), 30, 'forwarder')
+    wait_until(lambda: pub.get_subscription_count() > 0, 30, 'subscription')
+    time.sleep(0.5)
+    sent = _publish_all(node, pub, n, period_s)
+    time.sleep(0.3)
+    child.stop(signal.SIGINT)
+    os.write(slave, b'Q')
+    got = [float(x) for x in reader.communicate(timeout=10)[0].split()]
+    os.close(slave)
+    os.close(master)
+    lat = _pair(sent, got)
+    median_s = statistics.median(lat)
+    ratios = ', '.join(f'{(median_s + len(FRAMES) * 10 / baud) / (len(FRAMES) * 10 / baud):.2f} × at {baud}'
+                       for baud in (115200, 9600))
+    return f'{_stats(lat)}; median + wire / wire: {ratios}'
+
+
 def _stats(lat: list[float]) -> str:
     lat = sorted(x * 1e3 for x in lat)
     q = lambda p: lat[min(len(lat) - 1, math.ceil(p * len(lat)) - 1)]   # noqa: E731
@@ -132,12 +203,14 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument('--period-s', type=float, default=0.05, help='between messages')
     p.add_argument('--sub', nargs=2, metavar=('OUT', 'TIMER_S'), help=argparse.SUPPRESS)
     p.add_argument('--pty-reader', type=int, help=argparse.SUPPRESS)
+    p.add_argument('--forward', help=argparse.SUPPRESS)
+    p.add_argument('--intake', action='store_true', help=argparse.SUPPRESS)
     opts = p.parse_args(argv)
     if opts.pty_reader is not None:
         pty_reader_main(opts.pty_reader)
         return
     if opts.sub:
-        sub_main(opts.sub[0], float(opts.sub[1]))
+        sub_main(opts.sub[0], float(opts.sub[1]), opts.forward, opts.intake)
         return
     import tempfile
     work = Path(tempfile.mkdtemp(prefix='dds-hop-'))
@@ -160,6 +233,9 @@ def main(argv: list[str] | None = None) -> None:
         child.stop(signal.SIGINT)
         got = [float(x) for x in out.read_text().split()]
         print(f'{label}: {_stats(_pair(sent, got))}', flush=True)
+    for label, through_intake in (('a bare forwarder', False), ('a forwarder through the intake', True)):
+        print(f'{label}: {forward_case(node, pub, work, env, opts.n, opts.period_s, through_intake)}',
+              flush=True)
     times: list[float] = []
     sub = _subscriber(context, times, 0.008)
     executor = EventsExecutor(context=context)

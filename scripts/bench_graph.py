@@ -9,7 +9,10 @@ isolated ROS domain, and in the same run the *listener*: one bare rclpy node on 
 executor (SingleThreadedExecutor) subscribed to every contract topic, whose callbacks do
 nothing, the floor of the goal "the whole robot side no dearer than one passive listener";
 and one floor process per robot-side node: a bare rclpy node with the same subscriptions
-(topics, types, QoS from the contract), timers (the nodes' default periods) and executor. Each process's CPU is its utime+stime from /proc/<pid>/stat over
+(topics, types, QoS from the contract), timers (the nodes' default periods) and executor; and
+the *twin* (scripts/traffic_twin.py): the robot process's traffic at the graph's rates with
+none of its work, in a namespace of its own, with a recorder's floor on its topics, the floor
+of what any rclpy implementation of the contract costs. Each process's CPU is its utime+stime from /proc/<pid>/stat over
 the steady part (from --warmup-s after the planner's first target to the planner's exit),
 as a fraction of one core; its peak RSS is VmHWM. Prints a markdown table; --out writes the
 figures as JSON. The floors' subscriptions are one more reader per topic for the graph's
@@ -29,7 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -53,6 +56,8 @@ _STATE = ('sensor_msgs/msg/JointState', contract.JOINT_STATES)
 _EVERY_TOPIC = [(t, n) for n, t in contract.TOPIC_TYPES.items()
                 if n not in contract.TOPIC_TYPE_ALTERNATIVES]
 LISTENER = 'listener'
+# The twin's /diagnostics (traffic_twin.py: in its namespace, so the graph's planner ignores it).
+TWIN_DIAGNOSTICS = 'diagnostics'
 FLOORS: dict[str, dict[str, object]] = {
     LISTENER: {'subscriptions': _EVERY_TOPIC, 'timers_s': [], 'executor': 'python', 'raw': False},
     'servo_driver': {'subscriptions': [('sensor_msgs/msg/JointState', contract.JOINT_TARGETS)],
@@ -77,13 +82,14 @@ spec = json.loads(sys.argv[1])
 
 def make():
     node = rclpy.create_node('floor_' + spec['name'], namespace=spec['namespace'])
-    for type_name, topic in spec['subscriptions']:
+    for type_name, topic, *contract_name in spec['subscriptions']:   # the QoS of contract_name
         package, _, name = type_name.split('/')
         cls = getattr(importlib.import_module(package + '.msg'), name)
+        profile = qos.for_topic(contract_name[0] if contract_name else topic)
         if spec['raw']:   # the recorder's kind: the bytes with their message info
-            InfoSubscription(node, cls, topic, qos.for_topic(topic), lambda *taken: None)
+            InfoSubscription(node, cls, topic, profile, lambda *taken: None)
         else:
-            node.create_subscription(cls, topic, lambda msg: None, qos.for_topic(topic))
+            node.create_subscription(cls, topic, lambda msg: None, profile)
     for period in spec['timers_s']:
         node.create_timer(period, lambda: None)
     return node
@@ -176,13 +182,25 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
         payload = json.dumps({'name': name, 'namespace': ns, **spec})
         floors[name] = subprocess.Popen([sys.executable, '-c', FLOOR_NODE, payload], env=env,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # The twin: the robot process's traffic without its work, and a recorder's floor on it.
+    twin_ns = ns + '_twin'
+    twin_recorder = {**FLOORS['recorder'], 'name': 'twin_recorder', 'namespace': twin_ns,
+                     'executor': chosen or FLOORS['recorder']['executor'],
+                     'subscriptions': [(t, TWIN_DIAGNOSTICS, n) if n == contract.DIAGNOSTICS else (t, n)
+                                       for t, n in _EVERY_TOPIC]}
+    twins = {'twin robot process': subprocess.Popen(
+                 [sys.executable, str(REPO / 'scripts' / 'traffic_twin.py'), '--ros-args', '-r',
+                  f'__ns:={twin_ns}'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE),
+             'twin recorder floor': subprocess.Popen(
+                 [sys.executable, '-c', FLOOR_NODE, json.dumps(twin_recorder)], env=env,
+                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)}
     load_before = os.getloadavg()
     run = subprocess.Popen(['bash', str(REPO / 'scripts' / 'run.sh'), '--cycles', str(cycles),
                             '--bag', str(workdir / 'bag'), '--ns', ns, '--no-report',
                             *run_args], env=env, stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
-    procs: dict[int, Proc] = {pid: Proc(f'floor {name}', p.pid, 'floor')
-                              for name, p in floors.items() for pid in [p.pid]}
+    procs: dict[int, Proc] = {p.pid: Proc(f'floor {name}', p.pid, 'floor') for name, p in floors.items()}
+    procs.update({p.pid: Proc(name, p.pid, 'twin') for name, p in twins.items()})
     planner: int | None = None
     started_s: float | None = None
     try:
@@ -216,9 +234,9 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
         if run.poll() is None:
             run.send_signal(signal.SIGINT)
             run.wait(timeout=30)
-        for p in floors.values():
+        for p in (*floors.values(), *twins.values()):
             p.send_signal(signal.SIGTERM)
-        for p in floors.values():
+        for p in (*floors.values(), *twins.values()):
             try:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
@@ -272,6 +290,16 @@ def table(result: dict) -> str:
     ratio = f'{total / listener:.2f}×' if listener else '–'
     lines.append(f'| **robot side vs the listener** (one bare subscriber of every topic) |'
                  f' **{pct(total)}** | **{pct(listener)}** | **{ratio}** | | |')
+    twins = [by_name[n]['cpu_core'] for n in by_name if by_name[n]['kind'] == 'twin']
+    if twins and None not in twins:
+        twin = sum(twins)
+        ratio = f'{total / twin:.2f}×' if twin else '–'
+        lines.append(f'| **robot side vs its traffic alone** (traffic_twin.py and a recorder floor'
+                     f' on its topics: {" + ".join(pct(t) for t in twins)}) | **{pct(total)}** |'
+                     f' **{pct(twin)}** | **{ratio}** | | |')
+        if listener:
+            lines.append(f'| **the traffic alone vs the listener** | **{pct(twin)}** | **{pct(listener)}** |'
+                         f' **{twin / listener:.2f}×** | | |')
     load = result['load_average_1min']
     lines.append('')
     lines.append(f'{result["cycles"]} cycles, steady window from {result["warmup_s"]:g} s after'

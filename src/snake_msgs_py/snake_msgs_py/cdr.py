@@ -6,8 +6,9 @@ its first call after the process slept (a node woken at 30 Hz always is), agains
 this reader (``python -m snake_msgs_py.cdr`` measures both). The bag review uses it for its
 high-rate types, and the nodes for the joint vectors that come through an intake (``Batch``
 of serialised messages). Every read checks that its bytes are there, so a message of n bytes
-costs O(n) whatever its lengths say, and a bad one raises CdrError naming what and where.
-The tests compare it with rclpy on the same bytes.
+costs O(n) whatever its lengths say, and a bad one raises CdrError naming what and where;
+text is read more strictly than rclpy does (Cursor.string). The tests compare it with rclpy
+on the same bytes.
 """
 
 from __future__ import annotations
@@ -57,11 +58,21 @@ class Cursor:
         return value
 
     def string(self) -> str:
-        """A string (its length with the terminating NUL, then UTF-8)."""
+        """A string: its length with the terminating NUL, then UTF-8 text and the NUL.
+
+        Stricter than rclpy, which decodes up to the first NUL and replaces bytes that are
+        not UTF-8: a string without its NUL, with a NUL inside or with bytes that are not
+        UTF-8 is refused, so that no malformed name can read as a valid one.
+        """
         size = self.u32()
         start = self.need(size, 'string')
+        if size == 0:
+            return ''
+        text = self.data[start:start + size - 1]
+        if self.data[start + size - 1] != 0 or 0 in text:
+            raise CdrError(f'string of {size} bytes at byte {start} does not end at its one NUL')
         try:
-            return self.data[start:start + max(0, size - 1)].decode('utf-8')
+            return text.decode('utf-8')
         except UnicodeDecodeError as err:
             raise CdrError(f'string of {size} bytes at byte {start} is not UTF-8: {err.reason}') from err
 

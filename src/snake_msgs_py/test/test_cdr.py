@@ -81,6 +81,19 @@ def test_text_that_is_not_utf8() -> None:
         cdr.joint_state(bytes(data))
 
 
+def test_a_string_must_end_at_its_one_nul() -> None:
+    data = bytearray(serialize_message(JointState(name=['joint_1'])))
+    name_at = data.index(b'joint_1')
+    without_nul = bytearray(data)
+    without_nul[name_at + 7] = ord('X')   # 'joint_1X': no NUL at the end
+    with pytest.raises(CdrError, match='does not end at its one NUL'):
+        cdr.joint_state(bytes(without_nul))
+    inner_nul = bytearray(data)
+    inner_nul[name_at + 5] = 0            # a NUL inside the name
+    with pytest.raises(CdrError, match='does not end at its one NUL'):
+        cdr.joint_state(bytes(inner_nul))
+
+
 def test_big_endian_and_other_encodings_are_refused() -> None:
     data = serialize_message(JointState())
     with pytest.raises(CdrError, match='encapsulation 0x0000'):

@@ -161,7 +161,7 @@ def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]
 
 
 def reject_us() -> dict[str, tuple[float, float]]:
-    """Per hostile joint_states: the node's reject in its callback (µs) and what rclpy's deserializing it before costs (µs)."""
+    """Per hostile joint_states: the node's reject from its serialised bytes (µs), and what rclpy's deserialize_message of them costs (µs)."""
     import array
 
     import rclpy
@@ -191,11 +191,11 @@ def reject_us() -> dict[str, tuple[float, float]]:
         for name, msg in hostile.items():
             data = serialize_message(msg)
             start = time.perf_counter()
-            received = deserialize_message(data, JointState)
+            deserialize_message(data, JointState)
             deserialize = time.perf_counter() - start
             rejected = node._rejected
             start = time.perf_counter()
-            node._keep_newest(received)
+            node._on_joint_states([data])   # the intake's hand-over: size, CDR read, checks
             reject = time.perf_counter() - start
             assert node._rejected == rejected + 1, name
             out[name] = (1e6 * reject, 1e6 * deserialize)

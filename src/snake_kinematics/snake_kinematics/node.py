@@ -360,7 +360,7 @@ class KinematicsNode(Node):
         self._wake.set(min(slots) if slots else None, now)
 
     def _check_sizes(self, msg: SimpleNamespace) -> None:
-        """Refuse a joint_states too big to be valid before reading any of it (work bounded by the joint count).
+        """Refuse a joint_states too big to be valid before validating any of it (work bounded by the joint count).
 
         The bounds of contract.max_joint_state_bytes: names of at most MAX_JOINT_NAME_CHARS,
         a frame_id of at most MAX_FRAME_ID_CHARS, no array longer than the joint count.

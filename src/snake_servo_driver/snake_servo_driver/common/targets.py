@@ -60,7 +60,7 @@ class TargetQueue:
         return self.last_reject
 
     def refuse(self, reason: str, now: float) -> str:
-        """A target refused before it was read (its serialised size): received and rejected."""
+        """A target refused from its serialised bytes (too big, or broken): received and rejected."""
         self._c.targets_received += 1
         return self._reject(f'target rejected: {reason}', now)
 

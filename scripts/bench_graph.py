@@ -12,7 +12,8 @@ and one floor process per robot-side node: a bare rclpy node with the same subsc
 (topics, types, QoS from the contract), timers (the nodes' default periods) and executor; and
 the *twin* (scripts/traffic_twin.py): the robot process's traffic at the graph's rates with
 none of its work, in a namespace of its own, with a recorder's floor on its topics, the floor
-of what any rclpy implementation of the contract costs. Each process's CPU is its utime+stime from /proc/<pid>/stat over
+of what any rclpy implementation of the contract costs (as the graph runs: one process, or
+one each with --separate; same executor; --no-twin leaves it out). Each process's CPU is its utime+stime from /proc/<pid>/stat over
 the steady part (from --warmup-s after the planner's first target to the planner's exit),
 as a fraction of one core; its peak RSS is VmHWM. Prints a markdown table; --out writes the
 figures as JSON. The floors' subscriptions are one more reader per topic for the graph's
@@ -34,6 +35,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / 'src' / 'snake_msgs_py'))
@@ -58,6 +60,7 @@ _EVERY_TOPIC = [(t, n) for n, t in contract.TOPIC_TYPES.items()
 LISTENER = 'listener'
 # The twin's /diagnostics (traffic_twin.py: in its namespace, so the graph's planner ignores it).
 TWIN_DIAGNOSTICS = 'diagnostics'
+TWIN_NODES = ('servo_driver', 'kinematics', 'gait_planner')
 FLOORS: dict[str, dict[str, object]] = {
     LISTENER: {'subscriptions': _EVERY_TOPIC, 'timers_s': [], 'executor': 'python', 'raw': False},
     'servo_driver': {'subscriptions': [('sensor_msgs/msg/JointState', contract.JOINT_TARGETS)],
@@ -169,7 +172,12 @@ def process_name(pid: int) -> str | None:
     return words[0]
 
 
-def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) -> dict:
+def _log(workdir: Path, name: str) -> Any:
+    """A file for a floor's or twin's stderr (a pipe nobody reads could fill and stop it)."""
+    return open(workdir / f'{name}.log', 'w')   # noqa: SIM115 (closed with the process's end)
+
+
+def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path, with_twin: bool = True) -> dict:
     env = isolated_env()
     ns = '/bench'
     floors = {}
@@ -181,19 +189,27 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
             spec = {**spec, 'executor': chosen or spec['executor']}
         payload = json.dumps({'name': name, 'namespace': ns, **spec})
         floors[name] = subprocess.Popen([sys.executable, '-c', FLOOR_NODE, payload], env=env,
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                                        stdout=subprocess.DEVNULL, stderr=_log(workdir, name))
     # The twin: the robot process's traffic without its work, and a recorder's floor on it.
     twin_ns = ns + '_twin'
     twin_recorder = {**FLOORS['recorder'], 'name': 'twin_recorder', 'namespace': twin_ns,
                      'executor': chosen or FLOORS['recorder']['executor'],
                      'subscriptions': [(t, TWIN_DIAGNOSTICS, n) if n == contract.DIAGNOSTICS else (t, n)
                                        for t, n in _EVERY_TOPIC]}
-    twins = {'twin robot process': subprocess.Popen(
-                 [sys.executable, str(REPO / 'scripts' / 'traffic_twin.py'), '--ros-args', '-r',
-                  f'__ns:={twin_ns}'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE),
-             'twin recorder floor': subprocess.Popen(
-                 [sys.executable, '-c', FLOOR_NODE, json.dumps(twin_recorder)], env=env,
-                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)}
+    # As the graph runs: the three nodes in one process, or (--separate) one process each.
+    groups = ([[name] for name in TWIN_NODES] if '--separate' in run_args else [list(TWIN_NODES)])
+    twins: dict[str, subprocess.Popen] = {}
+    for group in groups if with_twin else []:
+        command = [sys.executable, str(REPO / 'scripts' / 'traffic_twin.py'),
+                   '--executor', chosen or 'events', *(f'--node={name}' for name in group),
+                   '--ros-args', '-r', f'__ns:={twin_ns}']
+        label = 'twin robot process' if len(group) > 1 else f'twin {group[0]}'
+        twins[label] = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
+                                        stderr=_log(workdir, label))
+    if with_twin:
+        twins['twin recorder floor'] = subprocess.Popen(
+            [sys.executable, '-c', FLOOR_NODE, json.dumps(twin_recorder)], env=env,
+            stdout=subprocess.DEVNULL, stderr=_log(workdir, 'twin recorder floor'))
     load_before = os.getloadavg()
     run = subprocess.Popen(['bash', str(REPO / 'scripts' / 'run.sh'), '--cycles', str(cycles),
                             '--bag', str(workdir / 'bag'), '--ns', ns, '--no-report',
@@ -230,6 +246,11 @@ def measure(cycles: int, warmup_s: float, run_args: list[str], workdir: Path) ->
                         proc.last = (now, t)
             time.sleep(SAMPLE_PERIOD_S)
         output = run.stdout.read() if run.stdout else ''
+        # A floor or twin that ended early would leave its row empty: say why instead.
+        for name, p in (*floors.items(), *twins.items()):
+            if p.poll() is not None:
+                err = (workdir / f'{name}.log').read_text(errors='replace')
+                raise SystemExit(f'bench_graph: {name} exited with {p.returncode}:\n{err[-2000:]}')
     finally:
         if run.poll() is None:
             run.send_signal(signal.SIGINT)
@@ -316,12 +337,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--warmup-s', type=float, default=5.0,
                         help='seconds after the planner starts before measuring (default 5)')
     parser.add_argument('--out', type=Path, help='write the figures as JSON here')
+    parser.add_argument('--no-twin', action='store_true',
+                        help='leave out traffic_twin.py and its recorder floor (they take a share of the cores)')
     parser.add_argument('run_args', nargs='*', help='extra run.sh options (after --)')
     args = parser.parse_args(argv)
     if args.cycles < 1:
         parser.error('--cycles must be at least 1')
     with tempfile.TemporaryDirectory(prefix='bench_graph_') as tmp:
-        result = measure(args.cycles, args.warmup_s, args.run_args, Path(tmp))
+        result = measure(args.cycles, args.warmup_s, args.run_args, Path(tmp), not args.no_twin)
     text = table(result)
     print(text)
     if args.out:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The robot process's ROS traffic with none of its work: the floor under its CPU (a benchmark script).
 
-    scripts/traffic_twin.py --ros-args -r __ns:=/twin
+    scripts/traffic_twin.py [--executor events|python] [--node NAME ...] --ros-args -r __ns:=/twin
 
 Three nodes in one process on the EventsExecutor, as ``scripts/run.sh`` starts the robot
 side, that publish and subscribe what servo_driver, kinematics and gait_planner do, at the
@@ -161,10 +161,23 @@ class TwinPlanner(Node):
             self._targets.publish(self._target)
 
 
+TWINS = {'servo_driver': TwinDriver, 'kinematics': TwinKinematics, 'gait_planner': TwinPlanner}
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the three twins in one process on the EventsExecutor until SIGINT or SIGTERM."""
-    return spin.run_nodes([TwinDriver, TwinKinematics, TwinPlanner], sys.argv if args is None else args,
-                          lambda nodes: 'events')
+    """Run the twins (all three in one process by default) until SIGINT or SIGTERM."""
+    import argparse
+
+    from rclpy.utilities import remove_ros_args
+    argv = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--executor', choices=('events', 'python'), default='events',
+                        help='the executor (default events, as run.sh)')
+    parser.add_argument('--node', action='append', choices=sorted(TWINS),
+                        help='run only this twin (repeat for more; default all three, as run.sh)')
+    opts = parser.parse_args(remove_ros_args(argv)[1:])
+    makers = [TWINS[name] for name in opts.node] if opts.node else list(TWINS.values())
+    return spin.run_nodes(makers, argv, lambda nodes: opts.executor)
 
 
 if __name__ == '__main__':

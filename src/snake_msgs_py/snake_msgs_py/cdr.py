@@ -1,9 +1,9 @@
 """A reader of serialised ROS 2 messages (XCDR1, little endian) for the few types read on a hot path.
 
 rclpy's deserialize_message builds the full message through its generated classes, whose
-setters check every field: 16 µs for a four-joint JointState in a loop here, but 270 µs on
-its first call after the process slept (a node woken at 30 Hz always is), against 100 µs for
-this reader (``python -m snake_msgs_py.cdr`` measures both). The bag review uses it for its
+setters check every field: about 20 µs for a four-joint JointState in a loop here, but
+200–260 µs on its first call after the process slept (a node woken at 30 Hz always is),
+against 85–125 µs for this reader (``python -m snake_msgs_py.cdr`` measures both). The bag review uses it for its
 high-rate types, and the nodes for the joint vectors that come through an intake (``Batch``
 of serialised messages). Every read checks that its bytes are there, so a message of n bytes
 costs O(n) whatever its lengths say, and a bad one raises CdrError naming what and where;
@@ -46,15 +46,23 @@ class Cursor:
         """The position of ``size`` bytes of ``what`` (advanced past them); CdrError if the message ends first."""
         start = self.pos
         if size > len(self.data) - start:
-            raise CdrError(f'{what} of {size} bytes at byte {start} runs past the end of the'
-                           f' {len(self.data)}-byte message')
+            raise self._past_end(size, start, what)
         self.pos = start + size
         return start
 
+    def _past_end(self, size: int, start: int, what: str) -> CdrError:
+        return CdrError(f'{what} of {size} bytes at byte {start} runs past the end of the'
+                        f' {len(self.data)}-byte message')
+
+    # u32, string, skip and header are the readers' most frequent calls (every length,
+    # name and header; a MarkerArray has dozens): alignment and bounds are written out in them.
     def u32(self) -> int:
         """An unsigned 32-bit value (a length or a field)."""
-        self.align(4)
-        value: int = _U32.unpack_from(self.data, self.need(4, 'uint32'))[0]
+        start = self.pos + (-self.pos & 3)   # aligned to 4 from the header's end (also at 4)
+        if start + 4 > len(self.data):
+            raise self._past_end(4, start, 'uint32')
+        self.pos = start + 4
+        value: int = _U32.unpack_from(self.data, start)[0]
         return value
 
     def string(self) -> str:
@@ -65,11 +73,16 @@ class Cursor:
         UTF-8 is refused, so that no malformed name can read as a valid one.
         """
         size = self.u32()
-        start = self.need(size, 'string')
+        start = self.pos
+        end = start + size
+        data = self.data
+        if end > len(data):
+            raise self._past_end(size, start, 'string')
+        self.pos = end
         if size == 0:
             return ''
-        text = self.data[start:start + size - 1]
-        if self.data[start + size - 1] != 0 or 0 in text:
+        text = data[start:end - 1]
+        if data[end - 1] != 0 or 0 in text:
             raise CdrError(f'string of {size} bytes at byte {start} does not end at its one NUL')
         try:
             return text.decode('utf-8')
@@ -79,8 +92,11 @@ class Cursor:
     def skip(self, count: int, size: int, align: int) -> None:
         """Pass over ``count`` values of ``size`` bytes aligned to ``align``."""
         if count:
-            self.align(align)
-            self.need(count * size, 'sequence')
+            start = self.pos + (-(self.pos - 4) % align)
+            end = start + count * size
+            if end > len(self.data):
+                raise self._past_end(count * size, start, 'sequence')
+            self.pos = end
 
     def doubles(self, count: int) -> tuple[float, ...]:
         """``count`` float64 values."""
@@ -91,8 +107,11 @@ class Cursor:
 
     def header(self) -> SimpleNamespace:
         """std_msgs/Header: stamp (sec, nanosec) and frame_id."""
-        self.align(4)
-        sec, nanosec = _STAMP.unpack_from(self.data, self.need(8, 'stamp'))
+        start = self.pos + (-self.pos & 3)
+        if start + 8 > len(self.data):
+            raise self._past_end(8, start, 'stamp')
+        self.pos = start + 8
+        sec, nanosec = _STAMP.unpack_from(self.data, start)
         return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec),
                                frame_id=self.string())
 

@@ -315,7 +315,7 @@ def main() -> None:
     print('\n'.join(lines[-4:]), flush=True)
     rejects = reject_us()
     lines.append('- Hostile joint_states, refused by their sizes first thing in the callback: '
-                 + '; '.join(f'{name} {r:.0f} µs (rclpy's deserialize_message of it alone: {d:.0f} µs)'
+                 + '; '.join(f'{name} {r:.0f} µs (deserialize_message of it alone: {d:.0f} µs)'
                              for name, (r, d) in rejects.items()) + '.')
     print(lines[-1], flush=True)
     if not args.no_node:

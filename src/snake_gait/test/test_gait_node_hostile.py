@@ -22,7 +22,14 @@ NAMES = list(contract.JOINT_NAMES)
 
 
 def _hostile_states():
+    """Messages, and serialised bytes that are not a valid JointState (published raw)."""
+    from rclpy.serialization import serialize_message
+    valid = serialize_message(JointState(name=NAMES, position=[0.0] * 4))
+    no_nul = bytearray(valid)
+    no_nul[valid.index(NAMES[0].encode()) + len(NAMES[0])] = ord('X')   # the first name runs on
     return [
+        ('bytes cut short', valid[:40]),
+        ('a name without its NUL', bytes(no_nul)),
         ('1e5 duplicate names', JointState(name=['joint_1'] * 100_000, position=[0.0] * 100_000)),
         ('1e5 unique names', JointState(name=[f'joint_{i}' for i in range(100_000)],
                                         position=[0.0] * 100_000)),

@@ -142,14 +142,25 @@ def test_clean_board_stays_ok_and_health_counts_nothing_bad(make_board):
 
 
 def _oversized_targets():
-    """The hostile-input probes: each must be rejected, cheaply, with a short reason."""
+    """The hostile-input probes: each must be rejected, cheaply, with a short reason.
+
+    Messages, and serialised bytes that are not a valid JointState (published raw, as any
+    DDS writer could send them).
+    """
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
     names = list(NAMES)
+    valid = serialize_message(JointState(name=names, position=[0.0] * 4, velocity=[1.0] * 4))
+    no_nul = bytearray(valid)
+    no_nul[valid.index(names[0].encode()) + len(names[0])] = ord('X')   # the first name runs on
     return [
         ('1e5 duplicate names', JointState(name=['joint_1'] * 100_000, position=[0.0] * 100_000)),
         ('1e5 unique names', JointState(name=[f'joint_{i}' for i in range(100_000)], position=[0.0] * 100_000)),
         ('1e6-element arrays', JointState(name=names, position=[0.0] * 1_000_000, velocity=[1.0] * 1_000_000)),
         ('a 1 MB name', JointState(name=['x' * 1_000_000] + names[1:], position=[0.0] * 4)),
+        ('bytes cut short', valid[:40]),
+        ('a name without its NUL', bytes(no_nul)),
+        ('big-endian bytes', b'\x00\x00' + valid[2:]),
     ]
 
 

@@ -94,16 +94,21 @@ def test_hostile_inputs_rejected_while_diagnostics_flow_and_driving_goes_on(grap
     try:
         wait_until(lambda: status() is not None and cmd.get_subscription_count() > 0
                    and states.get_subscription_count() > 0, 60, 'the planner up')
+        # The planner takes the newest joint_states, so the fake servo is silent meanwhile: a
+        # 16 MB message takes longer to arrive than its 20 ms period, and a busy machine
+        # stretches that, so its next report would supersede the hostile one every time.
+        # The planner waits for cmd_vel (no move, no feedback timeout), so nothing else changes.
+        servo.silent = True
         for what, msg in _hostile_states():
             before = int(status()['rejected_joint_states'])
             n = len(diags.items())
-            # Sent again until counted: the planner takes the newest joint_states (the fake
-            # servo's next one can supersede it).
+            # Sent again until counted (a copy can still supersede one in flight).
             s = wait_until(lambda: (states.publish(msg), (v := status()) and int(
                 v['rejected_joint_states']) > before and v)[1], 60, f'the planner to reject {what}',
-                interval_s=0.1)
+                interval_s=0.5)
             assert 0 < len(s['last_error']) <= 300, (what, len(s['last_error']))
             wait_until(lambda: len(diags.items()) > n + 3, 30, f'/diagnostics after {what}')
+        servo.silent = False
         for text, why in _HOSTILE_SERVO_CONFIGS:
             config.publish(String(data=text))
             s = wait_until(lambda: (v := status()) and why in v['last_error'] and v, 60,

@@ -1,4 +1,4 @@
-"""A reader of serialised ROS 2 messages (XCDR1, little endian) for the few types read on a hot path.
+"""A reader and a writer of serialised ROS 2 messages (XCDR1, little endian) for the few types on a hot path.
 
 rclpy's deserialize_message builds the full message through its generated classes, whose
 setters check every field: about 20 µs for a four-joint JointState in a loop here, but
@@ -9,12 +9,20 @@ of serialised messages). Every read checks that its bytes are there, so a messag
 costs O(n) whatever its lengths say, and a bad one raises CdrError naming what and where;
 text is read more strictly than rclpy does (Cursor.string). The tests compare it with rclpy
 on the same bytes.
+
+Writing is the same from the other side: rclpy builds a message object through the same
+setters and converts every field again when it publishes it. Building and publishing a
+four-joint JointState took 250–270 µs as an object on the first call after a sleep, and
+180–190 µs as bytes from :class:`Writer` (``python -m snake_msgs_py.cdr`` measures both);
+the nodes publish their high-rate outputs that way. The tests read what it writes with
+rclpy's deserialize_message.
 """
 
 from __future__ import annotations
 
 import struct
 from types import SimpleNamespace
+from typing import Sequence
 
 from snake_msgs_py.errors import CdrError
 
@@ -116,6 +124,72 @@ class Cursor:
                                frame_id=self.string())
 
 
+class Writer:
+    """A serialised message being built: the 4-byte header, then each field at its alignment."""
+
+    __slots__ = ('buf',)
+
+    def __init__(self) -> None:
+        self.buf = bytearray(CDR_LE + b'\x00\x00')
+
+    def align(self, size: int) -> None:
+        """Pad with zeros to the alignment of a value of ``size`` bytes."""
+        pad = -(len(self.buf) - 4) % size
+        if pad:
+            self.buf += bytes(pad)
+
+    def u32(self, value: int) -> None:
+        """An unsigned 32-bit value (a length or a field)."""
+        self.align(4)
+        self.buf += _U32.pack(value)
+
+    def string(self, text: str) -> None:
+        """A string: its UTF-8 length with the NUL, the text, the NUL; CdrError for a NUL inside."""
+        data = text.encode('utf-8')
+        if 0 in data:
+            raise CdrError(f'string of {len(data)} bytes has a NUL inside; a reader would cut it there')
+        self.u32(len(data) + 1)
+        self.buf += data
+        self.buf += b'\x00'
+
+    def header(self, sec: int, nanosec: int, frame_id: str) -> None:
+        """std_msgs/Header: stamp (s, ns) and frame_id."""
+        self.align(4)
+        self.buf += _STAMP.pack(sec, nanosec)
+        self.string(frame_id)
+
+    def doubles(self, values: Sequence[float]) -> None:
+        """float64 values (a fixed array or a sequence's elements, after its length)."""
+        count = len(values)
+        if count:
+            self.align(8)
+            self.buf += struct.pack(f'<{count}d', *values)
+
+    def octets(self, data: bytes) -> None:
+        """A uint8 sequence: its length, then the bytes."""
+        self.u32(len(data))
+        self.buf += data
+
+    def done(self) -> bytes:
+        """The serialised message."""
+        return bytes(self.buf)
+
+
+def write_joint_state(sec: int, nanosec: int, names: Sequence[str], positions: Sequence[float],
+                      velocities: Sequence[float] = (), efforts: Sequence[float] = (),
+                      frame_id: str = '') -> bytes:
+    """sensor_msgs/msg/JointState serialised: stamp (s, ns), names, positions, velocities, efforts."""
+    w = Writer()
+    w.header(sec, nanosec, frame_id)
+    w.u32(len(names))
+    for name in names:
+        w.string(name)
+    for values in (positions, velocities, efforts):
+        w.u32(len(values))
+        w.doubles(values)
+    return w.done()
+
+
 def joint_state(data: bytes) -> SimpleNamespace:
     """sensor_msgs/msg/JointState (header, name, position, velocity, effort) with rclpy's field names."""
     c = Cursor(data)
@@ -156,5 +230,46 @@ def _measure() -> None:
               ' (median of 40) as the first call after a 30 ms sleep')
 
 
+def _measure_publish() -> None:
+    """Print the time to build and publish one JointState, as a message object and as bytes (µs)."""
+    import statistics
+    import time
+
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    names = [f'joint_{i}' for i in range(1, 5)]
+    positions, velocities = [0.1, 0.2, -0.3, 0.4], [1.0] * 4
+
+    def as_object() -> JointState:
+        msg = JointState(name=names, position=positions, velocity=velocities)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 5, 6
+        return msg
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node('cdr_publish_measure')
+        pub = node.create_publisher(JointState, 'cdr_publish_measure', 1)
+        builders = {'a message object': as_object,
+                    'bytes (Writer)': lambda: write_joint_state(5, 6, names, positions, velocities)}
+        for name, build in builders.items():
+            hot_start = time.perf_counter()
+            for _ in range(2000):
+                pub.publish(build())
+            hot_us = (time.perf_counter() - hot_start) / 2000 * 1e6
+            after_sleep = []
+            for _ in range(40):
+                time.sleep(0.03)
+                start = time.perf_counter()
+                pub.publish(build())
+                after_sleep.append((time.perf_counter() - start) * 1e6)
+            print(f'build and publish {name}: {hot_us:.1f} µs in a loop, '
+                  f'{statistics.median(after_sleep):.1f} µs (median of 40) as the first call after a 30 ms sleep')
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 if __name__ == '__main__':
     _measure()
+    _measure_publish()

@@ -7,7 +7,6 @@ from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt8MultiArray
 
 from snake_msgs_py import cdr, contract
 
@@ -52,13 +51,16 @@ def read_serialised_joint_state(raw: bytes, what: str, count: int = contract.NUM
 
 
 def servo_commands(chunks: Sequence[bytes],
-                   write_ns: Sequence[tuple[int, int] | None]) -> UInt8MultiArray:
-    """servo_commands of write chunks: the bytes back to back, one layout.dim per chunk with
-    its size and, where known, the clock around its write (contract.WRITE_LABEL_PREFIX +
-    'before,after' in ns)."""
-    from std_msgs.msg import MultiArrayDimension
-    msg = UInt8MultiArray(data=b''.join(chunks))
-    msg.layout.dim = [MultiArrayDimension(
-        label='' if t is None else f'{contract.WRITE_LABEL_PREFIX}{t[0]},{t[1]}', size=len(c),
-        stride=len(c)) for c, t in zip(chunks, write_ns)]
-    return msg
+                   write_ns: Sequence[tuple[int, int] | None]) -> bytes:
+    """servo_commands (std_msgs/UInt8MultiArray, serialised) of write chunks: the bytes back to
+    back, one layout.dim per chunk with its size and, where known, the clock around its write
+    (contract.WRITE_LABEL_PREFIX + 'before,after' in ns)."""
+    w = cdr.Writer()
+    w.u32(len(chunks))
+    for chunk, t in zip(chunks, write_ns, strict=True):
+        w.string('' if t is None else f'{contract.WRITE_LABEL_PREFIX}{t[0]},{t[1]}')
+        w.u32(len(chunk))   # size
+        w.u32(len(chunk))   # stride
+    w.u32(0)                # data_offset
+    w.octets(b''.join(chunks))
+    return w.done()

@@ -110,3 +110,41 @@ def test_read_serialised_joint_state_checks_the_size_unread() -> None:
     msg = messages.read_serialised_joint_state(
         serialize_message(JointState(name=names, position=[0.0] * len(names))), 'joint_states')
     assert messages.read_joint_state(msg).names == tuple(names)
+
+
+@pytest.mark.parametrize('frame', ['', 'b', 'ba', 'bas', 'base', 'ünï'])
+def test_written_joint_state_is_what_rclpy_reads(frame: str) -> None:
+    from rclpy.serialization import deserialize_message
+    names = ['joint_1', 'j2', 'a_longer_name', frame]
+    data = cdr.write_joint_state(-5, 999_999_999, names, (0.1, -0.2, 0.3, 4.5), (1.0, 2.0), (), frame)
+    expected = JointState(name=names, position=[0.1, -0.2, 0.3, 4.5], velocity=[1.0, 2.0], effort=[])
+    expected.header.stamp.sec, expected.header.stamp.nanosec = -5, 999_999_999
+    expected.header.frame_id = frame
+    assert deserialize_message(data, JointState) == expected
+    # The stack's reader reads it back, and needs its last byte: nothing is left out or over.
+    got = cdr.joint_state(data)
+    assert got.name == names and list(got.position) == [0.1, -0.2, 0.3, 4.5]
+    with pytest.raises(CdrError):
+        cdr.joint_state(data[:-1])
+
+
+def test_empty_written_joint_state_is_rclpys_empty_one() -> None:
+    from rclpy.serialization import deserialize_message
+    assert deserialize_message(cdr.write_joint_state(0, 0, [], []), JointState) == JointState()
+
+
+def test_writer_refuses_a_nul_inside_a_string() -> None:
+    with pytest.raises(CdrError, match='NUL inside'):
+        cdr.write_joint_state(0, 0, ['joint\x001'], [0.0])
+
+
+def test_servo_commands_are_what_rclpy_reads() -> None:
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import UInt8MultiArray
+    chunks = [b'\x80\x01\x7f', b'', b'\xff' * 5]
+    times = [(10, 20), None, (1_700_000_000_000_000_000, 1_700_000_000_000_000_123)]
+    msg = deserialize_message(messages.servo_commands(chunks, times), UInt8MultiArray)
+    assert bytes(msg.data) == b''.join(chunks) and msg.layout.data_offset == 0
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [
+        (f'{contract.WRITE_LABEL_PREFIX}10,20', 3, 3), ('', 0, 0),
+        (f'{contract.WRITE_LABEL_PREFIX}1700000000000000000,1700000000000000123', 5, 5)]

@@ -25,14 +25,13 @@ import time
 from typing import Any, Sequence
 
 from rcl_interfaces.msg import ParameterType
-from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from snake_msgs_py import contract, diagnostics, messages, parameters, qos
+from snake_msgs_py import cdr, contract, diagnostics, messages, parameters, qos
 from snake_msgs_py.errors import ContractError
 from snake_msgs_py.intake import Batch, Intake
 from snake_msgs_py.parameters import descriptor
@@ -342,11 +341,13 @@ class ServoDriverNode(LifecycleNode):
         sample = core.sample(mono)
         if sample is not None:
             # Stamped when the board read the positions (the core's clock mapped onto ROS time).
-            stamp = self.get_clock().now() - Duration(nanoseconds=max(0, int((mono - sample.t) * 1e9)))
-            msg = messages.joint_state(stamp.to_msg(), self._names, sample.positions_rad,
-                                       sample.velocities_rad_s)
-            msg.effort = [float(e) for e in sample.efforts_nm]
-            self._states.publish(msg)
+            # Published as bytes (snake_msgs_py.cdr: the message object's conversion is most
+            # of a publish).
+            stamp_ns = self.get_clock().now().nanoseconds - max(0, int((mono - sample.t) * 1e9))
+            sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+            self._states.publish(cdr.write_joint_state(
+                sec, nanosec, self._names, sample.positions_rad, sample.velocities_rad_s,
+                sample.efforts_nm))
 
     def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:
         now = time.monotonic()

@@ -8,7 +8,8 @@ side, that publish and subscribe what servo_driver, kinematics and gait_planner 
 rates the default graph runs at (``snake_bag info`` of a ``scripts/run.sh`` bag: joint_states
 30 Hz, servo_commands 38 Hz, body_poses, odom and tf 30 Hz, markers 10 Hz, joint_targets
 2 Hz, each node's /diagnostics 1 Hz), with messages of the same types and sizes built once
-by the nodes' own builders: no serial port, no move plans, no world model, no gait. What
+by the nodes' own builders and published as the nodes publish them (the high-rate outputs as
+serialised bytes): no serial port, no move plans, no world model, no gait. What
 this process costs is what any rclpy implementation of the contract pays at these rates;
 ``scripts/bench_graph.py`` runs it beside the graph, in its own namespace, with a recorder's
 floor subscribed to its topics. /diagnostics goes to the namespace's ``diagnostics`` so
@@ -31,7 +32,7 @@ from std_msgs.msg import Header, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from snake_kinematics import body, robot_model, ros_output
-from snake_msgs_py import contract, messages, qos
+from snake_msgs_py import cdr, contract, messages, qos
 from snake_msgs_py.runtime import spin
 
 POLL_HZ = 30.0                 # servo_driver's poll_rate_hz: a joint_states and a request burst each
@@ -64,7 +65,7 @@ class TwinDriver(Node):
     def __init__(self) -> None:
         super().__init__('servo_driver')
         names = contract.JOINT_NAMES
-        self._state = messages.joint_state(self.get_clock().now().to_msg(), names, [0.1] * len(names))
+        self._state = cdr.write_joint_state(0, 0, names, [0.1] * len(names), [0.0] * len(names))
         self._states = self.create_publisher(JointState, contract.JOINT_STATES, qos.STATES)
         self._commands = self.create_publisher(UInt8MultiArray, contract.SERVO_COMMANDS,
                                                qos.for_topic(contract.SERVO_COMMANDS))
@@ -80,7 +81,6 @@ class TwinDriver(Node):
 
     def _poll(self) -> None:
         self._write()
-        self._state.header.stamp = self.get_clock().now().to_msg()
         self._states.publish(self._state)
 
     def _on_target(self, msg: JointState) -> None:
@@ -117,24 +117,20 @@ class TwinKinematics(Node):
         else:
             planar = [(frame, base, 0.1, 0.0, 0.05)] + robot_model.body_transforms(
                 (0.1, 0.0, 0.05), self._poses, geometry.l, base)
-            self._tf_msg = TFMessage(transforms=ros_output.transforms(stamp, planar))
+            self._tf_msg = ros_output.transforms(stamp, planar)
             self._tf = self.create_publisher(TFMessage, contract.TF, qos.TF)
         self.create_subscription(JointState, contract.JOINT_STATES, self._on_state, qos.STATES)
         self._report = _diagnostics(self)
 
     def _on_state(self, msg: JointState) -> None:
-        stamp = msg.header.stamp
-        self._pose_msg.header.stamp = self._odom_msg.header.stamp = stamp
         self._pubs[0].publish(self._pose_msg)
         self._pubs[1].publish(self._odom_msg)
         if self._tf is not None:
-            for transform in self._tf_msg.transforms:
-                transform.header.stamp = stamp
             self._tf.publish(self._tf_msg)
         self._count += 1
         if self._count % STATES_PER_MARKERS == 0:
             for marker in self._markers_msg.markers:
-                marker.header.stamp = stamp
+                marker.header.stamp = msg.header.stamp
             self._markers.publish(self._markers_msg)
 
 

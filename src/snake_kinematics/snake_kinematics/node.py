@@ -205,11 +205,8 @@ class KinematicsNode(Node):
         self._path_sent_s = -math.inf
         self._pending: tuple[Time, Any] | None = None
         self._pending_markers: tuple[Time, Any] | None = None
-        # The messages sent last, updated in place for the next (ros_output).
-        self._poses_msg: PoseArray | None = None
-        self._odom_msg: Odometry | None = None
+        # The markers sent last, updated in place for the next (ros_output).
         self._markers_msg: MarkerArray | None = None
-        self._transforms: list[Any] | None = None
 
         self._poses_pub = self.create_publisher(PoseArray, contract.BODY_POSES,
                                                 qos.for_topic(contract.BODY_POSES))
@@ -428,23 +425,22 @@ class KinematicsNode(Node):
 
     def _emit(self, stamp: Time, poses: Any) -> None:
         frame = self._odom_frame
-        self._poses_msg = ros_output.pose_array(stamp, frame, poses, self._poses_msg)
-        self._poses_pub.publish(self._poses_msg)
+        # body_poses, odom and tf go out as bytes (ros_output: most of a publish is converting
+        # a message object).
+        self._poses_pub.publish(ros_output.pose_array(stamp, frame, poses))
         now_s = stamp.sec + 1e-9 * stamp.nanosec
         # base_link: the virtual chassis, its twist the mean over twist_window_s in its own
         # frame (chassis.TwistEstimator); the covariances grow with the path it has travelled.
         pose = self._chassis.update(poses)
         velocity = self._twist.update(now_s, pose)
         self._drift.update(pose)
-        self._odom_msg = ros_output.odometry(
+        self._odom_pub.publish(ros_output.odometry(
             stamp, frame, self._base_frame, pose, velocity,
-            self._drift.pose_covariance(), self._drift.twist_covariance(velocity), self._odom_msg)
-        self._odom_pub.publish(self._odom_msg)
+            self._drift.pose_covariance(), self._drift.twist_covariance(velocity)))
         if self._tf_pub is not None:
             planar = [(frame, self._base_frame, *pose)] + robot_model.body_transforms(
                 pose, poses, self._model.geometry.l, self._base_frame, self._link_tf)
-            self._transforms = ros_output.transforms(stamp, planar, self._transforms)
-            self._tf_pub.publish(TFMessage(transforms=self._transforms))
+            self._tf_pub.publish(ros_output.transforms(stamp, planar))
         self._published += 1
 
     def _diagnose(self, stat: diagnostics.StatusWrapper) -> None:

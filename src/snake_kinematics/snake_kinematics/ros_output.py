@@ -1,13 +1,17 @@
 """ROS messages of the kinematics node built from numpy arrays (message types only, no rclpy).
 
-Ordinary rclpy message objects. The one costly part is the markers' path, which grows to
-path_length (2000) points over a long run: building 2000 geometry_msgs/Point objects takes
+body_poses, odom and tf, sent at the output rate, are built as serialised bytes
+(snake_msgs_py.cdr.Writer) and published as such: converting a message object is most of
+what rclpy's publish costs, and building the objects most of the rest. The markers, at a
+lower rate and of a large type, are rclpy message objects. Their one costly part is the
+path, which grows to path_length (2000) points over a long run: building 2000
+geometry_msgs/Point objects takes
 about 5 ms and converting them at publish about 1.3 ms (measured on the development
 machine). So :class:`PathPoints` converts a path array only when it is a new one (the world
 model replaces it when it appends a point, a few times a second), and the node sends the
-path marker only then (and once a second for late subscribers). Each builder also takes the
-message it built last time (``out``) and updates it in place: rclpy's message constructors
-were about half of the node's output work (measured with scripts/benchmark.py).
+path marker only then (and once a second for late subscribers). The markers' builder also
+takes the message it built last time (``out``) and updates it in place: rclpy's message
+constructors were about half of its work (measured with scripts/benchmark.py).
 """
 
 from __future__ import annotations
@@ -17,12 +21,14 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray, TransformStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from snake_msgs_py import cdr
+
 from snake_kinematics import body
+from snake_kinematics.errors import KinematicsError
 from snake_kinematics.robot_model import Transform
 
 # Marker heights (m): everything lies in the ground plane, drawn a little above it.
@@ -34,65 +40,54 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
 
 
-def pose_array(stamp: Time, frame_id: str, poses: np.ndarray, out: PoseArray | None = None) -> PoseArray:
-    """PoseArray of planar poses (n, 3) = (x m, y m, yaw rad); ``out`` (the previous one) is updated in place.
-
-    Reusing the message skips building n Pose objects per message (their constructors are
-    most of the cost for a body of a few links); rclpy copies a message when it publishes it.
-    """
+def pose_array(stamp: Time, frame_id: str, poses: np.ndarray) -> bytes:
+    """PoseArray (serialised) of planar poses (n, 3) = (x m, y m, yaw rad)."""
+    w = cdr.Writer()
+    w.header(stamp.sec, stamp.nanosec, frame_id)
     values = np.asarray(poses, dtype=float).tolist()
-    if out is None or len(out.poses) != len(values):
-        out = PoseArray()
-        out.poses = [Pose() for _ in values]
-    out.header.stamp = stamp
-    out.header.frame_id = frame_id
+    w.u32(len(values))
+    flat: list[float] = []
     sin, cos = math.sin, math.cos
-    for pose, (x, y, yaw) in zip(out.poses, values):
-        position, orientation = pose.position, pose.orientation
-        position.x, position.y = x, y
-        orientation.z, orientation.w = sin(0.5 * yaw), cos(0.5 * yaw)
-    return out
+    for x, y, yaw in values:
+        flat += (x, y, _Z, 0.0, 0.0, sin(0.5 * yaw), cos(0.5 * yaw))
+    w.doubles(flat)
+    return w.done()
 
 
 def odometry(stamp: Time, frame_id: str, child_frame_id: str, pose: Sequence[float],
              velocity: Sequence[float], pose_covariance: Sequence[float] | np.ndarray = (0.0,) * 36,
-             twist_covariance: Sequence[float] | np.ndarray = (0.0,) * 36,
-             out: Odometry | None = None) -> Odometry:
-    """Odometry of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame.
+             twist_covariance: Sequence[float] | np.ndarray = (0.0,) * 36) -> bytes:
+    """Odometry (serialised) of one planar pose (x m, y m, yaw rad); velocity (vx m/s, vy m/s, ω rad/s) in the child frame.
 
     Covariances are row-major 6×6 (36 values): (x, y, z, roll, pitch, yaw) in m², rad² and
-    the twist's (vx, vy, vz, ωx, ωy, ωz) in m²/s², rad²/s². ``out`` (the previous one) is
-    updated in place.
+    the twist's (vx, vy, vz, ωx, ωy, ωz) in m²/s², rad²/s².
     """
-    msg = Odometry() if out is None else out
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = child_frame_id
+    pose_cov = np.asarray(pose_covariance, dtype=float).tolist()
+    twist_cov = np.asarray(twist_covariance, dtype=float).tolist()
+    if len(pose_cov) != 36 or len(twist_cov) != 36:
+        raise KinematicsError(f'covariances of {len(pose_cov)} and {len(twist_cov)} values; expected 36 each')
     x, y, yaw = (float(v) for v in pose)
-    position, orientation = msg.pose.pose.position, msg.pose.pose.orientation
-    position.x, position.y = x, y
-    orientation.z, orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     vx, vy, wz = (float(v) for v in velocity)
-    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = vx, vy, wz
-    msg.pose.covariance = np.asarray(pose_covariance, dtype=float)
-    msg.twist.covariance = np.asarray(twist_covariance, dtype=float)
-    return msg
+    w = cdr.Writer()
+    w.header(stamp.sec, stamp.nanosec, frame_id)
+    w.string(child_frame_id)
+    # pose.pose, pose.covariance, twist.twist, twist.covariance: float64s back to back.
+    w.doubles([x, y, _Z, 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw), *pose_cov,
+               vx, vy, 0.0, 0.0, 0.0, wz, *twist_cov])
+    return w.done()
 
 
-def transforms(stamp: Time, planar: Sequence[Transform],
-               out: list[TransformStamped] | None = None) -> list[TransformStamped]:
-    """TransformStamped of planar transforms (parent, child, x m, y m, yaw rad); ``out`` (the previous list) is updated in place."""
-    if out is None or len(out) != len(planar):
-        out = [TransformStamped() for _ in planar]
+def transforms(stamp: Time, planar: Sequence[Transform]) -> bytes:
+    """TFMessage (serialised) of planar transforms (parent, child, x m, y m, yaw rad)."""
+    w = cdr.Writer()
+    w.u32(len(planar))
+    sec, nanosec = stamp.sec, stamp.nanosec
     sin, cos = math.sin, math.cos
-    for msg, (parent, child, x, y, yaw) in zip(out, planar):
-        msg.header.stamp = stamp
-        msg.header.frame_id = parent
-        msg.child_frame_id = child
-        translation, rotation = msg.transform.translation, msg.transform.rotation
-        translation.x, translation.y = x, y
-        rotation.z, rotation.w = sin(0.5 * yaw), cos(0.5 * yaw)
-    return out
+    for parent, child, x, y, yaw in planar:
+        w.header(sec, nanosec, parent)
+        w.string(child)
+        w.doubles((float(x), float(y), _Z, 0.0, 0.0, sin(0.5 * yaw), cos(0.5 * yaw)))
+    return w.done()
 
 
 def _points(points_xy: np.ndarray) -> list[Point]:

@@ -13,8 +13,8 @@ from snake_kinematics import body, ros_output
 
 
 def _wire(msg, msg_type):
-    """msg as a subscriber gets it: serialized and deserialized again."""
-    return deserialize_message(serialize_message(msg), msg_type)
+    """msg (a message or its bytes) as a subscriber gets it: deserialized by rclpy."""
+    return deserialize_message(msg if isinstance(msg, bytes) else serialize_message(msg), msg_type)
 
 
 def _yaw(q) -> float:
@@ -104,13 +104,13 @@ def test_path_points_are_rebuilt_only_for_a_new_path_array():
     assert [(p.x, p.y) for p in points.points] == [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0)]
 
 
-def test_reused_messages_equal_fresh_ones():
-    """Updating the previous message in place gives what building a new one gives, whatever changed."""
+def test_reused_markers_equal_fresh_ones():
+    """Updating the previous markers in place gives what building new ones gives, whatever changed."""
     from visualization_msgs.msg import MarkerArray
     geometry = body.CrossGeometry(0.05)
     points = ros_output.PathPoints()
     points.update(np.array([[0.0, 0.0], [0.01, 0.0]]))
-    previous = [None, None, None]
+    previous = None
     for k, (theta, grips, path) in enumerate([
             ([-45.0, 45.0, -45.0, 45.0], [(0, 1)], points.points),
             ([-3.0, 19.0, -30.0, 38.0], [(0, 0), (2, 1), (4, 0)], None),
@@ -121,16 +121,73 @@ def test_reused_messages_equal_fresh_ones():
         for link, side in grips:
             gripping[link, side] = True
         stamp = Time(sec=k, nanosec=k)
-        cov = np.arange(36, dtype=float) * k
-        fresh = (ros_output.pose_array(stamp, 'odom', poses),
-                 ros_output.odometry(stamp, 'odom', 'base_link', poses[2], (k, -k, 0.1 * k), cov, 2 * cov),
-                 ros_output.markers(stamp, 'odom', poses, geometry, gripping, path))
-        reused = (ros_output.pose_array(stamp, 'odom', poses, previous[0]),
-                  ros_output.odometry(stamp, 'odom', 'base_link', poses[2], (k, -k, 0.1 * k), cov,
-                                      2 * cov, previous[1]),
-                  ros_output.markers(stamp, 'odom', poses, geometry, gripping, path, previous[2]))
+        fresh = ros_output.markers(stamp, 'odom', poses, geometry, gripping, path)
+        reused = ros_output.markers(stamp, 'odom', poses, geometry, gripping, path, previous)
         if k:
-            assert all(r is p for r, p in zip(reused, previous))
-        for a, b, kind in zip(fresh, reused, (PoseArray, Odometry, MarkerArray)):
-            assert _wire(b, kind) == _wire(a, kind)
-        previous = list(reused)
+            assert reused is previous
+        assert _wire(reused, MarkerArray) == _wire(fresh, MarkerArray)
+        previous = reused
+
+
+@pytest.mark.parametrize('frame', ['', 'o', 'od', 'odo', 'odom', 'snake/odom_frame'])
+def test_serialised_outputs_equal_the_message_objects(frame):
+    """The bytes read back by rclpy are the messages rclpy would build, for frame names of every alignment."""
+    from geometry_msgs.msg import Pose, TransformStamped
+
+    poses = body.link_poses(np.radians([35.0, -25.0, 13.0, 3.0]), 0.05, (0.3, -0.1, 2.9))
+    stamp = Time(sec=-3, nanosec=999_999_999)
+    expected = PoseArray()
+    expected.header.stamp, expected.header.frame_id = stamp, frame
+    expected.poses = [Pose() for _ in poses]
+    for p, (x, y, yaw) in zip(expected.poses, poses.tolist()):
+        p.position.x, p.position.y = x, y
+        p.orientation.z, p.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    assert _wire(ros_output.pose_array(stamp, frame, poses), PoseArray) == expected
+
+    cov = np.arange(36, dtype=float) * 0.5
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, frame, frame + '_child'
+    odom.pose.pose.position.x, odom.pose.pose.position.y = 0.5, -0.25
+    odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(-1.5), math.cos(-1.5)
+    odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.angular.z = 0.01, -0.002, 0.3
+    odom.pose.covariance, odom.twist.covariance = cov, 2 * cov
+    assert _wire(ros_output.odometry(stamp, frame, frame + '_child', (0.5, -0.25, -3.0),
+                                     (0.01, -0.002, 0.3), cov, 2 * cov), Odometry) == odom
+
+    planar = [(frame, 'base_link', 0.1, 0.2, 0.3), ('base_link', frame + 'x', -0.1, 0.0, -2.0)]
+    expected_tf = []
+    for parent, child, x, y, yaw in planar:
+        t = TransformStamped()
+        t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, parent, child
+        t.transform.translation.x, t.transform.translation.y = x, y
+        t.transform.rotation.z, t.transform.rotation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+        expected_tf.append(t)
+    data = ros_output.transforms(stamp, planar)
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:   # the ROS wheels lack tf2_msgs: read the layout with the stack's reader
+        assert _read_tf(data) == [(t.header.stamp.sec, t.header.stamp.nanosec, t.header.frame_id,
+                                   t.child_frame_id, t.transform.translation.x, t.transform.translation.y,
+                                   t.transform.translation.z, t.transform.rotation.x, t.transform.rotation.y,
+                                   t.transform.rotation.z, t.transform.rotation.w) for t in expected_tf]
+        return
+    assert list(_wire(data, TFMessage).transforms) == expected_tf
+
+
+def _read_tf(data: bytes) -> list[tuple]:
+    """tf2_msgs/TFMessage's transforms as (sec, nanosec, frame, child, translation xyz, rotation xyzw)."""
+    from snake_msgs_py import cdr
+    cursor = cdr.Cursor(data)
+    out = []
+    for _ in range(cursor.u32()):
+        header = cursor.header()
+        child = cursor.string()
+        out.append((header.stamp.sec, header.stamp.nanosec, header.frame_id, child, *cursor.doubles(7)))
+    assert cursor.pos == len(data)
+    return out
+
+
+def test_odometry_refuses_covariances_of_the_wrong_size():
+    from snake_kinematics.errors import KinematicsError
+    with pytest.raises(KinematicsError, match='35'):
+        ros_output.odometry(Time(), 'odom', 'base_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), [0.0] * 35)

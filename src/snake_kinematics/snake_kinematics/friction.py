@@ -122,17 +122,22 @@ class StepProblem:
         sqrt = math.sqrt
         value = g0 = g1 = g2 = 0.0
         h00 = h01 = h02 = h11 = h12 = h22 = 0.0
-        for i, (b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn) in enumerate(self.rows):
-            if i == skip:
-                continue
+        rows = self.rows if skip < 0 else self.rows[:skip] + self.rows[skip + 1:]
+        if not derivatives:
+            # The line searches' and comparisons' case (most calls): the value alone.
+            for b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn in rows:
+                vt = b0 + fx0 * q0 + fy0 * q1 + cq * r0 + sq * p0
+                vn = b1 + fx1 * q0 + fy1 * q1 + cq * r1 + sq * p1
+                zt, zn = (mf if vt >= 0.0 else mb) * vt, mn * vn
+                value += sqrt(zt * zt + zn * zn + eps2)
+            return value, (g0, g1, g2), (h00, h01, h02, h11, h12, h22)
+        for b0, b1, fx0, fx1, fy0, fy1, r0, r1, p0, p1, mf, mb, mn in rows:
             vt = b0 + fx0 * q0 + fy0 * q1 + cq * r0 + sq * p0
             vn = b1 + fx1 * q0 + fy1 * q1 + cq * r1 + sq * p1
             mt = mf if vt >= 0.0 else mb
             zt, zn = mt * vt, mn * vn
             rho = sqrt(zt * zt + zn * zn + eps2)
             value += rho
-            if not derivatives:
-                continue
             d0, d1 = -sq * r0 + cq * p0, -sq * r1 + cq * p1          # ∂v/∂ψ
             e0, e1 = -cq * r0 - sq * p0, -cq * r1 - sq * p1          # ∂²v/∂ψ²
             jt0, jt1, jt2 = mt * fx0, mt * fy0, mt * d0

@@ -105,7 +105,9 @@ class WorldModel:
 
     def preview(self, theta: Angles) -> np.ndarray:
         """Link poses (n+1, 3) for shape θ (rad) with link 1 where the last solved step left it."""
-        arr = self._check(theta)
+        return self._preview(self._check(theta))
+
+    def _preview(self, arr: np.ndarray) -> np.ndarray:
         if self.state is None:
             return body.link_poses(arr, self.geometry.l)
         return body.link_poses(arr, self.geometry.l, self.state.poses[0])
@@ -119,36 +121,41 @@ class WorldModel:
         where the last solve left it. Fed every message or only the newest of a burst, the
         body ends up in nearly the same place (tested), so a caller may coalesce.
         """
-        if self.state is None:
-            self.reset(theta)
-            return self.preview(theta)
         arr = self._check(theta)
-        pending = self.pending(arr)
+        if self.state is None:
+            self.reset(arr)
+            return self._preview(arr)
+        pending = self._pending(arr)
         if pending >= self.max_step_rad:
             # Solve whole steps of exactly max_step_rad towards θ and leave the remainder
             # pending: the solved steps then do not depend on how far apart the messages
             # are, so processing only the newest of a burst changes nothing but rounding.
             whole = math.floor(pending / self.max_step_rad) * self.max_step_rad
             st = self.state
-            self.update(st.theta + (arr - st.theta) * (whole / pending))
-        return self.preview(arr)
+            self._update(st.theta + (arr - st.theta) * (whole / pending))
+        return self._preview(arr)
 
     def pending(self, theta: Angles) -> float:
         """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""
+        return self._pending(self._check(theta))
+
+    def _pending(self, arr: np.ndarray) -> float:
         if self.state is None:
             return math.inf
-        return float(np.max(np.abs(self._check(theta) - self.state.theta)))
+        return float(np.abs(arr - self.state.theta).max())
 
     def _check(self, theta: Angles) -> np.ndarray:
         arr = np.asarray(theta, dtype=float)
-        if arr.shape != (self.joint_count,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (self.joint_count,) or not np.isfinite(arr).all():
             raise GeometryError(
                 f'joint vector {arr.tolist()!r}; expected {self.joint_count} finite angles in rad')
         return arr
 
     def update(self, theta: Angles) -> WorldState:
         """Move to shape θ (rad): split the change into steps of about max_step_rad and solve each."""
-        arr = self._check(theta)
+        return self._update(self._check(theta))
+
+    def _update(self, arr: np.ndarray) -> WorldState:
         if self.state is None:
             return self.reset(arr)
         st = self.state
@@ -197,7 +204,7 @@ class WorldModel:
         c, s = math.cos(psi), math.sin(psi)
         ox, oy = x0 - centre[0], y0 - centre[1]
         px, py = centre[0] + tx + c * ox - s * oy, centre[1] + ty + s * ox + c * oy
-        pyaw = float(body.wrap_angle(yaw + psi))
+        pyaw = (yaw + psi + math.pi) % math.tau - math.pi   # body.wrap_angle, for one float
         cp, sp = math.cos(pyaw), math.sin(pyaw)
         poses = [(px + cp * x - sp * y, py + sp * x + cp * y, h + pyaw) for x, y, h in local_poses]
         moved = [(centre[0] + tx + c * x - s * y, centre[1] + ty + s * x + c * y) for x, y in relative]

@@ -99,7 +99,7 @@ def solve_time_ms() -> tuple[float, int]:
     return 1e3 * (time.perf_counter() - start) / model.state.steps, model.state.steps
 
 
-def per_message_us() -> float:
+def per_message_us(min_time_s: float = 1.0) -> float:
     """Node work per joint_states without transport: validate, preview shape, build the three outputs (µs)."""
     from builtin_interfaces.msg import Time
 
@@ -112,23 +112,22 @@ def per_message_us() -> float:
     tracker, twist = chassis.ChassisTracker(), chassis.TwistEstimator()
     drift = chassis.DriftModel(chassis.DriftRates(0.003, 4e-4, 0.01, 0.2))
     clock = iter(range(10 ** 12))
-
-    sent: list = [None, None, None]   # the node updates the messages it sent last in place
+    markers: list = [None]   # the node updates the markers it sent last in place
 
     def work() -> None:
         joints = messages.read_joint_state(msg, contract.JOINT_NAMES, limit_rad=1.0)
         model.pending(joints.positions)
         poses = model.preview(joints.positions)
-        sent[0] = ros_output.pose_array(stamp, 'odom', poses, sent[0])
+        ros_output.pose_array(stamp, 'odom', poses)
         pose = tracker.update(poses)
         velocity = twist.update(1e-3 * next(clock), pose)
         drift.update(pose)
-        sent[1] = ros_output.odometry(stamp, 'odom', 'base_link', pose, velocity, drift.pose_covariance(),
-                                      drift.twist_covariance(velocity), sent[1])
-        sent[2] = ros_output.markers(stamp, 'odom', poses, model.geometry, model.state.gripping,
-                                     model.state.path, sent[2])
+        ros_output.odometry(stamp, 'odom', 'base_link', pose, velocity, drift.pose_covariance(),
+                            drift.twist_covariance(velocity))
+        markers[0] = ros_output.markers(stamp, 'odom', poses, model.geometry, model.state.gripping,
+                                        model.state.path, markers[0])
 
-    return 1e6 / rate(work, 1.0)
+    return 1e6 / rate(work, min_time_s)
 
 
 def callback_cpu(rate_hz: float = 1000.0, count: int = 5000) -> dict[str, float]:

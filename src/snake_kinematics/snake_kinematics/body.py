@@ -111,6 +111,16 @@ _LOOP_MAX_JOINTS = 200
 
 
 def _link_poses_loop(theta: list[float], l: float, x: float, y: float, yaw: float) -> np.ndarray:
+    return np.array(link_pose_floats(theta, l, x, y, yaw))
+
+
+def link_pose_floats(theta: Sequence[float], l: float, x: float = 0.0, y: float = 0.0,
+                     yaw: float = 0.0) -> list[tuple[float, float, float]]:
+    """Centre pose (x m, y m, yaw rad) of every link as floats, for one θ (rad); link 1 at (x, y, yaw).
+
+    The same loop as link_poses for one body, unchecked: for callers that work in floats
+    (the world model's steps) and have checked θ and l.
+    """
     out = [(x, y, yaw)]
     cos, sin = math.cos, math.sin
     for t in theta:
@@ -120,7 +130,7 @@ def _link_poses_loop(theta: list[float], l: float, x: float, y: float, yaw: floa
         x -= l * cos(yaw)
         y -= l * sin(yaw)
         out.append((x, y, yaw))
-    return np.array(out)
+    return out
 
 
 def joint_points(poses: np.ndarray, l: float = DEFAULT_HALF_LENGTH_M) -> np.ndarray:

@@ -66,8 +66,11 @@ class WorldModel:
         self._contacts = Contacts(joint_count + 1, friction)
         self.state: WorldState | None = None
         self._last: RigidMotion | None = None
+        # The state's θ and link 1's pose as floats: the steps work in floats (see _step).
+        self._solved: list[float] = []
+        self._origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
         # The solved shape with link 1 at the origin (θ, contacts), reused by the next step.
-        self._local_cache: tuple[np.ndarray, list[tuple[float, float]]] | None = None
+        self._local_cache: tuple[list[float], list[tuple[float, float]]] | None = None
 
     @property
     def current(self) -> WorldState:
@@ -81,9 +84,9 @@ class WorldModel:
         self.friction = friction
         self._contacts = Contacts(self.joint_count + 1, friction)
 
-    def _local(self, theta: np.ndarray) -> tuple[list[list[float]], list[tuple[float, float]]]:
+    def _local(self, theta: list[float]) -> tuple[list[tuple[float, float, float]], list[tuple[float, float]]]:
         """Link poses and the contacts (both tips of each link, left first) for θ with link 1 at the origin, as floats."""
-        poses: list[list[float]] = body.link_poses(theta, self.geometry.l).tolist()
+        poses = body.link_pose_floats(theta, self.geometry.l)
         w = self.geometry.half_width
         tips = []
         for x, y, yaw in poses:
@@ -99,18 +102,19 @@ class WorldModel:
                            gripping=np.zeros((self.joint_count + 1, 2), dtype=bool),
                            path=poses[:, :2].mean(axis=0)[None, :])
         self.state = state
+        self._solved = arr.tolist()
+        self._origin = tuple(poses[0].tolist())
         self._last = None
         self._local_cache = None
         return state
 
     def preview(self, theta: Angles) -> np.ndarray:
         """Link poses (n+1, 3) for shape θ (rad) with link 1 where the last solved step left it."""
-        return self._preview(self._check(theta))
+        return self._preview(self._check(theta).tolist())
 
-    def _preview(self, arr: np.ndarray) -> np.ndarray:
-        if self.state is None:
-            return body.link_poses(arr, self.geometry.l)
-        return body.link_poses(arr, self.geometry.l, self.state.poses[0])
+    def _preview(self, values: list[float]) -> np.ndarray:
+        x, y, yaw = self._origin if self.state is not None else (0.0, 0.0, 0.0)
+        return np.array(body.link_pose_floats(values, self.geometry.l, x, y, yaw))
 
     def track(self, theta: Angles) -> np.ndarray:
         """Link poses (n+1, 3) for the measured shape θ (rad), solving world motion once θ has moved max_step_rad.
@@ -122,75 +126,86 @@ class WorldModel:
         body ends up in nearly the same place (tested), so a caller may coalesce.
         """
         arr = self._check(theta)
+        values = arr.tolist()
         if self.state is None:
             self.reset(arr)
-            return self._preview(arr)
-        pending = self._pending(arr)
+            return self._preview(values)
+        pending = self._pending(values)
         if pending >= self.max_step_rad:
             # Solve whole steps of exactly max_step_rad towards θ and leave the remainder
             # pending: the solved steps then do not depend on how far apart the messages
             # are, so processing only the newest of a burst changes nothing but rounding.
             whole = math.floor(pending / self.max_step_rad) * self.max_step_rad
-            st = self.state
-            self._update(st.theta + (arr - st.theta) * (whole / pending))
-        return self._preview(arr)
+            share = whole / pending
+            self._walk(self.state, [b + (a - b) * share for a, b in zip(values, self._solved)])
+        return self._preview(values)
 
     def pending(self, theta: Angles) -> float:
         """Largest joint change (rad) between θ and the last solved shape (inf before the first)."""
-        return self._pending(self._check(theta))
+        return self._pending(self._check(theta).tolist())
 
-    def _pending(self, arr: np.ndarray) -> float:
+    def _pending(self, values: list[float]) -> float:
         if self.state is None:
             return math.inf
-        return float(np.abs(arr - self.state.theta).max())
+        return max(abs(a - b) for a, b in zip(values, self._solved))
 
     def _check(self, theta: Angles) -> np.ndarray:
         arr = np.asarray(theta, dtype=float)
-        if arr.shape != (self.joint_count,) or not np.isfinite(arr).all():
+        if arr.shape != (self.joint_count,):
+            raise GeometryError(f'joint vector of shape {arr.shape}; expected {self.joint_count} angles in rad')
+        if not all(map(math.isfinite, arr.tolist())):
             raise GeometryError(
                 f'joint vector {arr.tolist()!r}; expected {self.joint_count} finite angles in rad')
         return arr
 
     def update(self, theta: Angles) -> WorldState:
         """Move to shape θ (rad): split the change into steps of about max_step_rad and solve each."""
-        return self._update(self._check(theta))
-
-    def _update(self, arr: np.ndarray) -> WorldState:
+        arr = self._check(theta)
         if self.state is None:
             return self.reset(arr)
-        st = self.state
-        delta = arr - st.theta
-        largest = float(np.max(np.abs(delta))) if delta.size else 0.0
+        return self._walk(self.state, arr.tolist())
+
+    def _walk(self, st: WorldState, target: list[float]) -> WorldState:
+        """Solve the steps from the solved θ to ``target`` (rad, floats); the state's θ is the last one solved."""
+        done = self._solved
+        largest = max(abs(a - b) for a, b in zip(target, done))
         if largest == 0.0:
             return st
         # Steps of about max_step_rad (rounded, so at most 1.5× it): a change just over one
         # step is one solve, not two half steps.
         steps = max(1, int(round(largest / self.max_step_rad)))
         steps = min(steps, self.max_steps_per_update)
-        for k in range(1, steps + 1):
-            self._step(st, st.theta + (arr - st.theta) / (steps - k + 1))
-        st.theta = arr
+        try:
+            for k in range(1, steps + 1):
+                left = steps - k + 1
+                step_to = [b + (a - b) / left for a, b in zip(target, done)]
+                self._step(st, done, step_to)
+                done = step_to
+            done = target
+        finally:
+            self._solved = done
+            st.theta = np.array(done)
         return st
 
-    def _step(self, st: WorldState, theta_new: np.ndarray) -> None:
+    def _step(self, st: WorldState, theta_old: list[float], theta_new: list[float]) -> None:
         # Plain floats: for a body of a few links numpy's per-call overhead was about as
-        # much as the solve itself (measured with scripts/benchmark.py).
-        x0, y0, yaw = st.poses[0].tolist()
+        # much as the solve itself (measured with scripts/benchmark.py), and more again on a
+        # node's first call after it slept.
+        x0, y0, yaw = self._origin
         cy, sy = math.cos(yaw), math.sin(yaw)
         cache = self._local_cache
-        if cache is not None and np.array_equal(cache[0], st.theta):
+        if cache is not None and cache[0] == theta_old:
             old_local = cache[1]
         else:
-            old_local = self._local(st.theta)[1]
+            old_local = self._local(theta_old)[1]
         local_poses, new_local = self._local(theta_new)
-        self._local_cache = (theta_new.copy(), new_local)
+        self._local_cache = (theta_new, new_local)
         old_world = [(x0 + cy * x - sy * y, y0 + sy * x + cy * y) for x, y in old_local]
         new_world = [(x0 + cy * x - sy * y, y0 + sy * x + cy * y) for x, y in new_local]   # link 1 held still
         count = len(new_world)
         centre = (math.fsum(p[0] for p in new_world) / count, math.fsum(p[1] for p in new_world) / count)
         scale = max(math.hypot(n[0] - o[0], n[1] - o[1]) for n, o in zip(new_world, old_world))
         if scale <= 0.0:
-            st.theta = theta_new
             return
         axes = []
         for pose in local_poses:
@@ -211,7 +226,8 @@ class WorldModel:
         limit = GRIP_FRACTION * scale
         grip = [scaled and math.hypot(m[0] - o[0], m[1] - o[1]) < limit
                 for m, o, scaled in zip(moved, old_world, self._contacts.scaled_list)]
-        st.poses, st.tips, st.theta = np.array(poses), np.array(moved).reshape(-1, 2, 2), theta_new
+        st.poses, st.tips = np.array(poses), np.array(moved).reshape(-1, 2, 2)
+        self._origin = poses[0][0], poses[0][1], poses[0][2]
         st.gripping = np.array(grip).reshape(-1, 2)
         st.steps += 1
         cx = math.fsum(p[0] for p in poses) / len(poses)

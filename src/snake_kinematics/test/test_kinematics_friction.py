@@ -139,6 +139,15 @@ def test_first_update_places_the_body_and_bad_vectors_are_rejected():
         model.update([0.0, math.nan, 0.0, 0.0])
     with pytest.raises(GeometryError):
         friction.Friction(forward=-1.0)
+    # Every entry point refuses them, and the reason names the size, not the content.
+    for call in (model.update, model.track, model.preview, model.pending):
+        with pytest.raises(GeometryError, match=r'shape \(1000000,\); expected 4') as err:
+            call(np.zeros(10 ** 6))
+        assert len(str(err.value)) < 100
+        with pytest.raises(GeometryError, match='finite'):
+            call([0.0, 0.0, math.inf, 0.0])
+    # A refused vector leaves the state as it was.
+    assert model.state is state and model.pending(TABLE1[0]) == 0.0
 
 
 def _gait_at(rate_hz: float, speed_deg_s: float = 95.0) -> np.ndarray:

@@ -52,9 +52,10 @@ class RigidMotion(NamedTuple):
 def newton(prob: StepProblem, q: np.ndarray, eps2: float, iterations: int) -> np.ndarray:
     """Damped Newton on the smoothed dissipation from q (the case where every contact slips)."""
     q0, q1, q2 = (float(v) for v in q)
-    current = prob.evaluate(q0, q1, q2, eps2)[0]
     for _ in range(iterations):
-        _, (g0, g1, g2), (h00, h01, h02, h11, h12, h22) = prob.evaluate(q0, q1, q2, eps2, derivatives=True)
+        # The value comes with the derivatives (the same sum as a value-only call).
+        current, (g0, g1, g2), (h00, h01, h02, h11, h12, h22) = prob.evaluate(
+            q0, q1, q2, eps2, derivatives=True)
         # Solve H·step = −g by Cramer's rule (H symmetric 3×3).
         m00 = h11 * h22 - h12 * h12
         m01 = h02 * h12 - h01 * h22
@@ -80,8 +81,8 @@ def newton(prob: StepProblem, q: np.ndarray, eps2: float, iterations: int) -> np
             t *= 0.25
             if t < 1e-4:
                 return np.array([q0, q1, q2])
-        q0, q1, q2, current = c0, c1, c2, value
-        if decrement < 1e-10 * current:
+        q0, q1, q2 = c0, c1, c2
+        if decrement < 1e-10 * value:
             break
     return np.array([q0, q1, q2])
 

@@ -276,8 +276,13 @@ def _check(board: str, baud: int, bag: Path, rows: list[dict], events: list[dict
         # the bag's write times the next command can supersede a servo that the simulator,
         # handed that command late, let arrive. The review then rightly says superseded; the
         # simulator's truth is the late hand-over's, so the move has none to compare with.
+        # That is so when the delivery was late at all (DELIVERY_LATE_S), and when the joint
+        # truly arrived less than its delivery delay after the next move's first frame acted
+        # on the line (the bag's time): the simulator had not yet read it.
         superseded = [n for n in true if 'superseded' in got[n].method]
-        if superseded and max(delay[n] for n in superseded) > DELIVERY_LATE_S:
+        next_acted = summary.moves[k + 1].board_t if k + 1 < len(summary.moves) else math.nan
+        if superseded and (max(delay[n] for n in superseded) > DELIVERY_LATE_S
+                           or any(true[n] - next_acted < delay[n] for n in superseded)):
             late_delivery.append((k, 'superseded on the line, not in the simulator', superseded))
             continue
         # Within TOLERANCE_S of the truth, beyond what the simulator's own late delivery moved it.

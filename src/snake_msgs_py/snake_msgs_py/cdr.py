@@ -12,9 +12,10 @@ on the same bytes.
 
 Writing is the same from the other side: rclpy builds a message object through the same
 setters and converts every field again when it publishes it. Building and publishing a
-four-joint JointState took 250–270 µs as an object on the first call after a sleep, and
-180–190 µs as bytes from :class:`Writer` (``python -m snake_msgs_py.cdr`` measures both);
-the nodes publish their high-rate outputs that way. The tests read what it writes with
+four-joint JointState took 250–280 µs as an object on the first call after a sleep, and
+180–205 µs as bytes from :class:`Writer`; in a loop both take 13–30 µs (``python -m
+snake_msgs_py.cdr`` measures both, three runs). The nodes publish their high-rate outputs
+that way. The tests read what it writes with
 rclpy's deserialize_message.
 """
 

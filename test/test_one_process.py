@@ -39,9 +39,11 @@ def test_one_process_graph_runs_the_gait_and_stops_on_sigterm(executor, tmp_path
         wait_until(lambda: recorded(reports, topic, '/one') >= ROWS and states or not proc.alive(), 90,
                    f'the recorder to report {ROWS} gait rows, and joint_states from the one process')
         assert proc.alive(), proc.stderr()
-        names = probe.node_names()
-        assert {'/one/recorder', '/one/servo_driver', '/one/kinematics',
-                '/one/gait_planner'} <= names, names
+        # The graph's node list comes from discovery, which can lag the topics on a busy
+        # machine: wait for the four names rather than read the list once.
+        expected = {'/one/recorder', '/one/servo_driver', '/one/kinematics', '/one/gait_planner'}
+        wait_until(lambda: expected <= probe.node_names(), 30,
+                   f'the probe to discover {sorted(expected)}')
         rows = recorded(reports, topic, '/one')
         proc.proc.send_signal(signal.SIGTERM)
         try:

@@ -57,10 +57,14 @@ def test_one_closed_loop_cycle_on_board_sim_and_servo_driver(graph):
         planner = NodeProcess(
             [gait_graph.executable('gait_planner'), '--ros-args', '-p', 'cycles:=1',
              '-p', 'exit_when_done:=true', '-p', 'timeout_factor:=20.0',
-             '-p', 'min_timeout_s:=10.0', '-p', 'autostart:=false'],
+             '-p', 'min_timeout_s:=10.0', '-p', 'autostart:=false',
+             # The driver and this probe: the first row waits until both are matched.
+             '-p', 'min_subscribers:=2'],
             graph.env, name='gait_planner')
-        # The driver alone may satisfy the planner's wait for a subscriber: start the gait
-        # only once this probe hears the planner too, so no row goes by unseen.
+        # The planner's first row waits until its publisher has matched the driver and this
+        # probe (a row published before a volatile subscriber matched never reaches it, and
+        # the probe hearing the planner does not mean the planner has matched the probe);
+        # the gait starts once this probe hears the planner.
         wait_until(lambda: targets.get_publisher_count() > 0, 60.0, 'the planner publisher')
         reply = gait_graph.call_trigger(graph, contract.GAIT_START)
         assert reply.success, reply.message

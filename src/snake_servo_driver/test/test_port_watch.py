@@ -54,6 +54,11 @@ def test_a_descriptor_closed_under_the_watch_is_survived_and_a_new_one_watched()
         watch.watch(slave)
         os.close(slave)                     # a reconnect closes the port under the select
         os.close(master)
+        # While the port is closed the node watches None (the core's fileno() is None until
+        # it reopens, a poll round later at the soonest). The new descriptor may have the old
+        # one's number: only the None between them tells the thread to select anew, since
+        # Linux does not wake a select whose descriptor another thread closed.
+        watch.watch(None)
         master, slave = os.openpty()
         tty.setraw(slave)
         watch.watch(slave)

@@ -33,7 +33,12 @@ class PortWatch:
         self._thread.start()
 
     def watch(self, fd: int | None) -> None:
-        """Watch ``fd`` (None: nothing, the port is closed) until it is readable; re-arms after a notify."""
+        """Watch ``fd`` (None: nothing, the port is closed) until it is readable; re-arms after a notify.
+
+        A port closed and opened again must be watched as None in between: its new descriptor
+        can have the old one's number, and only a change tells the thread to select anew (a
+        select on a descriptor another thread closed is not woken by the close).
+        """
         with self._lock:
             if self._closed or (fd == self._fd and self._armed):
                 return

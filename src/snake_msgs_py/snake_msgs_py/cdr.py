@@ -15,8 +15,7 @@ setters and converts every field again when it publishes it. Building and publis
 four-joint JointState took 250–280 µs as an object on the first call after a sleep, and
 180–205 µs as bytes from :class:`Writer`; in a loop both take 13–30 µs (``python -m
 snake_msgs_py.cdr`` measures both, three runs). The nodes publish their high-rate outputs
-that way. The tests read what it writes with
-rclpy's deserialize_message.
+that way. The tests read what it writes with rclpy's deserialize_message.
 """
 
 from __future__ import annotations

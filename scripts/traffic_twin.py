@@ -9,7 +9,8 @@ rates the default graph runs at (``snake_bag info`` of a ``scripts/run.sh`` bag:
 30 Hz, servo_commands 38 Hz, body_poses, odom and tf 30 Hz, markers 10 Hz, joint_targets
 2 Hz, each node's /diagnostics 1 Hz), with messages of the same types and sizes built once
 by the nodes' own builders and published as the nodes publish them (the high-rate outputs as
-serialised bytes): no serial port, no move plans, no world model, no gait. What
+serialised bytes, built once here and not stamped again): no serial port, no move plans, no
+world model, no gait. What
 this process costs is what any rclpy implementation of the contract pays at these rates;
 ``scripts/bench_graph.py`` runs it beside the graph, in its own namespace, with a recorder's
 floor subscribed to its topics. /diagnostics goes to the namespace's ``diagnostics`` so

@@ -41,7 +41,8 @@ def test_kinematics_benchmark_per_message_work_and_callback() -> None:
     assert bench.per_message_us(min_time_s=0.01) > 0.0
     cpu = bench.callback_cpu(rate_hz=1000.0, count=200)
     # 200 samples of the gait at 1 kHz move the joints about 19°: some world steps are solved.
-    assert cpu['us_per_msg'] > 0.0 and cpu['solves_per_s'] > 0.0 and 0.0 < cpu['solve_share'] < 1.0
+    # (The share is wall time over CPU time: on a busy machine it can pass 1.)
+    assert cpu['us_per_msg'] > 0.0 and cpu['solves_per_s'] > 0.0 and cpu['solve_share'] > 0.0
 
 
 def test_traffic_twin_nodes_publish_what_the_nodes_do() -> None:

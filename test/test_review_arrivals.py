@@ -282,7 +282,7 @@ def _check(board: str, baud: int, bag: Path, rows: list[dict], events: list[dict
         superseded = [n for n in true if 'superseded' in got[n].method]
         next_acted = summary.moves[k + 1].board_t if k + 1 < len(summary.moves) else math.nan
         if superseded and (max(delay[n] for n in superseded) > DELIVERY_LATE_S
-                           or any(true[n] - next_acted < delay[n] for n in superseded)):
+                           or any(0.0 <= true[n] - next_acted < delay[n] for n in superseded)):
             late_delivery.append((k, 'superseded on the line, not in the simulator', superseded))
             continue
         # Within TOLERANCE_S of the truth, beyond what the simulator's own late delivery moved it.

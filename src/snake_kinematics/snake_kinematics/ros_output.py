@@ -31,7 +31,7 @@ from snake_kinematics import body
 from snake_kinematics.errors import KinematicsError
 from snake_kinematics.robot_model import Transform
 
-# Marker heights (m): everything lies in the ground plane, drawn a little above it.
+# z (m) of every pose, transform and marker point: the body lies in the ground plane.
 _Z = 0.0
 
 

@@ -343,7 +343,9 @@ class ServoDriverNode(LifecycleNode):
             # Stamped when the board read the positions (the core's clock mapped onto ROS time).
             # Published as bytes (snake_msgs_py.cdr: the message object's conversion is most
             # of a publish).
-            stamp_ns = self.get_clock().now().nanoseconds - max(0, int((mono - sample.t) * 1e9))
+            # Never before time 0 (a sim clock that has not started): 0 reads as unstamped.
+            age_ns = max(0, int((mono - sample.t) * 1e9))
+            stamp_ns = max(0, self.get_clock().now().nanoseconds - age_ns)
             sec, nanosec = divmod(stamp_ns, 1_000_000_000)
             self._states.publish(cdr.write_joint_state(
                 sec, nanosec, self._names, sample.positions_rad, sample.velocities_rad_s,

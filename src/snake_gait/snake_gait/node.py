@@ -6,7 +6,7 @@ parameters are read and batches validated by snake_gait.settings. This node feed
 the cores time, joint_states and cmd_vel, publishes what they return on joint_targets
 (positions rad, velocities rad/s) and reports their state through the diagnostics Updater.
 It is event-driven: it steps on joint_states, cmd_vel, services and parameter changes, and
-otherwise only on a one-shot timer set to the next time the cores name (a timed row's
+otherwise only on a one-shot wake set to the next time the cores name (a timed row's
 deadline, a timeout, a predicted end of a move); no fixed-rate tick.
 """
 
@@ -170,14 +170,14 @@ class GaitPlannerNode(Node):
             self.get_logger().debug(f'{kind}: {target.positions_deg} deg at {speeds} °/s')
 
     def _step(self) -> None:
-        """Advance the cores to now, publish what they return, then re-arm the one-shot timer."""
+        """Advance the cores to now, publish what they return, then re-arm the one-shot wake."""
         if self._finished:
             return
         now = self._now_s()
         if not self._started:
             if (self._wait_for_subscriber
                     and self._pub.get_subscription_count() < self._min_subscribers):
-                self._wake.set(now + SUBSCRIBER_POLL_S, now)
+                self._wake.set(now + SUBSCRIBER_POLL_S)
                 return
             self._started = True
         try:
@@ -204,7 +204,7 @@ class GaitPlannerNode(Node):
         wakes = [self._planner.next_wakeup_s(now)]
         if self._drive is not None:
             wakes.append(self._drive.next_wakeup_s())
-        self._wake.set(min((w for w in wakes if w is not None), default=None), now)
+        self._wake.set(min((w for w in wakes if w is not None), default=None))
 
     def _on_targets_matched(self, status: Any) -> None:
         """A joint_targets subscriber came or went: before the first row, see whether to start."""

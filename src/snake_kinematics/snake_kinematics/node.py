@@ -10,7 +10,7 @@ whose callback only keeps the newest message and processes it at once unless
 ``process_rate_hz`` holds it back: it validates it,
 advances the world motion (world.WorldModel.track: a solve whenever the joints have moved
 ``world_step_rad``, a big jump walked in steps of that size) and publishes body_poses, odom
-and markers, each rate-limited. What a limit held back goes out from a one-shot timer set
+and markers, each rate-limited. What a limit held back goes out from a one-shot wake set
 to the limit's next slot (wake.OneShot), so a node with nothing to do is not woken, and the
 cost per second is bounded by the limits and the joint motion, not by the joint_states rate.
 
@@ -354,7 +354,7 @@ class KinematicsNode(Node):
                  if held is not None]
         if self._model.state is None and self._latest is None:
             slots = []   # markers wait for a state (never pending without one: no spinning)
-        self._wake.set(min(slots) if slots else None, now)
+        self._wake.set(min(slots) if slots else None)
 
     def _check_sizes(self, msg: SimpleNamespace) -> None:
         """Refuse a joint_states too big to be valid before validating any of it (work bounded by the joint count).

@@ -13,9 +13,8 @@ is taken and handed over as it comes; one that comes sooner is kept, and the sub
 leaves the wait set until the next slot, while DDS keeps only the newest messages (a QoS
 depth of ``keep``), so a flood costs at most ``max_takes_per_slot(keep)`` takes per slot
 (one batch handed over at the slot, one kept that closes it). A slot's messages go
-to the owner on the owner's executor, oldest first: a task queued there as the thread's
-last step before its next wait, so the owner's thread it wakes does not wait for the GIL
-(a stopped timer of the owner's, reset, before the owner is on an executor).
+to the owner on the owner's executor, oldest first (wake.Handoff), posted as the thread's
+last step before its next wait, so the owner's thread it wakes does not wait for the GIL.
 """
 
 from __future__ import annotations
@@ -34,12 +33,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from snake_msgs_py import qos
-from snake_msgs_py.wake import RateGate
+from snake_msgs_py.wake import Handoff, RateGate
 
 # How long close() waits for the intake's thread (s).
 JOIN_S = 2.0
-# The owner's hand-over timer period (s): it runs once per reset, as soon as it can.
-HAND_OVER_DELAY_S = 0.0001
 # Takes when a subscription is ready beyond ``keep``: messages that arrive while taking; a
 # bound, so a slot never loops on a fast publisher.
 EXTRA_TAKES = 2
@@ -78,11 +75,7 @@ class Inlet:
         # thread takes the messages itself.
         self.subscription = intake.node.create_subscription(
             msg_type, intake.owner.resolve_topic_name(topic), _never_called, profile, raw=True)
-        self._owner = intake.owner
-        self._failure: Exception | None = None   # raised from the hand-over timer
-        # Before the owner is on an executor, and as the fallback, a stopped timer of the
-        # owner's that the thread resets (it wakes either executor, one timer hop later).
-        self._hand_over = intake.owner.create_timer(HAND_OVER_DELAY_S, self._deliver, autostart=False)
+        self._handoff = Handoff(intake.owner, self._deliver)
 
     @property
     def topic(self) -> str:
@@ -98,9 +91,6 @@ class Inlet:
 
     def _deliver(self) -> None:
         """On the owner's executor: hand the waiting messages over."""
-        self._hand_over.cancel()
-        if self._failure is not None:
-            raise self._failure
         batch = self.take()
         if batch:
             self._on_batch(batch)
@@ -108,26 +98,7 @@ class Inlet:
     def hand_over(self) -> None:
         """From the intake's thread: run _deliver on the owner's executor as soon as it can."""
         self.due = False
-        # A task queued on the owner's executor wakes it at once (both executors queue tasks
-        # from any thread); a timer reset goes through the EventsExecutor's timer thread and
-        # the timer's period first.
-        executor = self._owner.executor
-        if executor is None:
-            self._hand_over.reset()
-            return
-        with contextlib.suppress(InvalidHandle):   # shut down: the owner is ending
-            executor.create_task(self._deliver_task)
-
-    def _deliver_task(self) -> None:
-        """_deliver as a task of the owner's executor; what it raises comes out of the hand-over timer."""
-        try:
-            self._deliver()
-        except Exception as err:   # noqa: BLE001 (not swallowed: raised again just below)
-            # An exception out of a task makes rclpy 7.1's EventsExecutor crash the process
-            # (SIGSEGV); out of a timer it reaches the spinner like any callback's, which
-            # names the node and stops the process.
-            self._failure = err
-            self._hand_over.reset()
+        self._handoff.post()
 
     # -- on the intake's thread ---------------------------------------------------------------
 

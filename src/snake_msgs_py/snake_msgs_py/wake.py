@@ -1,55 +1,156 @@
-"""Event-driven waking for nodes: a one-shot timer set to a time, and a rate limit.
+"""Event-driven waking for nodes: a call handed to a node's executor, a one-shot wake set to
+a time, and a rate limit.
 
-A node that acts when a message arrives still needs a timer for what a rate limit held back:
+A node that acts when a message arrives still needs a wake for what a rate limit held back:
 ``OneShot`` fires once at the time it was set to (steady clock, s) and then waits to be set
 again, so a node with nothing due is not woken at all (a fixed-rate timer wakes it every
 period, message or not). ``RateGate`` is the rate limit: at most one event per period.
-A subscription that other nodes could flood goes through intake.py instead, which keeps the
-flood out of the executor.
+``Handoff`` runs a node's method on that node's executor, posted from any thread (the
+intake's, the serial port watch's, the one-shots' alarm). A subscription that other nodes
+could flood goes through intake.py instead, which keeps the flood out of the executor.
+
+No rclpy timer is reset while its node spins. rclpy 7.1's EventsExecutor (the robot
+process's) re-evaluates every timer of a clock on each reset and calls a timer once for each
+evaluation that found it due, so timers reset at a high rate beside the periodic ones
+(diagnostics) made those fire late, then in bursts; on a busy machine the bursts grew
+until the queue of one process's events never drained (its nodes stopped answering at
+all). A one-shot is therefore timed by a thread of its own (``_Alarm``, one per process) and
+handed over as a task, which both executors take from any thread; a node's timer of its own
+is only the way in before the node is on an executor, and the way out for an exception.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 import time
 from typing import Callable
 
-from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 
-# Shortest delay a OneShot is set to (s): a due time already past fires at once, not in a loop.
-MIN_DELAY_S = 0.0005
+# The hand-over timer's period (s): it runs once per reset, as soon as it can.
+HANDOFF_TIMER_S = 0.0001
+
+
+class Handoff:
+    """Runs ``call()`` on ``node``'s executor, posted from any thread (``post``), as soon as it can.
+
+    The call is queued as a task of the node's executor (both of rclpy's executors queue
+    tasks from any thread and wake at once). Before the node is on an executor, a stopped
+    timer of the node's is reset instead, so the call runs once the node spins. What the call
+    raises comes out of that timer: out of a task, rclpy 7.1's EventsExecutor crashes the
+    process (SIGSEGV); out of a timer it reaches the spinner like any callback's, which
+    names the node. A post after the node was destroyed is dropped.
+    """
+
+    def __init__(self, node: Node, call: Callable[[], None]) -> None:
+        self._node = node
+        self._call = call
+        self._failure: Exception | None = None
+        self._timer = node.create_timer(HANDOFF_TIMER_S, self._on_timer, autostart=False)
+
+    def post(self) -> None:
+        """From any thread: run the call on the node's executor as soon as it can."""
+        executor = self._node.executor
+        # InvalidHandle: shut down or destroyed, the node is ending.
+        with contextlib.suppress(InvalidHandle):
+            if executor is None:
+                self._timer.reset()
+            else:
+                executor.create_task(self._run_task)
+
+    def _run_task(self) -> None:
+        if not self._timer.handle.pointer:
+            return   # the node was destroyed after the post
+        try:
+            self._call()
+        except Exception as err:   # noqa: BLE001 (not swallowed: raised again from the timer)
+            self._failure = err
+            self._timer.reset()
+
+    def _on_timer(self) -> None:
+        self._timer.cancel()
+        if self._failure is not None:
+            err, self._failure = self._failure, None
+            raise err
+        self._call()
+
+
+class _Alarm:
+    """One daemon thread per process that waits for the earliest armed one-shot and posts each
+    that is due (a process has a few one-shots: each wait looks at all of them)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._due: dict['OneShot', float] = {}
+        self._sleeping_until = math.inf   # when the thread wakes by itself (monotonic s)
+        self._thread: threading.Thread | None = None
+
+    def arm(self, shot: 'OneShot', due_s: float) -> None:
+        """Post ``shot`` once at ``due_s`` (monotonic s), replacing its earlier time."""
+        with self._cond:
+            self._due[shot] = due_s
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name='one-shot-alarm', daemon=True)
+                self._thread.start()
+            elif due_s < self._sleeping_until:
+                self._cond.notify()
+
+    def disarm(self, shot: 'OneShot') -> None:
+        """Do not post ``shot`` (a wake for it finds nothing due and waits again)."""
+        with self._cond:
+            self._due.pop(shot, None)
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                now = time.monotonic()
+                due = [shot for shot, at in self._due.items() if at <= now]
+                for shot in due:
+                    del self._due[shot]
+                if not due:
+                    self._sleeping_until = min(self._due.values(), default=math.inf)
+                    wait = self._sleeping_until - now
+                    self._cond.wait(None if math.isinf(wait) else wait)
+                    continue
+                self._sleeping_until = -math.inf   # posting: every arm() meanwhile is seen next
+            for shot in due:   # outside the lock: posting takes the GIL and the executor's lock
+                shot.handoff.post()
+
+
+_ALARM = _Alarm()
 
 
 class OneShot:
-    """A timer that calls ``callback()`` once at the steady-clock time (s) it was last set to."""
+    """Calls ``callback()`` once, on the node's executor, at the steady-clock time (s) it was last set to."""
 
-    def __init__(self, node: Node, callback: Callable[[], None],
-                 callback_group: CallbackGroup | None = None) -> None:
+    def __init__(self, node: Node, callback: Callable[[], None]) -> None:
         self._callback = callback
-        self._timer = node.create_timer(1.0, self._fire, callback_group=callback_group,
-                                        autostart=False)
+        self.handoff = Handoff(node, self._fire)
         self.due_s: float | None = None   # when it fires (time.monotonic s); None: not set
 
-    def set(self, due_s: float | None, now_s: float | None = None) -> None:
-        """Fire at ``due_s`` (monotonic s; replaces an earlier setting); None: do not fire."""
-        if due_s == self.due_s and due_s is not None:
+    def set(self, due_s: float | None) -> None:
+        """Fire at ``due_s`` (monotonic s; replaces an earlier setting; a time past fires at
+        once); None: do not fire."""
+        if due_s == self.due_s:
             return   # already set to that (the node recomputes it after every callback)
-        self._timer.cancel()
         self.due_s = due_s
         if due_s is None:
-            return
-        now = time.monotonic() if now_s is None else now_s
-        self._timer.timer_period_ns = int(max(due_s - now, MIN_DELAY_S) * 1e9)
-        self._timer.reset()
+            _ALARM.disarm(self)
+        else:
+            _ALARM.arm(self, due_s)
 
-    def at_latest(self, due_s: float, now_s: float | None = None) -> None:
+    def at_latest(self, due_s: float) -> None:
         """Fire at ``due_s`` unless it is already set to fire sooner."""
         if self.due_s is None or due_s < self.due_s:
-            self.set(due_s, now_s)
+            self.set(due_s)
 
     def _fire(self) -> None:
-        self._timer.cancel()
+        # A post for a time the node has since moved later (or cancelled) is not yet due.
+        if self.due_s is None or time.monotonic() < self.due_s:
+            return
         self.due_s = None
         self._callback()
 

@@ -36,7 +36,7 @@ from snake_msgs_py.errors import ContractError
 from snake_msgs_py.intake import Batch, Intake
 from snake_msgs_py.parameters import descriptor
 from snake_msgs_py.runtime import spin
-from snake_msgs_py.wake import OneShot
+from snake_msgs_py.wake import Handoff, OneShot
 
 from snake_servo_driver import boards
 from snake_servo_driver.common import clocks, report
@@ -48,8 +48,6 @@ from snake_servo_driver.errors import ServoConfigurationError, ServoDriverError
 
 # Longest device path accepted for ``port`` (Linux PATH_MAX).
 MAX_PORT_CHARS = 4096
-# The port-ready timer fires this soon (s) after the reader thread resets it: at once.
-PORT_READY_DELAY_S = 0.0001
 # joint_targets are handed over at most once per this period (s), all that waited in order:
 # the planner sends a row at a time (tens of ms apart at least), so the limit only bounds
 # what a flood from another node costs (at most the QoS depth a slot).
@@ -160,11 +158,10 @@ class ServoDriverNode(LifecycleNode):
                                self._on_targets, keep=contract.QOS_COMMANDS.depth)
         self.create_service(SetBool, contract.SERVO_ENABLE, self._on_enable)
         self.create_service(Trigger, contract.SERVO_REBOOT, self._on_reboot)
-        # Event-driven serial work: when reply bytes arrive (the reader thread resets a
-        # stopped timer, which wakes either executor at once: rclpy's EventsExecutor has no
-        # guard conditions), when a target arrives, and when the core next has work due.
-        self._port_ready = self.create_timer(PORT_READY_DELAY_S, self._on_port_ready, autostart=False)
-        self._port_watch = PortWatch(self._port_ready.reset, name='servo-port-watch')
+        # Event-driven serial work: when reply bytes arrive (the reader thread hands the
+        # serial service to the executor: wake.Handoff), when a target arrives, and when the
+        # core next has work due.
+        self._port_watch = PortWatch(Handoff(self, self._service).post, name='servo-port-watch')
         self._wake = OneShot(self, self._service)
         self._diagnostics = diagnostics.Updater(self, g('diagnostics_period_s').value, self._port)
         self._diagnostics.add(self.core.task_name, self._diagnose)
@@ -297,10 +294,6 @@ class ServoDriverNode(LifecycleNode):
                 self._autostart()
         self._arm()
 
-    def _on_port_ready(self) -> None:
-        self._port_ready.cancel()
-        self._service()
-
     def _arm(self) -> None:
         """Watch the port and set the wake for the core's next work (nothing while inactive)."""
         if not (self._active or self._autostarting):
@@ -316,7 +309,7 @@ class ServoDriverNode(LifecycleNode):
             # The awaited reply cannot be whole yet: wake when it can (one wake-up a reply).
             self._port_watch.watch(None)
             due = read_from if due is None else min(due, read_from)
-        self._wake.set(due, now)
+        self._wake.set(due)
 
     def _service_port(self) -> None:
         core = self.core

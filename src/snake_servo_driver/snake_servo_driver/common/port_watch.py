@@ -2,9 +2,9 @@
 
 The driver's core reads the port itself (non-blocking) inside ``service``, on the executor's
 thread; this thread only waits (select) until the port is readable and then calls
-``notify`` once (the node resets a stopped timer there, which wakes its executor). It does
-not watch again until the executor has read (``watch`` re-arms it), so bytes that wait for the executor cost one
-wake-up, not one per byte, and the thread never touches the core.
+``notify`` once (the node hands its serial service to its executor there). It does not
+watch again until the executor has read (``watch`` re-arms it), so bytes that wait for the
+executor cost one wake-up, not one per byte, and the thread never touches the core.
 """
 
 from __future__ import annotations

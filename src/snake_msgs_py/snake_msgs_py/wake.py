@@ -9,14 +9,16 @@ period, message or not). ``RateGate`` is the rate limit: at most one event per p
 intake's, the serial port watch's, the one-shots' alarm). A subscription that other nodes
 could flood goes through intake.py instead, which keeps the flood out of the executor.
 
-No rclpy timer is reset while its node spins. rclpy 7.1's EventsExecutor (the robot
-process's) re-evaluates every timer of a clock on each reset and calls a timer once for each
-evaluation that found it due, so timers reset at a high rate beside the periodic ones
-(diagnostics) made those fire late, then in bursts; on a busy machine the bursts grew
-until the queue of one process's events never drained (its nodes stopped answering at
-all). A one-shot is therefore timed by a thread of its own (``_Alarm``, one per process) and
-handed over as a task, which both executors take from any thread; a node's timer of its own
-is only the way in before the node is on an executor, and the way out for an exception.
+No rclpy timer is reset while its node spins. On rclpy 7.1's EventsExecutor (the robot
+process's), timers reset at a high rate (one-shots set again after every callback) made the
+periodic timers of the same nodes (diagnostics) fire late by seconds, then in bursts; on a
+busy machine the bursts grew until one process's events were never all run (its nodes
+stopped answering at all). So a one-shot is timed without a timer: on an executor that runtime.spin's Spinner
+spins, the spin loop fires it itself (a ``Timetable``: it waits in the executor no longer
+than the earliest due time, no thread or task in between); on any other executor, one
+thread per process (``_Alarm``) waits for it and hands it over as a task, which both
+executors take from any thread. A node's timer of its own is only the way in before the
+node is on an executor, and the way out for an exception.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import contextlib
 import math
 import threading
 import time
-from typing import Callable
+from typing import Any, Callable, Protocol
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
@@ -78,6 +80,64 @@ class Handoff:
         self._call()
 
 
+class _Keeper(Protocol):
+    """What times a one-shot: a Timetable (its executor's spin loop) or the alarm thread."""
+
+    def arm(self, shot: 'OneShot', due_s: float) -> None: ...
+    def disarm(self, shot: 'OneShot') -> None: ...
+
+
+class Timetable:
+    """The one-shots of the nodes on one executor, fired by the loop that spins it (runtime.spin).
+
+    The loop asks ``next_due_s`` how long it may wait in the executor and calls ``fire_due``
+    between its waits, on the executor's thread. A process has a few one-shots: each call
+    looks at all of them.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()   # a one-shot may be set from another thread
+        self._due: dict['OneShot', float] = {}
+
+    def arm(self, shot: 'OneShot', due_s: float) -> None:
+        """Fire ``shot`` at ``due_s`` (monotonic s), replacing its earlier time."""
+        with self._lock:
+            self._due[shot] = due_s
+
+    def disarm(self, shot: 'OneShot') -> None:
+        """Do not fire ``shot``."""
+        with self._lock:
+            self._due.pop(shot, None)
+
+    def next_due_s(self) -> float:
+        """The earliest armed time (monotonic s); infinity if none."""
+        with self._lock:
+            return min(self._due.values(), default=math.inf)
+
+    def fire_due(self, now_s: float) -> None:
+        """Fire every one-shot due at ``now_s`` (monotonic s), on the calling thread."""
+        with self._lock:
+            due = [shot for shot, at in self._due.items() if at <= now_s]
+            for shot in due:
+                del self._due[shot]
+        for shot in due:
+            shot._fire()
+
+
+# The executors a Spinner spins (by id) and their timetables: attach() and detach().
+_TIMETABLES: dict[int, Timetable] = {}
+
+
+def attach(executor: Any) -> Timetable:
+    """The timetable of ``executor``'s one-shots, which its spin loop now fires (until detach)."""
+    return _TIMETABLES.setdefault(id(executor), Timetable())
+
+
+def detach(executor: Any) -> None:
+    """``executor``'s spin loop has ended: its one-shots set from now on go to the alarm thread."""
+    _TIMETABLES.pop(id(executor), None)
+
+
 class _Alarm:
     """One daemon thread per process that waits for the earliest armed one-shot and posts each
     that is due (a process has a few one-shots: each wait looks at all of them)."""
@@ -127,9 +187,11 @@ class OneShot:
     """Calls ``callback()`` once, on the node's executor, at the steady-clock time (s) it was last set to."""
 
     def __init__(self, node: Node, callback: Callable[[], None]) -> None:
+        self._node = node
         self._callback = callback
         self.handoff = Handoff(node, self._fire)
         self.due_s: float | None = None   # when it fires (time.monotonic s); None: not set
+        self._keeper: _Keeper | None = None   # what times it: a Timetable or the alarm
 
     def set(self, due_s: float | None) -> None:
         """Fire at ``due_s`` (monotonic s; replaces an earlier setting; a time past fires at
@@ -137,10 +199,15 @@ class OneShot:
         if due_s == self.due_s:
             return   # already set to that (the node recomputes it after every callback)
         self.due_s = due_s
-        if due_s is None:
-            _ALARM.disarm(self)
-        else:
-            _ALARM.arm(self, due_s)
+        executor = self._node.executor
+        table = None if executor is None else _TIMETABLES.get(id(executor))
+        keeper: _Keeper = _ALARM if table is None else table
+        if self._keeper is not None and (due_s is None or self._keeper is not keeper):
+            self._keeper.disarm(self)
+            self._keeper = None
+        if due_s is not None:
+            keeper.arm(self, due_s)
+            self._keeper = keeper
 
     def at_latest(self, due_s: float) -> None:
         """Fire at ``due_s`` unless it is already set to fire sooner."""

@@ -214,3 +214,80 @@ def test_a_handoff_posted_to_a_destroyed_node_is_dropped(context):
     finally:
         executor.shutdown(timeout_sec=2.0)
         marker.destroy_node()
+
+
+# -- the Spinner's own timetable (runtime.spin): one-shots fired by the spin loop ----------
+
+from types import SimpleNamespace  # noqa: E402
+
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+
+from snake_msgs_py.runtime.spin import Spinner  # noqa: E402
+
+
+@pytest.fixture
+def default_context() -> Iterator[None]:
+    """The Spinner's executors use rclpy's default context."""
+    rclpy.init(domain_id=int(isolated_env()['ROS_DOMAIN_ID']))
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_a_spinner_fires_its_nodes_one_shots_on_its_own_thread_without_a_hand_over(
+        default_context, kind, monkeypatch):
+    stop = SimpleNamespace(requested=False)
+    spinner = Spinner(kind, stop)   # type: ignore[arg-type]
+    n = Node('spun', start_parameter_services=False)
+    spinner.add_node(n)
+    posts: list[Handoff] = []
+    real_post = Handoff.post
+    monkeypatch.setattr(Handoff, 'post', lambda self: (posts.append(self), real_post(self))[1])
+    fired: list[tuple[float, float, int]] = []
+
+    def again() -> None:
+        fired.append((shot_due, time.monotonic(), threading.get_ident()))
+        if len(fired) < 20:
+            set_at(time.monotonic() + 0.002)
+        else:
+            stop.requested = True
+    shot = OneShot(n, again)
+    shot_due = 0.0
+
+    def set_at(due: float) -> None:
+        nonlocal shot_due
+        shot_due = due
+        shot.set(due)
+    try:
+        set_at(time.monotonic() + 0.01)   # before spinning: the alarm, one hand-over
+        with pytest.raises(ExternalShutdownException):
+            spinner.spin()
+    finally:
+        n.destroy_node()
+    assert len(fired) == 20
+    assert all(at >= due for due, at, _ in fired), fired      # never before its time
+    assert {ident for _, _, ident in fired} == {threading.get_ident()}
+    assert len(posts) == 1, posts   # the one set before the spin loop ran
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_what_a_spinner_fired_one_shot_raises_comes_out_of_spin(default_context, kind):
+    spinner = Spinner(kind, SimpleNamespace(requested=False))   # type: ignore[arg-type]
+    n = Node('spun_raiser', start_parameter_services=False)
+    spinner.add_node(n)
+    calls: list[str] = []
+
+    def first() -> None:   # fired through the alarm (set before spinning): sets the second
+        calls.append('first')
+        second.set(time.monotonic())
+
+    def boom() -> None:
+        raise RuntimeError('the spinner-fired callback failed')
+    first_shot, second = OneShot(n, first), OneShot(n, boom)
+    try:
+        first_shot.set(time.monotonic())
+        with pytest.raises(RuntimeError, match='the spinner-fired callback failed'):
+            spinner.spin()
+    finally:
+        n.destroy_node()
+    assert calls == ['first']

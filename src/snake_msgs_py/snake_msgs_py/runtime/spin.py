@@ -6,13 +6,15 @@ constructor), and once triggered they hand the signals back to their previous ow
 (SIGTERM: the default action, which kills the process before a bag's summary is written).
 So right after rclpy.init, handlers that only set a flag replace them, and the spinner
 spins in short slices until the flag is set or rclpy is shut down (rclpy 7.1's
-EventsExecutor.spin() does not return on shutdown; spin_once does).
+EventsExecutor.spin() does not return on shutdown; spin_once does). Between slices it fires
+the nodes' one-shots that are due (wake.Timetable), and a slice ends at the earliest one.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 import traceback
 from typing import Callable, Sequence
 
@@ -20,7 +22,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from snake_msgs_py import parameters
+from snake_msgs_py import parameters, wake
 from snake_msgs_py.errors import ConfigurationError
 from snake_msgs_py.parameters import EXECUTOR_KINDS
 
@@ -79,9 +81,18 @@ class Spinner:
         self._executor.add_node(node)
 
     def spin(self) -> None:
-        """Run callbacks until a signal or an rclpy shutdown; leaves via ExternalShutdownException."""
-        while not self._stop.requested and rclpy.ok():
-            self._executor.spin_once(timeout_sec=SLICE_S)
+        """Run callbacks, and fire the nodes' one-shots when due (wake.Timetable), until a
+        signal or an rclpy shutdown; leaves via ExternalShutdownException."""
+        table = wake.attach(self._executor)
+        try:
+            while not self._stop.requested and rclpy.ok():
+                table.fire_due(time.monotonic())
+                # One callback at most, or the earliest one-shot's time (a set in that
+                # callback is seen next round).
+                wait = min(SLICE_S, max(0.0, table.next_due_s() - time.monotonic()))
+                self._executor.spin_once(timeout_sec=wait)
+        finally:
+            wake.detach(self._executor)
         raise ExternalShutdownException()
 
 

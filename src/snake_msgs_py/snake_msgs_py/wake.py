@@ -91,35 +91,40 @@ class Timetable:
     """The one-shots of the nodes on one executor, fired by the loop that spins it (runtime.spin).
 
     The loop asks ``next_due_s`` how long it may wait in the executor and calls ``fire_due``
-    between its waits, on the executor's thread. A process has a few one-shots: each call
-    looks at all of them.
+    between its waits, on the executor's thread: both cost a comparison while nothing is due
+    (the loop runs once per callback). A process has a few one-shots: a change looks at all.
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()   # a one-shot may be set from another thread
         self._due: dict['OneShot', float] = {}
+        self._earliest = math.inf   # the earliest armed time (monotonic s)
 
     def arm(self, shot: 'OneShot', due_s: float) -> None:
         """Fire ``shot`` at ``due_s`` (monotonic s), replacing its earlier time."""
         with self._lock:
             self._due[shot] = due_s
+            self._earliest = min(self._due.values())
 
     def disarm(self, shot: 'OneShot') -> None:
         """Do not fire ``shot``."""
         with self._lock:
-            self._due.pop(shot, None)
+            if self._due.pop(shot, None) is not None:
+                self._earliest = min(self._due.values(), default=math.inf)
 
     def next_due_s(self) -> float:
         """The earliest armed time (monotonic s); infinity if none."""
-        with self._lock:
-            return min(self._due.values(), default=math.inf)
+        return self._earliest
 
     def fire_due(self, now_s: float) -> None:
         """Fire every one-shot due at ``now_s`` (monotonic s), on the calling thread."""
+        if now_s < self._earliest:
+            return
         with self._lock:
             due = [shot for shot, at in self._due.items() if at <= now_s]
             for shot in due:
                 del self._due[shot]
+            self._earliest = min(self._due.values(), default=math.inf)
         for shot in due:
             shot._fire()
 

@@ -116,16 +116,20 @@ class Timetable:
         """The earliest armed time (monotonic s); infinity if none."""
         return self._earliest
 
-    def fire_due(self, now_s: float) -> None:
-        """Fire every one-shot due at ``now_s`` (monotonic s), on the calling thread."""
+    def take_due(self, now_s: float) -> list['OneShot']:
+        """The one-shots due at ``now_s`` (monotonic s), no longer armed."""
         if now_s < self._earliest:
-            return
+            return []
         with self._lock:
             due = [shot for shot, at in self._due.items() if at <= now_s]
             for shot in due:
                 del self._due[shot]
             self._earliest = min(self._due.values(), default=math.inf)
-        for shot in due:
+        return due
+
+    def fire_due(self, now_s: float) -> None:
+        """Fire every one-shot due at ``now_s`` (monotonic s), on the calling thread."""
+        for shot in self.take_due(now_s):
             shot._fire()
 
 
@@ -144,19 +148,19 @@ def detach(executor: Any) -> None:
 
 
 class _Alarm:
-    """One daemon thread per process that waits for the earliest armed one-shot and posts each
-    that is due (a process has a few one-shots: each wait looks at all of them)."""
+    """One daemon thread per process that waits for the earliest one-shot of its timetable and
+    posts each that is due (wake.Handoff)."""
 
     def __init__(self) -> None:
-        self._cond = threading.Condition()
-        self._due: dict['OneShot', float] = {}
+        self._table = Timetable()
+        self._cond = threading.Condition()   # wakes the thread for a time sooner than its wait
         self._sleeping_until = math.inf   # when the thread wakes by itself (monotonic s)
         self._thread: threading.Thread | None = None
 
     def arm(self, shot: 'OneShot', due_s: float) -> None:
         """Post ``shot`` once at ``due_s`` (monotonic s), replacing its earlier time."""
         with self._cond:
-            self._due[shot] = due_s
+            self._table.arm(shot, due_s)
             if self._thread is None:
                 self._thread = threading.Thread(target=self._run, name='one-shot-alarm', daemon=True)
                 self._thread.start()
@@ -165,18 +169,15 @@ class _Alarm:
 
     def disarm(self, shot: 'OneShot') -> None:
         """Do not post ``shot`` (a wake for it finds nothing due and waits again)."""
-        with self._cond:
-            self._due.pop(shot, None)
+        self._table.disarm(shot)
 
     def _run(self) -> None:
         while True:
             with self._cond:
                 now = time.monotonic()
-                due = [shot for shot, at in self._due.items() if at <= now]
-                for shot in due:
-                    del self._due[shot]
+                due = self._table.take_due(now)
                 if not due:
-                    self._sleeping_until = min(self._due.values(), default=math.inf)
+                    self._sleeping_until = self._table.next_due_s()
                     wait = self._sleeping_until - now
                     self._cond.wait(None if math.isinf(wait) else wait)
                     continue
